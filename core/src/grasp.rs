@@ -1,0 +1,189 @@
+//! Parallel-jaw grasps and the frame conventions they come in.
+//!
+//! # The internal grasp frame
+//!
+//! gtpfa stores every grasp in one frame, the **grasp frame**:
+//!
+//! - origin: the **grasp centre**, the midpoint between the two finger pads on the closing line;
+//! - `+z`: the **approach** direction, from the palm towards the finger tips;
+//! - `+y`: the **closing** axis (the fingers move along ±y towards the origin);
+//! - `+x = y × z`: the finger "height" (binormal) axis.
+//!
+//! `depth` is how far the finger tips reach beyond the origin along `+z` (GraspNet's meaning), so
+//! the tips are at `z = depth` and the palm is behind them by the finger length.
+//!
+//! This is ManiSkill's Panda TCP orientation (z approach, y closing), with the origin at the pad
+//! centres, which is where ManiSkill's TCP sits. GraspNet's `GraspGroup` uses x = approach,
+//! y = closing, z = height with the same centre point; [`Grasp::from_graspnet`] and
+//! [`Grasp::to_graspnet`] convert between the two, and [`Grasp::from_maniskill_tcp`] /
+//! [`Grasp::to_maniskill_tcp`] for ManiSkill TCP poses.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Location, Result};
+use crate::math::{Mat3, Pose, Quat, Vec3, finite_vec, rotation_from_matrix};
+
+/// A parallel-jaw grasp candidate.
+///
+/// ```
+/// use gtpfa::grasp::Grasp;
+/// use gtpfa::math::{Pose, Vec3};
+/// let g = Grasp::new(Pose::from_translation(Vec3::new(0.0, 0.0, 0.1)), 0.06);
+/// assert_eq!(g.approach(), Vec3::Z);
+/// assert_eq!(g.closing_axis(), Vec3::Y);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Grasp {
+    /// Pose of the grasp frame in its parent frame (object or world): `parent_from_grasp`.
+    pub pose: Pose,
+    /// Opening width of the jaws before closing, metres.
+    pub width: f32,
+    /// Finger-tip reach beyond the grasp centre along the approach axis, metres.
+    #[serde(default = "default_depth")]
+    pub depth: f32,
+    /// Finger height along the binormal axis (GraspNet's `height`), metres.
+    #[serde(default = "default_height")]
+    pub height: f32,
+    /// Detector or sampler score; higher is better.
+    #[serde(default)]
+    pub score: f32,
+    /// Object id (GraspNet's last column); `-1` when unknown.
+    #[serde(default = "default_object_id")]
+    pub object_id: i32,
+}
+
+fn default_depth() -> f32 {
+    0.02
+}
+fn default_height() -> f32 {
+    0.02
+}
+fn default_object_id() -> i32 {
+    -1
+}
+
+impl Grasp {
+    /// A grasp with GraspNet's default depth and height (0.02 m), score 0 and no object id.
+    pub fn new(pose: Pose, width: f32) -> Self {
+        Self {
+            pose,
+            width,
+            depth: default_depth(),
+            height: default_height(),
+            score: 0.0,
+            object_id: default_object_id(),
+        }
+    }
+
+    /// The grasp centre in the parent frame.
+    pub fn centre(&self) -> Vec3 {
+        self.pose.translation
+    }
+
+    /// The approach direction (grasp `+z`) in the parent frame.
+    pub fn approach(&self) -> Vec3 {
+        self.pose.rotation * Vec3::Z
+    }
+
+    /// The closing axis (grasp `+y`) in the parent frame.
+    pub fn closing_axis(&self) -> Vec3 {
+        self.pose.rotation * Vec3::Y
+    }
+
+    /// The binormal axis (grasp `+x`) in the parent frame.
+    pub fn binormal(&self) -> Vec3 {
+        self.pose.rotation * Vec3::X
+    }
+
+    /// The same grasp expressed in another frame: `new_from_parent * self`.
+    #[must_use]
+    pub fn transformed(&self, new_from_parent: &Pose) -> Self {
+        Self { pose: *new_from_parent * self.pose, ..*self }
+    }
+
+    /// Checks that all fields are finite and sensible. `row` is used in the error location.
+    pub fn validate(&self, row: usize) -> Result<()> {
+        finite_vec(self.pose.translation, Location::field(row, "translation"))?;
+        let q = self.pose.rotation;
+        if !(q.is_finite() && (q.length() - 1.0).abs() < 1e-3) {
+            return Err(Error::invalid(Location::field(row, "rotation"), "rotation is not a unit quaternion"));
+        }
+        for (name, v) in [("width", self.width), ("depth", self.depth), ("height", self.height)] {
+            if !v.is_finite() {
+                return Err(Error::invalid(Location::field(row, name), format!("{name} is {v}")));
+            }
+        }
+        if self.width < 0.0 {
+            return Err(Error::invalid(
+                Location::field(row, "width"),
+                format!("width is negative ({} m)", self.width),
+            ));
+        }
+        if self.height < 0.0 {
+            return Err(Error::invalid(
+                Location::field(row, "height"),
+                format!("height is negative ({} m)", self.height),
+            ));
+        }
+        if !self.score.is_finite() {
+            return Err(Error::invalid(Location::field(row, "score"), format!("score is {}", self.score)));
+        }
+        Ok(())
+    }
+
+    /// Builds a grasp from GraspNet's convention: rotation columns are (approach, closing,
+    /// height) and the translation is the grasp centre. Validates the rotation.
+    ///
+    /// ```
+    /// use gtpfa::grasp::Grasp;
+    /// use gtpfa::math::{Mat3, Vec3};
+    /// // GraspNet approach along world -z (top-down), closing along world x.
+    /// let r = Mat3::from_cols(-Vec3::Z, Vec3::X, -Vec3::Z.cross(Vec3::X));
+    /// let g = Grasp::from_graspnet(&r, Vec3::ZERO, 0.05, 0.02, 0.02, 0.9, 0, 0).unwrap();
+    /// assert!((g.approach() - (-Vec3::Z)).length() < 1e-6);
+    /// assert!((g.closing_axis() - Vec3::X).length() < 1e-6);
+    /// ```
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_graspnet(
+        rotation: &Mat3,
+        translation: Vec3,
+        width: f32,
+        height: f32,
+        depth: f32,
+        score: f32,
+        object_id: i32,
+        row: usize,
+    ) -> Result<Self> {
+        rotation_from_matrix(rotation, Location::field(row, "rotation"))?;
+        let ours = Mat3::from_cols(-rotation.z_axis, rotation.y_axis, rotation.x_axis);
+        let q = Quat::from_mat3(&ours).normalize();
+        let g = Self {
+            pose: Pose::from_parts(translation, q),
+            width,
+            depth,
+            height,
+            score,
+            object_id,
+        };
+        g.validate(row)?;
+        Ok(g)
+    }
+
+    /// GraspNet rotation matrix (columns: approach, closing, height) and translation.
+    pub fn to_graspnet(&self) -> (Mat3, Vec3) {
+        let m = Mat3::from_quat(self.pose.rotation);
+        (Mat3::from_cols(m.z_axis, m.y_axis, -m.x_axis), self.pose.translation)
+    }
+
+    /// Builds a grasp from a ManiSkill Panda TCP pose (z approach, y closing, origin at the pad
+    /// centres). `tip_depth` is the gripper's reach of the tips beyond the TCP
+    /// ([`crate::gripper::Gripper::tcp_depth`]).
+    pub fn from_maniskill_tcp(world_from_tcp: Pose, width: f32, tip_depth: f32) -> Self {
+        Self { depth: tip_depth, ..Self::new(world_from_tcp, width) }
+    }
+
+    /// The ManiSkill TCP pose of this grasp (identical frame; see the module docs).
+    pub fn to_maniskill_tcp(&self) -> Pose {
+        self.pose
+    }
+}

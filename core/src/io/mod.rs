@@ -1,0 +1,1 @@
+//! Candidate I/O: GraspNet `.npy` and JSON.

@@ -1,0 +1,1 @@
+//! Grasp non-maximum suppression with GraspNet semantics.

@@ -1,0 +1,1 @@
+//! Point-cloud collision and emptiness checks (the GraspNet tools' model-free rules).
