@@ -1,20 +1,475 @@
-//! Geometry checks of parallel-jaw grasps against objects and the table (placeholder).
+//! Geometry checks of parallel-jaw grasps against objects and the table.
+//!
+//! For each candidate (given in the target object's frame) the checks are, in order:
+//!
+//! 1. **width**: the opening lies within the gripper's limits;
+//! 2. **collision**: the open gripper's boxes (fingers, palm, extras) against every object of the
+//!    scene and the table (parry intersection tests; meshes are treated as solids);
+//! 3. **approach corridor**: the volume each gripper box sweeps when it backs off by
+//!    [`CheckConfig::approach_standoff`] along −approach must be free;
+//! 4. **closing contacts**: each finger is swept along the closing axis (parry shape cast) to the
+//!    first touch with the target; the contact patch is sampled with rays across the finger's
+//!    inner face, giving the contact point (patch centroid), the outward normal and the part;
+//! 5. **force closure**: the smallest friction coefficient that closes the two contacts
+//!    ([`closure::min_friction`]) and the smallest of graspnetAPI's list 0.2…1.2 that does;
+//! 6. **torque arm**: the offset of the grasp centre from the object's centre of mass along its
+//!    principal axes, and the distance from the centre of mass to the contact line.
+//!
+//! Every failed check adds a [`Reason`]; a candidate passes when there is none.
+//!
+//! ```
+//! use gtpfa::{assets, check::{check_grasp, CheckConfig, Reason}, grasp::Grasp, gripper::Gripper};
+//! use gtpfa::math::{pose_from_axes, Vec3};
+//! let task = assets::task("pick-cube").unwrap();
+//! // Top-down on the 4 cm cube, closing along object x, 6 cm open.
+//! let pose = pose_from_axes(Vec3::Y, Vec3::X, -Vec3::Z, Vec3::ZERO);
+//! let g = Grasp { depth: 0.01, ..Grasp::new(pose, 0.06) };
+//! let r = check_grasp(&task.scene, task.target, &Gripper::panda(), &g, &CheckConfig::default());
+//! assert!(r.pass, "{:?}", r.reasons);
+//! assert_eq!(r.mu_graspnet, Some(0.2));
+//! // The same grasp 5 cm open is too narrow for the cube: the fingers cut it.
+//! let narrow = Grasp { width: 0.03, ..g };
+//! let r = check_grasp(&task.scene, task.target, &Gripper::panda(), &narrow, &CheckConfig::default());
+//! assert!(r.reasons.contains(&Reason::CollisionObject));
+//! ```
+
+pub mod closure;
+mod reason;
+
+use std::collections::BTreeMap;
+
+use parry3d::query::{self, PointQuery, Ray, ShapeCastOptions};
+use parry3d::shape::{Cuboid, HalfSpace, Shape};
+use serde::{Deserialize, Serialize};
+
+pub use reason::Reason;
+
 use crate::grasp::Grasp;
-use crate::gripper::Gripper;
+use crate::gripper::{Gripper, GripperBody, GripperBox};
+use crate::math::{Pose, Vec3};
+use crate::object::ObjectModel;
 use crate::scene::Scene;
 
-/// Check settings.
-#[derive(Clone, Debug, Default)]
-pub struct CheckConfig {}
-
-/// A report.
-#[derive(Clone, Debug)]
-pub struct GraspReport {
-    /// Pass.
-    pub pass: bool,
+/// How `s_base` is computed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaseScore {
+    /// From the checks: `0.75·(1 − μ_min/μ_max) + 0.25·exp(−torque_arm / object_size)` for
+    /// passing candidates, 0 otherwise (see [`geometric_score`]).
+    #[default]
+    Geometric,
+    /// The imported detector score (e.g. GraspNet's), 0 for failing candidates.
+    Detector,
 }
 
-/// Checks grasps.
-pub fn check_grasps(_scene: &Scene, _target: usize, _gripper: &Gripper, grasps: &[Grasp], _c: &CheckConfig) -> Vec<GraspReport> {
-    grasps.iter().map(|_| GraspReport { pass: true }).collect()
+/// Settings of the checks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CheckConfig {
+    /// How far behind the grasp the approach corridor reaches, metres (ManiSkill's pre-grasp
+    /// offset is 0.05 m).
+    pub approach_standoff: f32,
+    /// Skip the corridor check.
+    pub check_approach: bool,
+    /// Friction coefficients tried, ascending (graspnetAPI's list by default).
+    pub friction_list: Vec<f32>,
+    /// Rays across each finger's inner face (along height × along length) for the contact patch.
+    pub patch_rays: [usize; 2],
+    /// Points within this distance of the first touch belong to the contact patch, metres.
+    pub patch_tolerance: f32,
+    /// How `s_base` is computed.
+    pub base_score: BaseScore,
+}
+
+impl Default for CheckConfig {
+    fn default() -> Self {
+        Self {
+            approach_standoff: 0.05,
+            check_approach: true,
+            friction_list: closure::GRASPNET_FRICTION_LIST.to_vec(),
+            patch_rays: [5, 9],
+            patch_tolerance: 1e-3,
+            base_score: BaseScore::Geometric,
+        }
+    }
+}
+
+/// What a gripper box hit.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Obstacle {
+    /// A part of the target object.
+    Target {
+        /// Part name.
+        part: String,
+    },
+    /// Another scene object.
+    Other {
+        /// Index in the scene.
+        object: usize,
+        /// Part name.
+        part: String,
+    },
+    /// The table.
+    Table,
+}
+
+/// One collision of a gripper body.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Collision {
+    /// Which gripper body.
+    pub body: GripperBody,
+    /// With what.
+    pub with: Obstacle,
+}
+
+/// Where a finger meets the object while closing (object frame).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Contact {
+    /// Which finger.
+    pub finger: GripperBody,
+    /// Contact point (patch centroid), object frame.
+    pub point: Vec3,
+    /// Outward surface normal at the contact, object frame.
+    pub normal: Vec3,
+    /// Part name.
+    pub part: String,
+    /// How far the finger travelled from the open width before touching, metres.
+    pub travel: f32,
+    /// Whether the contact lies on the finger's pad.
+    pub on_pad: bool,
+    /// Number of patch rays that touched (0: an edge or point contact found by the sweep only).
+    pub patch_rays: usize,
+}
+
+/// The result of all checks for one candidate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GraspReport {
+    /// Index of the candidate in its batch.
+    pub index: usize,
+    /// Passed every check.
+    pub pass: bool,
+    /// Every failed check.
+    pub reasons: Vec<Reason>,
+    /// Collisions of the open gripper.
+    pub collisions: Vec<Collision>,
+    /// What blocks the approach corridor.
+    pub approach_blocked_by: Vec<Collision>,
+    /// Closing contacts (0, 1 or 2).
+    pub contacts: Vec<Contact>,
+    /// Distance between the two contacts along the closing axis (the closed width), metres.
+    pub closed_width: Option<f32>,
+    /// Smallest friction coefficient that closes the two contacts.
+    pub mu_min: Option<f32>,
+    /// Smallest coefficient of the friction list that closes (graspnetAPI-comparable).
+    pub mu_graspnet: Option<f32>,
+    /// Grasp centre minus centre of mass, in the object's principal axes (long axis first).
+    pub com_offset: Option<Vec3>,
+    /// Distance from the centre of mass to the contact line, metres.
+    pub torque_arm: Option<f32>,
+    /// Approach direction in the world frame.
+    pub approach_world: Vec3,
+    /// Grasp centre in the world frame.
+    pub centre_world: Vec3,
+    /// Base quality score, see [`BaseScore`].
+    pub s_base: f32,
+}
+
+impl GraspReport {
+    /// One line for people: `pass` or the failed checks in words.
+    pub fn summary(&self) -> String {
+        if self.pass {
+            return format!("pass (μ_min {:.2})", self.mu_min.unwrap_or(f32::NAN));
+        }
+        let mut parts: Vec<String> = self.reasons.iter().map(|r| r.describe().to_owned()).collect();
+        if let Some(c) = self.collisions.first() {
+            let what = match &c.with {
+                Obstacle::Target { part } => format!("part `{part}`"),
+                Obstacle::Other { object, part } => format!("object {object} part `{part}`"),
+                Obstacle::Table => "the table".into(),
+            };
+            parts.push(format!("first collision: {:?} with {what}", c.body));
+        }
+        parts.join("; ")
+    }
+}
+
+/// Per-reason counts of a batch.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Candidates checked.
+    pub total: usize,
+    /// Candidates that passed.
+    pub passed: usize,
+    /// How many candidates failed each check (a candidate may count under several).
+    pub reason_counts: BTreeMap<Reason, usize>,
+}
+
+impl Summary {
+    /// Counts the reports.
+    pub fn of(reports: &[GraspReport]) -> Self {
+        let mut s = Self { total: reports.len(), ..Self::default() };
+        for r in reports {
+            if r.pass {
+                s.passed += 1;
+            }
+            for reason in &r.reasons {
+                *s.reason_counts.entry(*reason).or_default() += 1;
+            }
+        }
+        s
+    }
+}
+
+/// Checks a batch of grasps given in the frame of `scene.objects[target]`.
+pub fn check_grasps(scene: &Scene, target: usize, gripper: &Gripper, grasps: &[Grasp], config: &CheckConfig) -> Vec<GraspReport> {
+    grasps
+        .iter()
+        .enumerate()
+        .map(|(i, g)| GraspReport { index: i, ..check_grasp(scene, target, gripper, g, config) })
+        .collect()
+}
+
+/// Checks one grasp given in the frame of `scene.objects[target]`.
+///
+/// # Panics
+/// If `target` is not an index of `scene.objects`.
+pub fn check_grasp(scene: &Scene, target: usize, gripper: &Gripper, grasp: &Grasp, config: &CheckConfig) -> GraspReport {
+    let placed = &scene.objects[target];
+    let object = &*placed.model;
+    let world_from_grasp = placed.world_from_object * grasp.pose;
+    let mut report = GraspReport {
+        index: 0,
+        pass: false,
+        reasons: vec![],
+        collisions: vec![],
+        approach_blocked_by: vec![],
+        contacts: vec![],
+        closed_width: None,
+        mu_min: None,
+        mu_graspnet: None,
+        com_offset: None,
+        torque_arm: None,
+        approach_world: world_from_grasp.rotation * Vec3::Z,
+        centre_world: world_from_grasp.translation,
+        s_base: 0.0,
+    };
+    if grasp.validate(0).is_err() {
+        report.reasons.push(Reason::InvalidGrasp);
+        return report;
+    }
+    if grasp.width < gripper.min_width {
+        report.reasons.push(Reason::WidthTooSmall);
+    }
+    if grasp.width > gripper.max_width {
+        report.reasons.push(Reason::WidthTooLarge);
+    }
+
+    let boxes = gripper.boxes(grasp.width, grasp.depth);
+    for b in &boxes {
+        let cuboid = Cuboid::new(b.half_extents);
+        let pose = world_from_grasp * b.pose;
+        report.collisions.extend(hits(scene, target, &pose, &cuboid, b.body));
+    }
+    for c in &report.collisions {
+        let reason = match c.with {
+            Obstacle::Target { .. } => Reason::CollisionObject,
+            Obstacle::Other { .. } => Reason::CollisionScene,
+            Obstacle::Table => Reason::CollisionTable,
+        };
+        if !report.reasons.contains(&reason) {
+            report.reasons.push(reason);
+        }
+    }
+
+    if config.check_approach && config.approach_standoff > 0.0 {
+        let s = config.approach_standoff;
+        for b in &boxes {
+            // The volume a box sweeps when backing off by `s` along −z, minus the box itself.
+            let behind = Pose::from_translation(b.pose.translation - Vec3::Z * (b.half_extents.z + s * 0.5));
+            let cuboid = Cuboid::new(Vec3::new(b.half_extents.x, b.half_extents.y, s * 0.5));
+            report.approach_blocked_by.extend(hits(scene, target, &(world_from_grasp * behind), &cuboid, b.body));
+        }
+        if !report.approach_blocked_by.is_empty() {
+            report.reasons.push(Reason::ApproachBlocked);
+        }
+    }
+
+    let finger_hit = report.collisions.iter().any(|c| {
+        matches!(c.with, Obstacle::Target { .. }) && matches!(c.body, GripperBody::LeftFinger | GripperBody::RightFinger)
+    });
+    if !finger_hit {
+        for b in boxes.iter().filter(|b| matches!(b.body, GripperBody::LeftFinger | GripperBody::RightFinger)) {
+            if let Some(c) = closing_contact(object, gripper, grasp, b, config) {
+                report.contacts.push(c);
+            }
+        }
+        match report.contacts.len() {
+            0 => report.reasons.push(Reason::Empty),
+            1 => report.reasons.push(Reason::SingleContact),
+            _ => {}
+        }
+    }
+
+    if let [c1, c2] = report.contacts.as_slice() {
+        let axis = grasp.closing_axis();
+        report.closed_width = Some((c2.point - c1.point).dot(axis).abs());
+        let mu = closure::min_friction(c1.point, c1.normal, c2.point, c2.normal);
+        report.mu_graspnet = closure::smallest_closing(c1.point, c1.normal, c2.point, c2.normal, &config.friction_list);
+        report.mu_min = mu.is_finite().then_some(mu);
+        if report.mu_graspnet.is_none() {
+            report.reasons.push(Reason::NoForceClosure);
+        }
+        let centre = (c1.point + c2.point) * 0.5;
+        let com = object.com();
+        report.com_offset = Some(object.principal_axes().transpose() * (centre - com));
+        let line = (c2.point - c1.point).normalize_or_zero();
+        report.torque_arm = Some((com - c1.point).cross(line).length());
+    }
+
+    report.pass = report.reasons.is_empty();
+    report.s_base = match config.base_score {
+        _ if !report.pass => 0.0,
+        BaseScore::Geometric => geometric_score(&report, object, config),
+        BaseScore::Detector => grasp.score,
+    };
+    report
+}
+
+/// The geometric base score of a passing candidate, in [0, 1]:
+/// `0.75·(1 − μ_min/μ_max) + 0.25·exp(−torque_arm / r)`, where `μ_max` is the largest friction
+/// coefficient considered and `r` is half the diagonal of the object's bounding box. Low
+/// required friction and a grasp through the centre of mass score high.
+pub fn geometric_score(report: &GraspReport, object: &ObjectModel, config: &CheckConfig) -> f32 {
+    let mu_max = config.friction_list.last().copied().unwrap_or(1.2);
+    let fc = report.mu_min.map_or(0.0, |mu| (1.0 - mu / mu_max).clamp(0.0, 1.0));
+    let size = (object.aabb.maxs - object.aabb.mins).length() * 0.5;
+    let com = report.torque_arm.map_or(0.0, |arm| (-arm / size.max(1e-6)).exp());
+    0.75 * fc + 0.25 * com
+}
+
+/// Everything in the scene a box posed at `world_from_box` intersects.
+fn hits(scene: &Scene, target: usize, world_from_box: &Pose, cuboid: &Cuboid, body: GripperBody) -> Vec<Collision> {
+    let mut out = Vec::new();
+    for (oi, placed) in scene.objects.iter().enumerate() {
+        let object_from_box = placed.world_from_object.inv_mul(world_from_box);
+        for part in parts_hit(&placed.model, &object_from_box, cuboid) {
+            let part = placed.model.part_name(part).to_owned();
+            let with = if oi == target { Obstacle::Target { part } } else { Obstacle::Other { object: oi, part } };
+            out.push(Collision { body, with });
+        }
+    }
+    if let Some(table) = scene.table {
+        let plane = HalfSpace::new(Vec3::Z);
+        let table_pose = Pose::from_translation(Vec3::new(0.0, 0.0, table.height));
+        if query::intersection_test(&table_pose, &plane, world_from_box, cuboid).is_ok_and(|r| r.intersecting) {
+            out.push(Collision { body, with: Obstacle::Table });
+        }
+    }
+    out
+}
+
+/// The parts of `object` a box posed at `object_from_box` intersects (each part once).
+fn parts_hit(object: &ObjectModel, object_from_box: &Pose, cuboid: &Cuboid) -> Vec<usize> {
+    let box_aabb = cuboid.compute_aabb(object_from_box);
+    let mut parts = Vec::new();
+    for piece in &object.pieces {
+        if parts.contains(&piece.part) || !parry3d::bounding_volume::BoundingVolume::intersects(&box_aabb, &piece.aabb) {
+            continue;
+        }
+        let surface = query::intersection_test(&piece.pose, &*piece.shape, object_from_box, cuboid).is_ok_and(|r| r.intersecting);
+        // Meshes are hollow to parry's intersection test: also catch a box buried inside the
+        // mesh, and a mesh entirely inside the box.
+        let solid = !surface
+            && piece.shape.as_trimesh().is_some_and(|tm| {
+                piece.shape.contains_point(&piece.pose, object_from_box.translation)
+                    || tm.vertices().first().is_some_and(|v| {
+                        cuboid.contains_point(object_from_box, piece.pose.transform_point(*v))
+                    })
+            });
+        if surface || solid {
+            parts.push(piece.part);
+        }
+    }
+    parts
+}
+
+/// Sweeps a finger box along its closing direction and samples the contact patch.
+fn closing_contact(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, finger: &GripperBox, config: &CheckConfig) -> Option<Contact> {
+    // Left finger (at −y) closes towards +y, right towards −y.
+    let dir_grasp = if finger.body == GripperBody::LeftFinger { Vec3::Y } else { -Vec3::Y };
+    let max_travel = grasp.width * 0.5;
+    let object_from_finger = grasp.pose * finger.pose;
+    let dir = grasp.pose.rotation * dir_grasp;
+    let cuboid = Cuboid::new(finger.half_extents);
+    let opts = ShapeCastOptions { max_time_of_impact: max_travel, stop_at_penetration: true, ..ShapeCastOptions::default() };
+
+    // First touch over all pieces.
+    let mut first: Option<(f32, Vec3, Vec3, usize)> = None;
+    for piece in &object.pieces {
+        let hit = query::cast_shapes(&object_from_finger, dir, &cuboid, &piece.pose, Vec3::ZERO, &*piece.shape, opts);
+        if let Ok(Some(h)) = hit {
+            if first.is_none_or(|f| h.time_of_impact < f.0) {
+                let p = piece.pose.transform_point(h.witness2);
+                let n = piece.pose.rotation * h.normal2;
+                first = Some((h.time_of_impact, p, n, piece.part));
+            }
+        }
+    }
+    let (travel, witness, witness_normal, witness_part) = first?;
+
+    // Contact patch: rays from the inner face along the closing direction, kept when they touch
+    // within `patch_tolerance` of the first touch.
+    let [nx, nz] = config.patch_rays;
+    let h = finger.half_extents;
+    let inner_y = finger.pose.translation.y + if finger.body == GripperBody::LeftFinger { h.y } else { -h.y };
+    let mut sum_p = Vec3::ZERO;
+    let mut sum_n = Vec3::ZERO;
+    let mut count = 0usize;
+    let mut part_votes: BTreeMap<usize, usize> = BTreeMap::new();
+    let limit = travel + config.patch_tolerance;
+    for i in 0..nx.max(1) {
+        for k in 0..nz.max(1) {
+            let fx = if nx > 1 { i as f32 / (nx - 1) as f32 * 2.0 - 1.0 } else { 0.0 };
+            let fz = if nz > 1 { k as f32 / (nz - 1) as f32 * 2.0 - 1.0 } else { 0.0 };
+            // Stay a hair inside the face so rays along an edge still count.
+            let local = Vec3::new(fx * h.x * 0.999, inner_y, finger.pose.translation.z + fz * h.z * 0.999);
+            let origin = grasp.pose.transform_point(local);
+            let ray = Ray::new(origin, dir);
+            let mut best: Option<(f32, Vec3, usize)> = None;
+            for piece in &object.pieces {
+                if let Some(hit) = piece.shape.cast_ray_and_get_normal(&piece.pose, &ray, limit, true) {
+                    if best.is_none_or(|b| hit.time_of_impact < b.0) {
+                        best = Some((hit.time_of_impact, hit.normal, piece.part));
+                    }
+                }
+            }
+            if let Some((t, n, part)) = best {
+                if t <= limit {
+                    sum_p += ray.point_at(t);
+                    sum_n += n;
+                    count += 1;
+                    *part_votes.entry(part).or_default() += 1;
+                }
+            }
+        }
+    }
+    let (point, normal, part) = if count > 0 && sum_n.length() > 1e-6 {
+        let part = part_votes.iter().max_by_key(|(_, v)| **v).map_or(witness_part, |(p, _)| *p);
+        (sum_p / count as f32, sum_n.normalize(), part)
+    } else {
+        (witness, witness_normal.normalize_or_zero(), witness_part)
+    };
+    let z = grasp.pose.inverse_transform_point(point).z;
+    let pad = gripper.pad_length();
+    let on_pad = z >= grasp.depth - pad - 1e-4 && z <= grasp.depth + 1e-4;
+    Some(Contact {
+        finger: finger.body,
+        point,
+        normal,
+        part: object.part_name(part).to_owned(),
+        travel,
+        on_pad,
+        patch_rays: count,
+    })
 }
