@@ -38,7 +38,7 @@ mod reason;
 
 use std::collections::BTreeMap;
 
-use parry3d::query::{self, PointQuery, Ray, ShapeCastOptions};
+use parry3d::query::{self, PointQuery, Ray};
 use parry3d::shape::{Cuboid, HalfSpace, Shape};
 use serde::{Deserialize, Serialize};
 
@@ -394,6 +394,32 @@ fn parts_hit(object: &ObjectModel, object_from_box: &Pose, cuboid: &Cuboid) -> V
     parts
 }
 
+/// Gap below which a sweeping finger counts as touching, metres.
+const TOUCH_GAP: f32 = 1e-5;
+
+/// How far a box posed at `object_from_box` can move along unit `dir` before it touches
+/// `piece`, up to `max_travel`: conservative advancement on parry's exact distance (a step of
+/// the current gap never overshoots), then the contact point and outward normal on the piece.
+fn first_touch(object_from_box: &Pose, dir: Vec3, cuboid: &Cuboid, piece: &crate::object::Piece, max_travel: f32) -> Option<(f32, Vec3, Vec3)> {
+    let mut t = 0.0_f32;
+    for _ in 0..64 {
+        let pose = Pose::from_parts(object_from_box.translation + dir * t, object_from_box.rotation);
+        let gap = query::distance(&pose, cuboid, &piece.pose, &*piece.shape).ok()?.distance;
+        if gap <= TOUCH_GAP {
+            let c = query::contact(&pose, cuboid, &piece.pose, &*piece.shape, 1e-3).ok()??;
+            return Some((t, c.point2, c.normal2));
+        }
+        t += gap;
+        if t > max_travel {
+            return None;
+        }
+    }
+    None
+}
+
+/// Patch normals within 2° of their mean make a flat patch.
+const PLANAR_COS: f32 = 0.999_39;
+
 /// Sweeps a finger box along its closing direction and samples the contact patch.
 fn closing_contact(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, finger: &GripperBox, config: &CheckConfig) -> Option<Contact> {
     // Left finger (at −y) closes towards +y, right towards −y.
@@ -402,17 +428,14 @@ fn closing_contact(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, finge
     let object_from_finger = grasp.pose * finger.pose;
     let dir = grasp.pose.rotation * dir_grasp;
     let cuboid = Cuboid::new(finger.half_extents);
-    let opts = ShapeCastOptions { max_time_of_impact: max_travel, stop_at_penetration: true, ..ShapeCastOptions::default() };
 
     // First touch over all pieces.
     let mut first: Option<(f32, Vec3, Vec3, usize)> = None;
     for piece in &object.pieces {
-        let hit = query::cast_shapes(&object_from_finger, dir, &cuboid, &piece.pose, Vec3::ZERO, &*piece.shape, opts);
-        if let Ok(Some(h)) = hit {
-            if first.is_none_or(|f| h.time_of_impact < f.0) {
-                let p = piece.pose.transform_point(h.witness2);
-                let n = piece.pose.rotation * h.normal2;
-                first = Some((h.time_of_impact, p, n, piece.part));
+        let limit = first.map_or(max_travel, |f| f.0);
+        if let Some((t, p, n)) = first_touch(&object_from_finger, dir, &cuboid, piece, limit) {
+            if first.is_none_or(|f| t < f.0) {
+                first = Some((t, p, n, piece.part));
             }
         }
     }
@@ -423,10 +446,7 @@ fn closing_contact(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, finge
     let [nx, nz] = config.patch_rays;
     let h = finger.half_extents;
     let inner_y = finger.pose.translation.y + if finger.body == GripperBody::LeftFinger { h.y } else { -h.y };
-    let mut sum_p = Vec3::ZERO;
-    let mut sum_n = Vec3::ZERO;
-    let mut count = 0usize;
-    let mut part_votes: BTreeMap<usize, usize> = BTreeMap::new();
+    let mut hits: Vec<(Vec3, Vec3, usize)> = Vec::new();
     let limit = travel + config.patch_tolerance;
     for i in 0..nx.max(1) {
         for k in 0..nz.max(1) {
@@ -445,21 +465,29 @@ fn closing_contact(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, finge
                 }
             }
             if let Some((t, n, part)) = best {
-                if t <= limit {
-                    sum_p += ray.point_at(t);
-                    sum_n += n;
-                    count += 1;
-                    *part_votes.entry(part).or_default() += 1;
+                if t <= limit && n.length() > 1e-6 {
+                    hits.push((ray.point_at(t), n.normalize(), part));
                 }
             }
         }
     }
-    let (point, normal, part) = if count > 0 && sum_n.length() > 1e-6 {
-        let part = part_votes.iter().max_by_key(|(_, v)| **v).map_or(witness_part, |(p, _)| *p);
-        (sum_p / count as f32, sum_n.normalize(), part)
+    // A flat patch (a face against the pad): its centroid and common normal. Otherwise (curved
+    // surface, edge, vertex) the sweep's exact first-touch point and normal.
+    let mean_n = hits.iter().fold(Vec3::ZERO, |a, h| a + h.1).normalize_or_zero();
+    let flat = hits.len() >= 2 && hits.iter().all(|h| h.1.dot(mean_n) > PLANAR_COS);
+    let (point, normal, part) = if flat {
+        let mut votes: BTreeMap<usize, usize> = BTreeMap::new();
+        for h in &hits {
+            *votes.entry(h.2).or_default() += 1;
+        }
+        let part = votes.iter().max_by_key(|(_, v)| **v).map_or(witness_part, |(p, _)| *p);
+        let centroid = hits.iter().fold(Vec3::ZERO, |a, h| a + h.0) / hits.len() as f32;
+        (centroid, mean_n, part)
     } else {
-        (witness, witness_normal.normalize_or_zero(), witness_part)
+        let n = witness_normal.normalize_or_zero();
+        (witness, if n == Vec3::ZERO { mean_n } else { n }, witness_part)
     };
+    let count = hits.len();
     let z = grasp.pose.inverse_transform_point(point).z;
     let pad = gripper.pad_length();
     let on_pad = z >= grasp.depth - pad - 1e-4 && z <= grasp.depth + 1e-4;
