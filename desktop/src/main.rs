@@ -1,1 +1,62 @@
-fn main() {}
+//! `gtpfa`: grasp-then-plan with failure attribution, from the command line.
+
+mod cmd;
+mod inputs;
+mod progress;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+const CONVENTIONS: &str = "\
+Conventions:
+  Units are metres and radians. Grasps are stored in the *grasp frame*: origin at the grasp
+  centre between the finger pads, +z = approach (palm towards finger tips), +y = closing axis,
+  +x = y × z. `depth` is how far the finger tips reach beyond the centre along +z, `width` the
+  opening before closing (GraspNet's meaning of both). GraspNet .npy files (x approach, y closing,
+  z height) and ManiSkill Panda TCP poses (z approach, y closing) are converted on the way in and
+  out. Candidates of built-in tasks are in the target object's frame; transforms are named
+  `world_from_object` and applied on the left.
+
+Exit codes: 0 success, 1 internal error, 2 bad input (the message names file, row and field).";
+
+/// Task-oriented grasp-then-plan with failure attribution.
+#[derive(Debug, Parser)]
+#[command(name = "gtpfa", version, about, long_about = None, after_long_help = CONVENTIONS)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Sample antipodal grasp candidates on a task's object (or your own object file).
+    Sample(cmd::sample::Args),
+    /// Run the geometry checks on candidates and print per-reason counts.
+    Check(cmd::check::Args),
+    /// List the built-in tasks, their objects and parts.
+    Tasks(cmd::info::TasksArgs),
+    /// List the gripper presets, or print one as TOML to start a custom gripper.
+    Grippers(cmd::info::GrippersArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sample(a) => cmd::sample::run(&a),
+        Command::Check(a) => cmd::check::run(&a),
+        Command::Tasks(a) => cmd::info::tasks(&a),
+        Command::Grippers(a) => cmd::info::grippers(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.downcast_ref::<inputs::BadInput>().is_some() || e.chain().any(|c| c.downcast_ref::<gtpfa::Error>().is_some()) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

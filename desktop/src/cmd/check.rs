@@ -1,0 +1,126 @@
+//! `gtpfa check`: geometry checks with a per-reason summary and a JSON report.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use gtpfa::check::{BaseScore, CheckConfig, GraspReport, Reason, Summary, check_grasp};
+use gtpfa::grasp::Grasp;
+use gtpfa::sampler::AntipodalSampler;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::SceneArgs;
+use crate::{inputs, progress};
+
+/// Arguments of `gtpfa check`.
+#[derive(Debug, clap::Args)]
+#[command(after_help = "Examples:\n  gtpfa check --task pull-cube-tool                      # samples 1000 candidates itself\n  gtpfa check --task pull-cube-tool --candidates cands.npy --gripper panda --out report.json")]
+pub struct Args {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Candidates (.npy GraspNet GraspGroup or .json), in the target object's frame. Without it,
+    /// `-n` candidates are sampled with `--seed`.
+    #[arg(long, short = 'c')]
+    pub candidates: Option<PathBuf>,
+    /// Candidates to sample when --candidates is not given.
+    #[arg(short = 'n', long, default_value_t = 1000)]
+    pub count: usize,
+    /// Seed for sampling.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Approach corridor length behind the grasp, metres (0 disables the corridor check).
+    #[arg(long, default_value_t = 0.05)]
+    pub standoff: f32,
+    /// Use the candidates' own (detector) score as s_base instead of the geometric score.
+    #[arg(long)]
+    pub detector_score: bool,
+    /// Write the full report (every candidate, every check) as JSON here.
+    #[arg(long, short = 'o')]
+    pub out: Option<PathBuf>,
+    /// Write the candidates that pass here (.npy or .json).
+    #[arg(long)]
+    pub kept: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct ReportFile<'a> {
+    format: &'static str,
+    version: u32,
+    scene: &'a str,
+    gripper: &'a str,
+    config: &'a CheckConfig,
+    summary: &'a Summary,
+    candidates: &'a [GraspReport],
+}
+
+/// Runs `gtpfa check`.
+pub fn run(a: &Args) -> Result<()> {
+    let (scene, target, name) = a.scene.load()?;
+    let gripper = inputs::gripper(&a.scene.gripper)?;
+    let grasps: Vec<Grasp> = match &a.candidates {
+        Some(path) => inputs::candidates(path)?,
+        None => AntipodalSampler::new(&scene.objects[target].model, &gripper).sample(a.count, a.seed),
+    };
+    let config = CheckConfig {
+        approach_standoff: a.standoff,
+        check_approach: a.standoff > 0.0,
+        base_score: if a.detector_score { BaseScore::Detector } else { BaseScore::Geometric },
+        ..CheckConfig::default()
+    };
+    let bar = progress::bar(grasps.len(), 2000, "checking");
+    let reports: Vec<GraspReport> = grasps
+        .par_iter()
+        .enumerate()
+        .map(|(i, g)| {
+            let r = GraspReport { index: i, ..check_grasp(&scene, target, &gripper, g, &config) };
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    let summary = Summary::of(&reports);
+    print_summary(&summary, &name, &gripper.name, &reports);
+
+    if let Some(path) = &a.out {
+        let file = ReportFile {
+            format: "gtpfa.check-report",
+            version: 1,
+            scene: &name,
+            gripper: &gripper.name,
+            config: &config,
+            summary: &summary,
+            candidates: &reports,
+        };
+        inputs::write_atomic(path, serde_json::to_string_pretty(&file)?.as_bytes())?;
+        println!("report: {}", path.display());
+    }
+    if let Some(path) = &a.kept {
+        let kept: Vec<Grasp> = reports.iter().filter(|r| r.pass).map(|r| grasps[r.index]).collect();
+        inputs::write_candidates(path, &kept)?;
+        println!("kept candidates: {}", path.display());
+    }
+    Ok(())
+}
+
+fn print_summary(s: &Summary, scene: &str, gripper: &str, reports: &[GraspReport]) {
+    let pct = |k: usize| if s.total == 0 { 0.0 } else { 100.0 * k as f64 / s.total as f64 };
+    println!("{scene}, gripper {gripper}: {} candidates, {} pass ({:.1}%)", s.total, s.passed, pct(s.passed));
+    if !s.reason_counts.is_empty() {
+        println!("failed checks (a candidate can fail several):");
+        for reason in Reason::ALL {
+            if let Some(&k) = s.reason_counts.get(&reason) {
+                println!("  {:<18} {k:>7} ({:>5.1}%)  {}", reason.code(), pct(k), reason.describe());
+            }
+        }
+    }
+    if let Some(best) = reports.iter().filter(|r| r.pass).max_by(|a, b| a.s_base.total_cmp(&b.s_base)) {
+        let parts: Vec<&str> = best.contacts.iter().map(|c| c.part.as_str()).collect();
+        println!(
+            "best s_base {:.3}: candidate {} (μ_min {:.2}, contacts on {})",
+            best.s_base,
+            best.index,
+            best.mu_min.unwrap_or(f32::NAN),
+            parts.join(" + ")
+        );
+    }
+}

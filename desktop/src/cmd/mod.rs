@@ -1,0 +1,40 @@
+//! The subcommands.
+
+pub mod check;
+pub mod info;
+pub mod sample;
+
+use std::path::PathBuf;
+
+/// Where the scene comes from: a built-in task (optionally with a custom target object), or a
+/// custom object alone on a table.
+#[derive(Debug, clap::Args)]
+pub struct SceneArgs {
+    /// Built-in task (see `gtpfa tasks`), e.g. `pull-cube-tool` or `PullCubeTool-v1`.
+    #[arg(long, short = 't', default_value = "pull-cube-tool")]
+    pub task: String,
+    /// Your own object (TOML/JSON object file, or an OBJ/STL mesh). With --task it replaces the
+    /// task's target object; with --alone it is placed alone on a table at the origin.
+    #[arg(long)]
+    pub object: Option<PathBuf>,
+    /// Place --object alone on a table instead of in the task's scene.
+    #[arg(long, requires = "object")]
+    pub alone: bool,
+    /// Gripper preset (panda, robotiq-2f85, graspnet) or a TOML/JSON gripper file.
+    #[arg(long, short = 'g', default_value = "panda")]
+    pub gripper: String,
+}
+
+impl SceneArgs {
+    /// The scene and the index of the target object.
+    pub fn load(&self) -> anyhow::Result<(gtpfa::scene::Scene, usize, String)> {
+        match (&self.object, self.alone) {
+            (Some(path), true) => Ok((crate::inputs::object_scene(path)?, 0, path.display().to_string())),
+            (custom, _) => {
+                let t = crate::inputs::task(&self.task, custom.as_deref())?;
+                let name = t.spec.name.clone();
+                Ok((t.scene, t.target, name))
+            }
+        }
+    }
+}

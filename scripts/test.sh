@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it. Installs what it needs on a fresh Debian 12 machine
+# (Rust components and targets; the peer checks install their own Python venv).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+step() { printf '\n== %s\n' "$*"; }
+
+step "toolchain: rustfmt, clippy, wasm32 target"
+rustup component add rustfmt clippy >/dev/null 2>&1 || true
+rustup target add wasm32-unknown-unknown
+
+step "format"
+cargo fmt --all -- --check
+
+step "clippy"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "tests (unit, integration, doc)"
+cargo test --workspace
+
+step "portable core builds for wasm32"
+cargo build -p gtpfa-core --target wasm32-unknown-unknown
+
+if [ -x scripts/fuzz.sh ]; then
+  step "fuzz the parsers for a bounded time"
+  scripts/fuzz.sh "${GTPFA_FUZZ_SECONDS:-15}"
+fi
+
+if [ -x scripts/bench-peer.sh ]; then
+  step "point-cloud rules agree with graspnetAPI (quick)"
+  scripts/bench-peer.sh --quick
+fi
+
+step "main job (README)"
+cargo run --release -q -p gtpfa-desktop -- check --task pull-cube-tool -n 300
+echo
+echo "all checks passed"
