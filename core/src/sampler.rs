@@ -204,16 +204,22 @@ impl<'a> AntipodalSampler<'a> {
         let reach = self.gripper.max_width + 0.01;
         let origin = s.point + axis * reach;
         let ray = Ray::new(origin, -axis);
-        let mut best: Option<f32> = None;
+        let mut best: Option<(f32, Vec3)> = None;
         for piece in &self.object.pieces {
-            if let Some(t) = piece.shape.cast_ray(&piece.pose, &ray, reach, false) {
-                best = Some(best.map_or(t, |b| b.min(t)));
+            if let Some(hit) = piece.shape.cast_ray_and_get_normal(&piece.pose, &ray, reach, false) {
+                if best.is_none_or(|b| hit.time_of_impact < b.0) {
+                    best = Some((hit.time_of_impact, hit.normal));
+                }
             }
         }
-        let t = best?;
+        let (t, n2) = best?;
         let p2 = ray.point_at(t);
         let dist = (p2 - s.point).dot(axis);
         if dist < 1e-4 {
+            return None;
+        }
+        // The second contact must be antipodal too: its outward normal within the cone of +axis.
+        if n2.normalize_or_zero().dot(axis) < half_angle.cos() {
             return None;
         }
         let width = dist + 2.0 * self.config.clearance;
