@@ -23,6 +23,7 @@
 
 pub mod assets;
 pub mod check;
+pub mod episode;
 pub mod error;
 pub mod grasp;
 pub mod io;
