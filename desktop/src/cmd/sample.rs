@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use gtpfa::nms::{NmsConfig, grasp_nms};
+use gtpfa::nms::NmsConfig;
 use gtpfa::sampler::{AntipodalConfig, AntipodalSampler};
 
 use super::SceneArgs;
@@ -43,7 +43,7 @@ pub fn run(a: &Args) -> Result<()> {
     let cfg = AntipodalConfig { friction: a.friction, rotations: a.rotations.max(1), ..AntipodalConfig::default() };
     let mut grasps = AntipodalSampler::new(model, &gripper).with_config(cfg).sample(a.count, a.seed);
     if a.nms {
-        let keep = grasp_nms(&grasps, &NmsConfig::default());
+        let keep = NmsConfig::default().apply(&grasps);
         grasps = keep.into_iter().map(|i| grasps[i]).collect();
     }
     inputs::write_candidates(&a.out, &grasps)?;

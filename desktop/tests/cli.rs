@@ -1,0 +1,168 @@
+//! The `gtpfa` command line: the README's commands, errors and exit codes.
+
+use assert_cmd::Command;
+
+fn gtpfa() -> Command {
+    Command::cargo_bin("gtpfa").expect("binary built")
+}
+
+fn stdout(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn stderr(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn main_job_prints_per_reason_counts() {
+    let out = gtpfa().args(["check", "--task", "pull-cube-tool", "-n", "200"]).output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert!(text.contains("200 candidates"), "{text}");
+    assert!(text.contains("collision_table"), "{text}");
+}
+
+#[test]
+fn sample_then_check_agrees_with_the_library() {
+    let dir = tempfile::tempdir().unwrap();
+    let cands = dir.path().join("cands.npy");
+    let report = dir.path().join("report.json");
+    let kept = dir.path().join("kept.json");
+    let out = gtpfa().args(["sample", "--task", "pick-cube", "-n", "120", "--seed", "4", "-o"]).arg(&cands).output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = gtpfa()
+        .args(["check", "--task", "pick-cube", "--candidates"])
+        .arg(&cands)
+        .arg("--out")
+        .arg(&report)
+        .arg("--kept")
+        .arg(&kept)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+
+    // The same candidates through the library directly.
+    let grasps = gtpfa::io::read_graspnet_npy(&std::fs::read(&cands).unwrap()).unwrap();
+    assert_eq!(grasps.len(), 120);
+    let task = gtpfa::assets::task("pick-cube").unwrap();
+    let reports = gtpfa::check::check_grasps(
+        &task.scene,
+        task.target,
+        &gtpfa::gripper::Gripper::panda(),
+        &grasps,
+        &gtpfa::check::CheckConfig::default(),
+    );
+    let passed = reports.iter().filter(|r| r.pass).count();
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(json["summary"]["passed"].as_u64(), Some(passed as u64));
+    assert_eq!(json["candidates"].as_array().unwrap().len(), 120);
+    assert!(stdout(&out).contains(&format!("{passed} pass")), "{}", stdout(&out));
+    let kept = gtpfa::io::read_grasps_json(&std::fs::read_to_string(&kept).unwrap()).unwrap();
+    assert_eq!(kept.grasps.len(), passed);
+}
+
+#[test]
+fn same_seed_gives_the_same_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.npy");
+    let b = dir.path().join("b.npy");
+    for p in [&a, &b] {
+        let out = gtpfa().args(["sample", "--task", "pull-cube-tool", "-n", "64", "--seed", "9", "-o"]).arg(p).output().unwrap();
+        assert!(out.status.success());
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}
+
+#[test]
+fn unknown_task_exits_2_and_lists_the_tasks() {
+    let out = gtpfa().args(["check", "--task", "pull-cube-tools"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = stderr(&out);
+    assert!(e.contains("unknown task `pull-cube-tools`") && e.contains("pick-cube"), "{e}");
+}
+
+#[test]
+fn truncated_npy_exits_2_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let cands = dir.path().join("cands.npy");
+    let out = gtpfa().args(["sample", "--task", "pick-cube", "-n", "10", "-o"]).arg(&cands).output().unwrap();
+    assert!(out.status.success());
+    let bytes = std::fs::read(&cands).unwrap();
+    let cut = dir.path().join("cut.npy");
+    std::fs::write(&cut, &bytes[..bytes.len() - 7]).unwrap();
+    let out = gtpfa().args(["check", "--task", "pick-cube", "--candidates"]).arg(&cut).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("cut.npy"), "{}", stderr(&out));
+}
+
+#[test]
+fn bad_rotation_in_json_names_row_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.npy");
+    // Row 1 has a rotation scaled by 2: not a rotation.
+    let mut rows = [[0.0_f32; 17]; 2];
+    for (i, row) in rows.iter_mut().enumerate() {
+        row[1] = 0.05;
+        row[2] = 0.02;
+        row[3] = 0.02;
+        let s = if i == 1 { 2.0 } else { 1.0 };
+        row[4] = s;
+        row[8] = s;
+        row[12] = s;
+    }
+    let mut header = "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 17), }".to_owned();
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    for v in rows.iter().flatten() {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(&path, bytes).unwrap();
+    let out = gtpfa().args(["check", "--task", "pick-cube", "--candidates"]).arg(&path).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = stderr(&out);
+    assert!(e.contains("bad.npy") && e.contains("row 1") && e.contains("rotation"), "{e}");
+}
+
+#[test]
+fn custom_gripper_file_is_used_and_validated() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = gtpfa().args(["grippers", "--show", "panda"]).output().unwrap();
+    assert!(out.status.success());
+    let wide = stdout(&out).replace("max_width = 0.08", "max_width = 0.3").replace("name = \"panda\"", "name = \"wide\"");
+    let path = dir.path().join("wide.toml");
+    std::fs::write(&path, wide).unwrap();
+    let out = gtpfa().args(["check", "--task", "pick-cube", "-n", "50", "--gripper"]).arg(&path).output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stdout(&out).contains("gripper wide"), "{}", stdout(&out));
+
+    let broken = dir.path().join("broken.toml");
+    std::fs::write(&broken, "name = \"b\"\nmax_width = -1\n").unwrap();
+    let out = gtpfa().args(["check", "--task", "pick-cube", "--gripper"]).arg(&broken).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("broken.toml"), "{}", stderr(&out));
+}
+
+#[test]
+fn custom_mesh_object_with_a_hole_is_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("open.obj");
+    // A single triangle: not a closed surface.
+    std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let out = gtpfa().args(["check", "--alone", "--object"]).arg(&path).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = stderr(&out);
+    assert!(e.contains("open.obj") && e.contains("not a closed"), "{e}");
+}
+
+#[test]
+fn help_explains_the_conventions() {
+    let out = gtpfa().arg("--help").output().unwrap();
+    let text = stdout(&out);
+    assert!(text.contains("grasp frame") && text.contains("approach") && text.contains("Exit codes"), "{text}");
+}
