@@ -206,10 +206,10 @@ impl<'a> AntipodalSampler<'a> {
         let ray = Ray::new(origin, -axis);
         let mut best: Option<(f32, Vec3)> = None;
         for piece in &self.object.pieces {
-            if let Some(hit) = piece.shape.cast_ray_and_get_normal(&piece.pose, &ray, reach, false) {
-                if best.is_none_or(|b| hit.time_of_impact < b.0) {
-                    best = Some((hit.time_of_impact, hit.normal));
-                }
+            if let Some(hit) = piece.shape.cast_ray_and_get_normal(&piece.pose, &ray, reach, false)
+                && best.is_none_or(|b| hit.time_of_impact < b.0)
+            {
+                best = Some((hit.time_of_impact, hit.normal));
             }
         }
         let (t, n2) = best?;

@@ -1,5 +1,7 @@
 //! Geometry checks against cases whose answers are computed by hand.
 
+#![allow(clippy::unwrap_used)]
+
 use std::sync::Arc;
 
 use gtpfa::check::{CheckConfig, Obstacle, Reason, Summary, check_grasp, check_grasps};
@@ -136,7 +138,10 @@ fn object_above_the_grasp_blocks_the_approach_corridor() {
     let mut scene = Scene {
         objects: vec![
             SceneObject { model: model.clone(), world_from_object: Pose::from_translation(Vec3::new(0.0, 0.0, 0.02)) },
-            SceneObject { model, world_from_object: Pose::from_translation(Vec3::new(0.0, 0.0, 0.02 + 0.04 + 0.04 + 0.02)) },
+            SceneObject {
+                model,
+                world_from_object: Pose::from_translation(Vec3::new(0.0, 0.0, 0.02 + 0.04 + 0.04 + 0.02)),
+            },
         ],
         table: Some(Table::default()),
     };
@@ -167,8 +172,18 @@ fn trapezoid_prism(b: f32, t: f32) -> ObjectModel {
         v.extend(yz.iter().map(|&(y, z)| Vec3::new(sx, y, z)));
     }
     let tris = vec![
-        [4, 5, 6], [4, 6, 7], [0, 2, 1], [0, 3, 2], [0, 1, 5], [0, 5, 4],
-        [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7],
+        [4, 5, 6],
+        [4, 6, 7],
+        [0, 2, 1],
+        [0, 3, 2],
+        [0, 1, 5],
+        [0, 5, 4],
+        [1, 2, 6],
+        [1, 6, 5],
+        [2, 3, 7],
+        [2, 7, 6],
+        [3, 0, 4],
+        [3, 4, 7],
     ];
     ObjectModel::from_mesh("prism", "body", &Mesh::new(v, tris).unwrap()).unwrap()
 }
@@ -181,7 +196,10 @@ fn slanted_faces_need_the_friction_of_their_slant() {
     for tan_theta in [0.0_f32, 0.15, 0.3, 0.4] {
         let b = 0.035;
         let prism = trapezoid_prism(b, b - 0.08 * tan_theta);
-        let scene = Scene { objects: vec![SceneObject { model: Arc::new(prism), world_from_object: Pose::IDENTITY }], table: None };
+        let scene = Scene {
+            objects: vec![SceneObject { model: Arc::new(prism), world_from_object: Pose::IDENTITY }],
+            table: None,
+        };
         // Approach from above (−z), closing along y, tips at z = −0.02.
         let pose = pose_from_axes(-Vec3::X, Vec3::Y, -Vec3::Z, Vec3::ZERO);
         let g = Grasp { depth: 0.02, ..Grasp::new(pose, 0.075) };
@@ -191,7 +209,11 @@ fn slanted_faces_need_the_friction_of_their_slant() {
         assert!((mu - tan_theta).abs() < 2e-3, "tan θ = {tan_theta}: μ_min {mu}");
         let half_at_tip = b - (b - (b - 0.08 * tan_theta)) * (0.03 / 0.08);
         for c in &rep.contacts {
-            assert!((c.point.y.abs() - half_at_tip).abs() < 2e-3, "tan θ = {tan_theta}: contact {:?}, face at |y| = {half_at_tip}", c.point);
+            assert!(
+                (c.point.y.abs() - half_at_tip).abs() < 2e-3,
+                "tan θ = {tan_theta}: contact {:?}, face at |y| = {half_at_tip}",
+                c.point
+            );
         }
         let listed = [0.2, 0.4, 0.6, 0.8, 1.0, 1.2].into_iter().find(|m: &f32| *m >= tan_theta - 1e-6);
         assert_eq!(rep.mu_graspnet, listed, "tan θ = {tan_theta}");
@@ -204,7 +226,10 @@ fn flat_fingers_on_a_sphere_touch_at_the_equator() {
     // Whatever the offset along the approach axis, a flat pad first meets a sphere where the
     // sphere's normal is parallel to the closing axis: an antipodal pair through the centre.
     let r_s = 0.03;
-    let scene = Scene { objects: vec![SceneObject { model: Arc::new(sphere(r_s)), world_from_object: Pose::IDENTITY }], table: None };
+    let scene = Scene {
+        objects: vec![SceneObject { model: Arc::new(sphere(r_s)), world_from_object: Pose::IDENTITY }],
+        table: None,
+    };
     let cfg = CheckConfig { check_approach: false, ..CheckConfig::default() };
     for h in [0.0_f32, 0.005, 0.01] {
         let pose = pose_from_axes(Vec3::Y, Vec3::X, -Vec3::Z, Vec3::new(0.0, 0.0, h));
@@ -225,10 +250,10 @@ fn flat_fingers_on_a_sphere_touch_at_the_equator() {
 fn summary_counts_every_failed_check() {
     let scene = cube_scene();
     let grasps = [
-        top_down(Vec3::ZERO, 0.06, 0.01),                   // pass
-        top_down(Vec3::ZERO, 0.03, 0.01),                   // collision
-        top_down(Vec3::new(0.2, 0.0, 0.0), 0.06, 0.01),     // empty
-        top_down(Vec3::new(0.2, 0.0, 0.0), 0.09, 0.01),     // empty + width
+        top_down(Vec3::ZERO, 0.06, 0.01),               // pass
+        top_down(Vec3::ZERO, 0.03, 0.01),               // collision
+        top_down(Vec3::new(0.2, 0.0, 0.0), 0.06, 0.01), // empty
+        top_down(Vec3::new(0.2, 0.0, 0.0), 0.09, 0.01), // empty + width
     ];
     let reports = check_grasps(&scene, 0, &Gripper::panda(), &grasps, &CheckConfig::default());
     assert_eq!(reports.iter().map(|r| r.index).collect::<Vec<_>>(), vec![0, 1, 2, 3]);

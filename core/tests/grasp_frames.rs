@@ -1,5 +1,7 @@
 //! Frame conventions: GraspNet and ManiSkill TCP conversions round-trip and mean what they say.
 
+#![allow(clippy::unwrap_used)]
+
 use gtpfa::grasp::Grasp;
 use gtpfa::gripper::Gripper;
 use gtpfa::math::{Mat3, Pose, Quat, Vec3};
@@ -91,7 +93,8 @@ fn hand_frame_to_tcp_matches_maniskill_offset() {
 #[test]
 fn transformed_grasp_composes_on_the_left() {
     let object_from_grasp = Pose::from_translation(Vec3::new(0.1, 0.0, 0.0));
-    let world_from_object = Pose::from_parts(Vec3::new(0.0, 0.0, 0.5), Quat::from_rotation_z(std::f32::consts::FRAC_PI_2));
+    let world_from_object =
+        Pose::from_parts(Vec3::new(0.0, 0.0, 0.5), Quat::from_rotation_z(std::f32::consts::FRAC_PI_2));
     let g = Grasp::new(object_from_grasp, 0.05).transformed(&world_from_object);
     assert!((g.centre() - Vec3::new(0.0, 0.1, 0.5)).length() < 1e-6, "{:?}", g.centre());
 }

@@ -1,5 +1,7 @@
 //! Gripper presets and custom gripper files.
 
+#![allow(clippy::unwrap_used)]
+
 use gtpfa::gripper::{Gripper, GripperBody, PRESETS};
 
 #[test]
@@ -37,7 +39,11 @@ fn bad_custom_gripper_names_the_field() {
 #[test]
 fn extra_boxes_sit_behind_the_palm() {
     let mut g = Gripper::panda();
-    g.extras.push(gtpfa::gripper::ExtraBox { name: Some("camera".into()), centre: [0.0, 0.0, -0.02], half_extents: [0.03, 0.03, 0.02] });
+    g.extras.push(gtpfa::gripper::ExtraBox {
+        name: Some("camera".into()),
+        centre: [0.0, 0.0, -0.02],
+        half_extents: [0.03, 0.03, 0.02],
+    });
     g.validate().unwrap();
     let boxes = g.boxes(0.05, 0.01);
     let palm = boxes.iter().find(|b| b.body == GripperBody::Palm).unwrap();

@@ -1,5 +1,7 @@
 //! The antipodal sampler: deterministic, and its candidates really are antipodal.
 
+#![allow(clippy::unwrap_used)]
+
 use gtpfa::check::{CheckConfig, check_grasps};
 use gtpfa::gripper::Gripper;
 use gtpfa::sampler::{AntipodalConfig, AntipodalSampler, SurfaceSampler};
@@ -24,7 +26,12 @@ fn surface_points_lie_on_the_surface_with_outward_normals() {
     for p in &pts {
         let (_, d) = tool.nearest_part(p.point);
         assert!(d < 1e-4, "{:?} is {d} m off the surface", p.point);
-        assert!(!tool.contains_point(p.point + p.normal * 1e-3), "normal {:?} at {:?} points inwards", p.normal, p.point);
+        assert!(
+            !tool.contains_point(p.point + p.normal * 1e-3),
+            "normal {:?} at {:?} points inwards",
+            p.normal,
+            p.point
+        );
         assert!(tool.contains_point(p.point - p.normal * 1e-3));
     }
 }
@@ -37,12 +44,22 @@ fn sampled_cube_grasps_close_on_opposite_faces_within_the_cone() {
     let g = Gripper::panda();
     let cfg = AntipodalConfig { friction: 0.3, ..AntipodalConfig::default() };
     let grasps = AntipodalSampler::new(&task.target_object().model, &g).with_config(cfg).sample(300, 2);
-    let reports = check_grasps(&task.scene, task.target, &g, &grasps, &CheckConfig { check_approach: false, ..Default::default() });
+    let reports = check_grasps(
+        &task.scene,
+        task.target,
+        &g,
+        &grasps,
+        &CheckConfig { check_approach: false, ..Default::default() },
+    );
     let limit = 0.3_f32.atan() + 1e-3;
     for (gr, r) in grasps.iter().zip(&reports) {
         let axis = gr.closing_axis();
         let dominant = axis.abs().max_element();
-        assert!(dominant.acos() <= limit, "closing axis {axis:?} is {}° off every face normal", dominant.acos().to_degrees());
+        assert!(
+            dominant.acos() <= limit,
+            "closing axis {axis:?} is {}° off every face normal",
+            dominant.acos().to_degrees()
+        );
         // Width = distance between the faces along the axis + 2 × 5 mm clearance.
         let expected = 0.04 / dominant + 0.01;
         assert!((gr.width - expected).abs() < 1e-3, "width {} expected {expected}", gr.width);

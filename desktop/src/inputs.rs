@@ -109,7 +109,8 @@ pub fn candidates(path: &Path) -> Result<Vec<Grasp>> {
         let bytes = read(path)?;
         gtpfa::io::npy::read_graspnet_npy(&bytes).with_context(|| format!("{name}: bad GraspNet .npy"))
     } else if lower.ends_with(".json") {
-        let list = gtpfa::io::json::read_grasps_json(&read_text(path)?).with_context(|| format!("{name}: bad candidates JSON"))?;
+        let list = gtpfa::io::json::read_grasps_json(&read_text(path)?)
+            .with_context(|| format!("{name}: bad candidates JSON"))?;
         if list.frame == Some(GraspFrame::World) {
             bail!(BadInput(format!("{name}: candidates are in the world frame; gtpfa check expects the object frame")));
         }

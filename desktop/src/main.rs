@@ -52,7 +52,9 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            if e.downcast_ref::<inputs::BadInput>().is_some() || e.chain().any(|c| c.downcast_ref::<gtpfa::Error>().is_some()) {
+            if e.downcast_ref::<inputs::BadInput>().is_some()
+                || e.chain().any(|c| c.downcast_ref::<gtpfa::Error>().is_some())
+            {
                 ExitCode::from(2)
             } else {
                 ExitCode::from(1)

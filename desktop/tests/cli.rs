@@ -1,5 +1,7 @@
 //! The `gtpfa` command line: the README's commands, errors and exit codes.
 
+#![allow(clippy::unwrap_used)]
+
 use assert_cmd::Command;
 
 fn gtpfa() -> Command {
@@ -29,7 +31,8 @@ fn sample_then_check_agrees_with_the_library() {
     let cands = dir.path().join("cands.npy");
     let report = dir.path().join("report.json");
     let kept = dir.path().join("kept.json");
-    let out = gtpfa().args(["sample", "--task", "pick-cube", "-n", "120", "--seed", "4", "-o"]).arg(&cands).output().unwrap();
+    let out =
+        gtpfa().args(["sample", "--task", "pick-cube", "-n", "120", "--seed", "4", "-o"]).arg(&cands).output().unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
     let out = gtpfa()
         .args(["check", "--task", "pick-cube", "--candidates"])
@@ -68,7 +71,11 @@ fn same_seed_gives_the_same_file() {
     let a = dir.path().join("a.npy");
     let b = dir.path().join("b.npy");
     for p in [&a, &b] {
-        let out = gtpfa().args(["sample", "--task", "pull-cube-tool", "-n", "64", "--seed", "9", "-o"]).arg(p).output().unwrap();
+        let out = gtpfa()
+            .args(["sample", "--task", "pull-cube-tool", "-n", "64", "--seed", "9", "-o"])
+            .arg(p)
+            .output()
+            .unwrap();
         assert!(out.status.success());
     }
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
@@ -112,7 +119,7 @@ fn bad_rotation_in_json_names_row_and_field() {
         row[12] = s;
     }
     let mut header = "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 17), }".to_owned();
-    while (10 + header.len() + 1) % 64 != 0 {
+    while !(10 + header.len() + 1).is_multiple_of(64) {
         header.push(' ');
     }
     header.push('\n');
@@ -134,7 +141,8 @@ fn custom_gripper_file_is_used_and_validated() {
     let dir = tempfile::tempdir().unwrap();
     let out = gtpfa().args(["grippers", "--show", "panda"]).output().unwrap();
     assert!(out.status.success());
-    let wide = stdout(&out).replace("max_width = 0.08", "max_width = 0.3").replace("name = \"panda\"", "name = \"wide\"");
+    let wide =
+        stdout(&out).replace("max_width = 0.08", "max_width = 0.3").replace("name = \"panda\"", "name = \"wide\"");
     let path = dir.path().join("wide.toml");
     std::fs::write(&path, wide).unwrap();
     let out = gtpfa().args(["check", "--task", "pick-cube", "-n", "50", "--gripper"]).arg(&path).output().unwrap();

@@ -222,7 +222,13 @@ impl Summary {
 }
 
 /// Checks a batch of grasps given in the frame of `scene.objects[target]`.
-pub fn check_grasps(scene: &Scene, target: usize, gripper: &Gripper, grasps: &[Grasp], config: &CheckConfig) -> Vec<GraspReport> {
+pub fn check_grasps(
+    scene: &Scene,
+    target: usize,
+    gripper: &Gripper,
+    grasps: &[Grasp],
+    config: &CheckConfig,
+) -> Vec<GraspReport> {
     grasps
         .iter()
         .enumerate()
@@ -234,7 +240,13 @@ pub fn check_grasps(scene: &Scene, target: usize, gripper: &Gripper, grasps: &[G
 ///
 /// # Panics
 /// If `target` is not an index of `scene.objects`.
-pub fn check_grasp(scene: &Scene, target: usize, gripper: &Gripper, grasp: &Grasp, config: &CheckConfig) -> GraspReport {
+pub fn check_grasp(
+    scene: &Scene,
+    target: usize,
+    gripper: &Gripper,
+    grasp: &Grasp,
+    config: &CheckConfig,
+) -> GraspReport {
     let placed = &scene.objects[target];
     let object = &*placed.model;
     let world_from_grasp = placed.world_from_object * grasp.pose;
@@ -296,7 +308,8 @@ pub fn check_grasp(scene: &Scene, target: usize, gripper: &Gripper, grasp: &Gras
     }
 
     let finger_hit = report.collisions.iter().any(|c| {
-        matches!(c.with, Obstacle::Target { .. }) && matches!(c.body, GripperBody::LeftFinger | GripperBody::RightFinger)
+        matches!(c.with, Obstacle::Target { .. })
+            && matches!(c.body, GripperBody::LeftFinger | GripperBody::RightFinger)
     });
     if !finger_hit {
         for b in boxes.iter().filter(|b| matches!(b.body, GripperBody::LeftFinger | GripperBody::RightFinger)) {
@@ -374,18 +387,21 @@ fn parts_hit(object: &ObjectModel, object_from_box: &Pose, cuboid: &Cuboid) -> V
     let box_aabb = cuboid.compute_aabb(object_from_box);
     let mut parts = Vec::new();
     for piece in &object.pieces {
-        if parts.contains(&piece.part) || !parry3d::bounding_volume::BoundingVolume::intersects(&box_aabb, &piece.aabb) {
+        if parts.contains(&piece.part) || !parry3d::bounding_volume::BoundingVolume::intersects(&box_aabb, &piece.aabb)
+        {
             continue;
         }
-        let surface = query::intersection_test(&piece.pose, &*piece.shape, object_from_box, cuboid).is_ok_and(|r| r.intersecting);
+        let surface =
+            query::intersection_test(&piece.pose, &*piece.shape, object_from_box, cuboid).is_ok_and(|r| r.intersecting);
         // Meshes are hollow to parry's intersection test: also catch a box buried inside the
         // mesh, and a mesh entirely inside the box.
         let solid = !surface
             && piece.shape.as_trimesh().is_some_and(|tm| {
                 piece.shape.contains_point(&piece.pose, object_from_box.translation)
-                    || tm.vertices().first().is_some_and(|v| {
-                        cuboid.contains_point(object_from_box, piece.pose.transform_point(*v))
-                    })
+                    || tm
+                        .vertices()
+                        .first()
+                        .is_some_and(|v| cuboid.contains_point(object_from_box, piece.pose.transform_point(*v)))
             });
         if surface || solid {
             parts.push(piece.part);
@@ -400,7 +416,13 @@ const TOUCH_GAP: f32 = 1e-5;
 /// How far a box posed at `object_from_box` can move along unit `dir` before it touches
 /// `piece`, up to `max_travel`: conservative advancement on parry's exact distance (a step of
 /// the current gap never overshoots), then the contact point and outward normal on the piece.
-fn first_touch(object_from_box: &Pose, dir: Vec3, cuboid: &Cuboid, piece: &crate::object::Piece, max_travel: f32) -> Option<(f32, Vec3, Vec3)> {
+fn first_touch(
+    object_from_box: &Pose,
+    dir: Vec3,
+    cuboid: &Cuboid,
+    piece: &crate::object::Piece,
+    max_travel: f32,
+) -> Option<(f32, Vec3, Vec3)> {
     let mut t = 0.0_f32;
     for _ in 0..64 {
         let pose = Pose::from_parts(object_from_box.translation + dir * t, object_from_box.rotation);
@@ -421,7 +443,13 @@ fn first_touch(object_from_box: &Pose, dir: Vec3, cuboid: &Cuboid, piece: &crate
 const PLANAR_COS: f32 = 0.999_39;
 
 /// Sweeps a finger box along its closing direction and samples the contact patch.
-fn closing_contact(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, finger: &GripperBox, config: &CheckConfig) -> Option<Contact> {
+fn closing_contact(
+    object: &ObjectModel,
+    gripper: &Gripper,
+    grasp: &Grasp,
+    finger: &GripperBox,
+    config: &CheckConfig,
+) -> Option<Contact> {
     // Left finger (at −y) closes towards +y, right towards −y.
     let dir_grasp = if finger.body == GripperBody::LeftFinger { Vec3::Y } else { -Vec3::Y };
     let max_travel = grasp.width * 0.5;
@@ -433,10 +461,10 @@ fn closing_contact(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, finge
     let mut first: Option<(f32, Vec3, Vec3, usize)> = None;
     for piece in &object.pieces {
         let limit = first.map_or(max_travel, |f| f.0);
-        if let Some((t, p, n)) = first_touch(&object_from_finger, dir, &cuboid, piece, limit) {
-            if first.is_none_or(|f| t < f.0) {
-                first = Some((t, p, n, piece.part));
-            }
+        if let Some((t, p, n)) = first_touch(&object_from_finger, dir, &cuboid, piece, limit)
+            && first.is_none_or(|f| t < f.0)
+        {
+            first = Some((t, p, n, piece.part));
         }
     }
     let (travel, witness, witness_normal, witness_part) = first?;
@@ -458,16 +486,17 @@ fn closing_contact(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, finge
             let ray = Ray::new(origin, dir);
             let mut best: Option<(f32, Vec3, usize)> = None;
             for piece in &object.pieces {
-                if let Some(hit) = piece.shape.cast_ray_and_get_normal(&piece.pose, &ray, limit, true) {
-                    if best.is_none_or(|b| hit.time_of_impact < b.0) {
-                        best = Some((hit.time_of_impact, hit.normal, piece.part));
-                    }
+                if let Some(hit) = piece.shape.cast_ray_and_get_normal(&piece.pose, &ray, limit, true)
+                    && best.is_none_or(|b| hit.time_of_impact < b.0)
+                {
+                    best = Some((hit.time_of_impact, hit.normal, piece.part));
                 }
             }
-            if let Some((t, n, part)) = best {
-                if t <= limit && n.length() > 1e-6 {
-                    hits.push((ray.point_at(t), n.normalize(), part));
-                }
+            if let Some((t, n, part)) = best
+                && t <= limit
+                && n.length() > 1e-6
+            {
+                hits.push((ray.point_at(t), n.normalize(), part));
             }
         }
     }

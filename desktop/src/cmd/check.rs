@@ -14,7 +14,9 @@ use crate::{inputs, progress};
 
 /// Arguments of `gtpfa check`.
 #[derive(Debug, clap::Args)]
-#[command(after_help = "Examples:\n  gtpfa check --task pull-cube-tool                      # samples 1000 candidates itself\n  gtpfa check --task pull-cube-tool --candidates cands.npy --gripper panda --out report.json")]
+#[command(
+    after_help = "Examples:\n  gtpfa check --task pull-cube-tool                      # samples 1000 candidates itself\n  gtpfa check --task pull-cube-tool --candidates cands.npy --gripper panda --out report.json"
+)]
 pub struct Args {
     #[command(flatten)]
     pub scene: SceneArgs,

@@ -20,11 +20,8 @@ pub fn tasks(_: &TasksArgs) -> Result<()> {
     for name in gtpfa::assets::task_names() {
         let t = gtpfa::assets::task(name)?;
         let target = &t.target_object().model;
-        let parts: Vec<String> = target
-            .parts()
-            .iter()
-            .map(|p| if target.is_functional(p) { format!("{p}*") } else { p.clone() })
-            .collect();
+        let parts: Vec<String> =
+            target.parts().iter().map(|p| if target.is_functional(p) { format!("{p}*") } else { p.clone() }).collect();
         println!("{name:<18} {:<20} target `{}` parts: {}", t.spec.env_id, target.name, parts.join(", "));
     }
     println!("(* = functional part the task needs free)");

@@ -1,0 +1,383 @@
+"""One grasp-conditioned episode: environment, monitor (ξ, x_g), shared motion skills.
+
+The downstream planners in :mod:`gtpfa_sapien.tasks` see only a :class:`Skills` object: they
+execute the given grasp, then say where the *object* (or tool) must go; :meth:`Skills.move_object`
+maps that through the grasp realised after closing (``tcp_from_object``) to a TCP goal. Nothing
+in a planner assumes a particular grasp, so a grasp changes the outcome only through physics and
+reachability.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+import sapien
+from transforms3d import euler, quaternions
+
+#: Gripper links whose contacts count as "the gripper touched something".
+GRIPPER_LINKS = (
+    "panda_hand",
+    "panda_leftfinger",
+    "panda_rightfinger",
+    "panda_leftfinger_pad",
+    "panda_rightfinger_pad",
+)
+FINGER_LINKS = ("panda_leftfinger", "panda_rightfinger", "panda_leftfinger_pad", "panda_rightfinger_pad")
+
+
+@dataclass
+class Config:
+    """Per-request settings (all optional in the request; defaults here)."""
+
+    object_xy_sigma: float = 0.005  # m, target object's initial position in the table plane
+    object_yaw_sigma: float = 0.05  # rad
+    grasp_pos_sigma: float = 0.002  # m, grasp centre, grasp frame
+    grasp_rot_sigma: float = 0.02  # rad, grasp frame
+    action_noise: float = 0.002  # rad, std of noise on each arm joint target
+    slip_translation: float = 0.01  # m, in-hand drift that counts as a slip
+    slip_rotation: float = 0.15  # rad
+    drop_steps: int = 3  # consecutive not-held steps (between closing and release) that count as a drop
+    settle_steps: int = 15  # steps holding still at the end (success needs a static robot/object)
+    max_steps: int = 1200  # hard cap on control steps per episode
+    use_rrt: bool = True  # fall back to RRTConnect when screw motion fails
+    heartbeat_s: float = 1.0
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "Config":
+        c = cls()
+        for k, v in (d or {}).items():
+            if not hasattr(c, k):
+                raise ValueError(f"unknown config field `{k}`")
+            setattr(c, k, type(getattr(c, k))(v))
+        return c
+
+
+class PlannerFailed(Exception):
+    """The motion planner found no path for a phase."""
+
+    def __init__(self, phase: str, status: str = ""):
+        super().__init__(f"no plan for phase `{phase}` {status}".strip())
+        self.phase = phase
+
+
+class Abort(Exception):
+    """The downstream planner stops early (e.g. the object is not held after closing)."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+class StepBudget(Exception):
+    """The episode hit ``max_steps``."""
+
+
+def pose_angle(a: sapien.Pose, b: sapien.Pose) -> float:
+    """Rotation angle between two poses, radians."""
+    w = abs(float(np.dot(a.q, b.q)))
+    return 2.0 * math.acos(min(1.0, w))
+
+
+def yaw_of(q) -> float:
+    """Rotation about world z of a quaternion (wxyz), assuming it is mostly a yaw."""
+    return float(euler.quat2euler(q, "sxyz")[2])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    return quaternions.axangle2quat([0, 0, 1], angle)
+
+
+def align_quat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Smallest rotation (wxyz) taking unit vector ``a`` to unit vector ``b``."""
+    a = a / np.linalg.norm(a)
+    b = b / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    s = np.linalg.norm(axis)
+    c = float(np.dot(a, b))
+    if s < 1e-9:
+        if c > 0:
+            return np.array([1.0, 0, 0, 0])
+        perp = np.cross(a, [1.0, 0, 0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(a, [0, 1.0, 0])
+        return quaternions.axangle2quat(perp / np.linalg.norm(perp), math.pi)
+    return quaternions.axangle2quat(axis / s, math.atan2(s, c))
+
+
+class Monitor(gym.Wrapper):
+    """Steps the env for the motion planner and watches every step.
+
+    Adds action noise to the arm joint targets, tracks success (ManiSkill's ``success_once`` /
+    ``success_at_end``), whether the target is held, in-hand drift, drops, gripper contacts, and
+    emits heartbeats.
+    """
+
+    def __init__(self, env, task, cfg: Config, rng: np.random.Generator, heartbeat):
+        super().__init__(env)
+        self.task = task
+        self.cfg = cfg
+        self.rng = rng
+        self.heartbeat = heartbeat
+        u = env.unwrapped
+        self.u = u
+        self.target = task.target(u)
+        self.target_name = self.target._objs[0].name
+        self.gripper_names = {u.agent.robot.links_map[n]._objs[0].entity.name: n for n in GRIPPER_LINKS}
+        self.table_names = {a._objs[0].name for k, a in u.scene.actors.items() if k in ("table-workspace", "ground")}
+        self.other_names = {
+            a._objs[0].name: k
+            for k, a in u.scene.actors.items()
+            if k not in ("table-workspace", "ground") and a._objs[0].name != self.target_name
+        }
+        self.reset_state()
+
+    def reset_state(self):
+        self.steps = 0
+        self.success_once = False
+        self.success_now = False
+        self.phase = "start"
+        self.carrying = False  # between closing and the planned release
+        self.lifted = False  # the object has been moved since closing
+        self.ref_tcp_from_obj: sapien.Pose | None = None
+        self.grasped = False
+        self.grasp_step = None
+        self.holding_steps = 0
+        self.not_held_run = 0
+        self.dropped = False
+        self.drop_step = None
+        self.slipped = False
+        self.slip_step = None
+        self.max_slip_m = 0.0
+        self.max_slip_rad = 0.0
+        self.table_steps = 0
+        self.other_steps = 0
+        self.others: set[str] = set()
+        self.gripper_touched_task_object = False
+        self.last_beat = time.monotonic()
+        self.grasp_index = None
+        self.trial = None
+
+    # -- measurements --------------------------------------------------------------------
+    def is_held(self) -> bool:
+        return bool(self.u.agent.is_grasping(self.target)[0])
+
+    def tcp(self) -> sapien.Pose:
+        return self.u.agent.tcp.pose.sp
+
+    def obj(self) -> sapien.Pose:
+        return self.target.pose.sp
+
+    def tcp_from_obj(self) -> sapien.Pose:
+        return self.tcp().inv() * self.obj()
+
+    def finger_opening(self) -> float:
+        q = self.u.agent.robot.get_qpos()[0].cpu().numpy()
+        return float(q[-1] + q[-2])
+
+    def contacts(self):
+        return self.u.scene.px.get_contacts()
+
+    def contact_features(self, max_per_link: int = 2) -> list[dict]:
+        """Finger/hand–target contacts now, in the object frame."""
+        obj_from_world = self.obj().inv()
+        rot = obj_from_world.to_transformation_matrix()[:3, :3]
+        dt = self.u.sim_timestep
+        per_link: dict[str, list] = {}
+        for c in self.contacts():
+            n0, n1 = c.bodies[0].entity.name, c.bodies[1].entity.name
+            if n0 in self.gripper_names and n1 == self.target_name:
+                link, sign = self.gripper_names[n0], 1.0
+            elif n1 in self.gripper_names and n0 == self.target_name:
+                link, sign = self.gripper_names[n1], -1.0
+            else:
+                continue
+            for p in c.points:
+                f = float(np.linalg.norm(p.impulse)) / dt
+                if f <= 1e-6 and p.separation > 1e-3:
+                    continue
+                # PhysX's normal points from body 1 to body 0; we report gripper -> object.
+                normal = -sign * np.asarray(p.normal, dtype=float)
+                per_link.setdefault(link, []).append(
+                    {
+                        "link": link,
+                        "point_object": [float(v) for v in (obj_from_world * sapien.Pose(p.position)).p],
+                        "normal_object": [float(v) for v in rot @ normal],
+                        "force": f,
+                        "part": None,
+                    }
+                )
+        out = []
+        for link in sorted(per_link):
+            out += sorted(per_link[link], key=lambda d: -d["force"])[:max_per_link]
+        return out
+
+    # -- the step -------------------------------------------------------------------------
+    def step(self, action):
+        if self.steps >= self.cfg.max_steps:
+            raise StepBudget()
+        action = np.array(action, dtype=np.float32, copy=True)
+        if self.cfg.action_noise > 0:
+            action[:7] += self.rng.normal(0.0, self.cfg.action_noise, 7).astype(np.float32)
+        obs, rew, term, trunc, info = self.env.step(action)
+        self.steps += 1
+        self.observe(info)
+        now = time.monotonic()
+        if now - self.last_beat >= self.cfg.heartbeat_s:
+            self.last_beat = now
+            self.heartbeat(self.grasp_index, self.trial, self.steps, self.phase)
+        return obs, rew, term, trunc, info
+
+    def observe(self, info):
+        s = bool(np.asarray(info["success"]).reshape(-1)[0])
+        self.success_now = s
+        self.success_once |= s
+        held = self.is_held()
+        if held:
+            self.holding_steps += 1
+            if not self.grasped:
+                self.grasped = True
+                self.grasp_step = self.steps
+        if self.carrying:
+            if held:
+                self.not_held_run = 0
+                if self.ref_tcp_from_obj is not None:
+                    now = self.tcp_from_obj()
+                    dm = float(np.linalg.norm(now.p - self.ref_tcp_from_obj.p))
+                    dr = pose_angle(now, self.ref_tcp_from_obj)
+                    self.max_slip_m = max(self.max_slip_m, dm)
+                    self.max_slip_rad = max(self.max_slip_rad, dr)
+                    if not self.slipped and (dm > self.cfg.slip_translation or dr > self.cfg.slip_rotation):
+                        self.slipped = True
+                        self.slip_step = self.steps
+            elif self.lifted and self.grasped:
+                self.not_held_run += 1
+                if self.not_held_run >= self.cfg.drop_steps and not self.dropped:
+                    self.dropped = True
+                    self.drop_step = self.steps - self.not_held_run + 1
+        table = other = False
+        for c in self.contacts():
+            n0, n1 = c.bodies[0].entity.name, c.bodies[1].entity.name
+            for a, b in ((n0, n1), (n1, n0)):
+                if a not in self.gripper_names:
+                    continue
+                if not any(np.linalg.norm(p.impulse) > 0 for p in c.points):
+                    continue
+                if b in self.table_names:
+                    table = True
+                elif b in self.other_names:
+                    other = True
+                    self.others.add(self.other_names[b])
+        self.table_steps += table
+        self.other_steps += other
+        if other and self.task.acts_on_other:
+            self.gripper_touched_task_object = True
+
+
+class Skills:
+    """Motion skills for the downstream planners, on top of ManiSkill's mplib-based solver."""
+
+    def __init__(self, mon: Monitor, solver, cfg: Config):
+        self.mon = mon
+        self.solver = solver
+        self.cfg = cfg
+        self.tcp_from_obj: sapien.Pose | None = None
+        self.x_g: dict | None = None
+
+    @property
+    def u(self):
+        return self.mon.u
+
+    def phase(self, name: str):
+        self.mon.phase = name
+
+    def move_tcp(self, pose: sapien.Pose, phase: str, screw_only: bool = False):
+        """Moves the TCP to ``pose``: screw motion, then RRTConnect if allowed."""
+        self.phase(phase)
+        res = self.solver.move_to_pose_with_screw(pose)
+        if isinstance(res, int) and res == -1 and self.cfg.use_rrt and not screw_only:
+            res = self.solver.move_to_pose_with_RRTConnect(pose)
+        if isinstance(res, int) and res == -1:
+            raise PlannerFailed(phase)
+
+    def execute_grasp(self, world_from_grasp: sapien.Pose, width: float):
+        """Approach along the grasp's +z, close, and record the realised grasp (x_g)."""
+        self.solver.open_gripper(t=3)
+        pre = world_from_grasp * sapien.Pose([0, 0, -0.06])
+        self.move_tcp(pre, "reach")
+        self.move_tcp(world_from_grasp, "approach")
+        self.phase("grasp")
+        self.solver.close_gripper(t=10)
+        self.mon.carrying = True
+        self.tcp_from_obj = self.mon.tcp_from_obj()
+        self.mon.ref_tcp_from_obj = self.tcp_from_obj
+        self.x_g = {
+            "tcp_from_object": pose_record(self.tcp_from_obj),
+            "finger_opening": self.mon.finger_opening(),
+            "contacts": self.mon.contact_features(),
+        }
+        if not self.mon.is_held():
+            raise Abort("not_grasped")
+        self.mon.lifted = True
+
+    def tcp_for_object(self, world_from_obj_goal: sapien.Pose) -> sapien.Pose:
+        """TCP pose that puts the held object at ``world_from_obj_goal`` (realised grasp)."""
+        return world_from_obj_goal * self.tcp_from_obj.inv()
+
+    def move_object(self, world_from_obj_goal: sapien.Pose, phase: str, screw_only: bool = False):
+        self.move_tcp(self.tcp_for_object(world_from_obj_goal), phase, screw_only)
+
+    def object_goal_shifted(self, dp, q=None) -> sapien.Pose:
+        """Where the object would be if it moved by ``dp`` (world) from where the hand holds it
+        now, with orientation ``q`` (default: unchanged)."""
+        now = self.mon.tcp() * self.tcp_from_obj
+        return sapien.Pose(now.p + np.asarray(dp, dtype=float), now.q if q is None else q)
+
+    def release(self, retreat: float = 0.08):
+        self.phase("release")
+        self.mon.carrying = False
+        self.solver.open_gripper(t=8)
+        back = self.mon.tcp() * sapien.Pose([0, 0, -retreat])
+        self.move_tcp(back, "retreat")
+
+    def hold(self, n: int, phase: str = "settle"):
+        """Keeps the current joint targets for ``n`` steps."""
+        self.phase(phase)
+        qpos = self.u.agent.robot.get_qpos()[0, :7].cpu().numpy()
+        for _ in range(n):
+            self.mon.step(np.hstack([qpos, self.solver.gripper_state]))
+
+
+def pose_record(p: sapien.Pose) -> dict:
+    return {"p": [float(v) for v in p.p], "q": [float(v) for v in p.q]}
+
+
+def pose_from_record(d: dict) -> sapien.Pose:
+    q = np.asarray(d["q"], dtype=float)
+    return sapien.Pose(np.asarray(d["p"], dtype=float), q / np.linalg.norm(q))
+
+
+def perturbation_pose(rng: np.random.Generator, pos_sigma: float, rot_sigma: float):
+    dp = np.clip(rng.normal(0.0, pos_sigma, 3), -2 * pos_sigma, 2 * pos_sigma) if pos_sigma > 0 else np.zeros(3)
+    dr = np.clip(rng.normal(0.0, rot_sigma, 3), -2 * rot_sigma, 2 * rot_sigma) if rot_sigma > 0 else np.zeros(3)
+    angle = float(np.linalg.norm(dr))
+    q = quaternions.axangle2quat(dr / angle, angle) if angle > 1e-12 else np.array([1.0, 0, 0, 0])
+    return sapien.Pose(dp, q), dp, dr
+
+
+def flip_to_match(world_from_grasp: sapien.Pose, tcp_now: sapien.Pose) -> sapien.Pose:
+    """The same parallel-jaw grasp turned 180° about its approach axis when its closing axis
+    points against the current TCP's (a flipped wrist makes planning from rest fail)."""
+    y_g = world_from_grasp.to_transformation_matrix()[:3, 1]
+    y_t = tcp_now.to_transformation_matrix()[:3, 1]
+    if float(np.dot(y_g, y_t)) < 0:
+        return world_from_grasp * sapien.Pose([0, 0, 0], [0, 0, 0, 1])
+    return world_from_grasp
+
+
+@dataclass
+class EpisodeResult:
+    record: dict = field(default_factory=dict)

@@ -1,0 +1,45 @@
+"""Checks that the simulator works here: imports, a Vulkan device, one ManiSkill env.
+
+``python -m gtpfa_sapien.probe`` prints one JSON line and exits 0 when everything works; else it
+prints what is missing (``code``: ``missing_package`` or ``no_vulkan``) and exits 1.
+"""
+
+import json
+import sys
+
+
+def probe(env_id: str = "PickCube-v1") -> dict:
+    try:
+        import gymnasium as gym
+        import mani_skill
+        import mani_skill.envs  # noqa: F401  (registers the envs)
+        import mplib  # noqa: F401
+        import numpy
+        import sapien
+    except Exception as e:  # noqa: BLE001
+        return {"ok": False, "code": "missing_package", "message": f"{type(e).__name__}: {e}"}
+    try:
+        env = gym.make(env_id, obs_mode="state", control_mode="pd_joint_pos", sim_backend="physx_cpu")
+        env.reset(seed=0)
+        env.close()
+    except Exception as e:  # noqa: BLE001
+        msg = f"{type(e).__name__}: {e}"
+        code = "no_vulkan" if ("render" in msg.lower() or "vulkan" in msg.lower() or "device" in msg.lower()) else "env_failed"
+        return {"ok": False, "code": code, "message": msg}
+    return {
+        "ok": True,
+        "python": sys.version.split()[0],
+        "sapien": sapien.__version__,
+        "mani_skill": mani_skill.__version__,
+        "numpy": numpy.__version__,
+    }
+
+
+def main() -> int:
+    r = probe()
+    print(json.dumps(r))
+    return 0 if r["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

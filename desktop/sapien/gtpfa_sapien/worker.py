@@ -1,0 +1,264 @@
+"""The rollout worker: a JSON Lines protocol over stdin/stdout (version 1).
+
+Run as ``python -m gtpfa_sapien``. Every message is one JSON object on one line with ``"v": 1``
+and a ``"type"``. Anything else the libraries print goes to stderr (file descriptor 1 is
+redirected there at start-up, so C++ prints cannot corrupt the protocol).
+
+Worker → driver:
+
+- ``ready``: once at start-up, after the simulator imported: ``{"v":1,"type":"ready","pid":..,
+  "versions":{..}}``. If the simulator cannot run: ``{"type":"fatal","code":"missing_package" |
+  "no_vulkan" | "env_failed","message":..}`` and exit 3.
+- ``heartbeat``: at least every ``heartbeat_s`` while an episode runs (from inside the step loop,
+  so a hung simulation stops them): ``{"type":"heartbeat","grasp_index":..,"trial":..,"step":..,
+  "phase":..}``.
+- ``episode``: one per trial, ``{"type":"episode","record":{...}}`` with the record of
+  ``gtpfa::episode::EpisodeRecord``. An exception inside a trial becomes a record with
+  ``status: "error"`` and the reason, not a dead worker.
+- ``done``: after the last trial of a request: ``{"type":"done","grasp_index":..}``.
+- ``error``: a request that cannot be run at all (bad JSON, unknown task, bad field):
+  ``{"type":"error","message":..}``; the worker keeps reading.
+
+Driver → worker:
+
+- ``run``: ``{"v":1,"type":"run","task":"pick-cube","grasp_index":3,
+  "grasp":{"object_from_grasp":{"p":[..],"q":[w,x,y,z]},"width":..,"depth":..},
+  "trials":[{"trial":0,"seed":123},..],"config":{..}}`` (``config`` fields: see
+  :class:`gtpfa_sapien.episode.Config`).
+- ``shutdown``: exit 0 (end of input does the same).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import traceback
+
+from . import PROTOCOL_VERSION, SCHEMA_VERSION
+
+
+class Channel:
+    """The protocol stream: the original stdout, one flushed line per message."""
+
+    def __init__(self):
+        fd = os.dup(1)
+        os.dup2(2, 1)  # everything else printed goes to stderr
+        sys.stdout = sys.stderr
+        self.out = os.fdopen(fd, "w", buffering=1)
+
+    def send(self, msg: dict):
+        msg = {"v": PROTOCOL_VERSION, **msg}
+        self.out.write(json.dumps(msg, separators=(",", ":")) + "\n")
+        self.out.flush()
+
+
+class Runner:
+    """Keeps one environment and one motion planner per task; runs episodes."""
+
+    def __init__(self, chan: Channel):
+        self.chan = chan
+        self.envs: dict[str, tuple] = {}
+
+    def env_for(self, task):
+        if task.env_id not in self.envs:
+            import gymnasium as gym
+            import mani_skill.envs  # noqa: F401
+
+            env = gym.make(
+                task.env_id,
+                obs_mode="state",
+                control_mode="pd_joint_pos",
+                sim_backend="physx_cpu",
+                render_mode=None,
+                max_episode_steps=100_000,
+            )
+            env.reset(seed=0)
+            self.envs[task.env_id] = (env, None)
+        return self.envs[task.env_id]
+
+    def heartbeat(self, grasp_index, trial, step, phase):
+        self.chan.send({"type": "heartbeat", "grasp_index": grasp_index, "trial": trial, "step": step, "phase": phase})
+
+    def run_request(self, req: dict):
+        from . import tasks
+        from .episode import Config, pose_from_record
+
+        task = tasks.get(req["task"])
+        cfg = Config.from_dict(req.get("config"))
+        gi = int(req["grasp_index"])
+        grasp = req["grasp"]
+        object_from_grasp = pose_from_record(grasp["object_from_grasp"])
+        width = float(grasp.get("width", 0.08))
+        trials = req["trials"]
+        for t in trials:
+            trial, seed = int(t["trial"]), int(t["seed"])
+            start = time.monotonic()
+            try:
+                rec = self.run_episode(task, cfg, gi, trial, seed, object_from_grasp, width)
+            except Exception as e:  # noqa: BLE001  (an error is a record, the worker lives on)
+                traceback.print_exc(file=sys.stderr)
+                rec = {
+                    "schema": SCHEMA_VERSION,
+                    "task": task.name,
+                    "env_id": task.env_id,
+                    "grasp_index": gi,
+                    "trial": trial,
+                    "seed": seed,
+                    "status": "error",
+                    "error": f"worker exception: {type(e).__name__}: {e}",
+                }
+            rec["grasp"] = grasp
+            rec["wall_s"] = time.monotonic() - start
+            self.chan.send({"type": "episode", "record": rec})
+        self.chan.send({"type": "done", "grasp_index": gi})
+
+    def run_episode(self, task, cfg, gi, trial, seed, object_from_grasp, width) -> dict:
+        import numpy as np
+        import sapien
+        from mani_skill.examples.motionplanning.panda.motionplanner import PandaArmMotionPlanningSolver
+
+        from .episode import (
+            Abort,
+            Monitor,
+            PlannerFailed,
+            Skills,
+            StepBudget,
+            flip_to_match,
+            perturbation_pose,
+            rot_z,
+        )
+
+        env, _ = self.env_for(task)
+        rng = np.random.default_rng(seed)
+        env.reset(seed=seed)
+        u = env.unwrapped
+        mon = Monitor(env, task, cfg, rng, self.heartbeat)
+        mon.grasp_index, mon.trial = gi, trial
+
+        # Perturb the target's initial pose (in the table plane), then let it settle.
+        target = task.target(u)
+        dxy = np.clip(rng.normal(0.0, cfg.object_xy_sigma, 2), -2 * cfg.object_xy_sigma, 2 * cfg.object_xy_sigma) if cfg.object_xy_sigma > 0 else np.zeros(2)
+        dyaw = float(np.clip(rng.normal(0.0, cfg.object_yaw_sigma), -2 * cfg.object_yaw_sigma, 2 * cfg.object_yaw_sigma)) if cfg.object_yaw_sigma > 0 else 0.0
+        p0 = target.pose.sp
+        target.set_pose(sapien.Pose(p0.p + np.array([dxy[0], dxy[1], 0.0]), (sapien.Pose(q=rot_z(dyaw)) * sapien.Pose(q=p0.q)).q))
+        solver = PandaArmMotionPlanningSolver(
+            mon,
+            debug=False,
+            vis=False,
+            base_pose=u.agent.robot.pose,
+            visualize_target_grasp_pose=False,
+            print_env_info=False,
+            joint_vel_limits=0.75,
+            joint_acc_limits=0.75,
+        )
+        skills = Skills(mon, solver, cfg)
+        dpose, dp, dr = perturbation_pose(rng, cfg.grasp_pos_sigma, cfg.grasp_rot_sigma)
+        world_from_grasp = target.pose.sp * object_from_grasp * dpose
+        world_from_grasp = flip_to_match(world_from_grasp, mon.tcp())
+
+        planner_failed, failed_phase, abort = False, None, None
+        try:
+            skills.execute_grasp(world_from_grasp, width)
+            task.plan(skills, u)
+            skills.hold(cfg.settle_steps)
+            mon.phase = "done"
+        except PlannerFailed as e:
+            planner_failed, failed_phase, abort = True, e.phase, "planner_failed"
+        except Abort as e:
+            failed_phase, abort = mon.phase, e.reason
+        except StepBudget:
+            failed_phase, abort = mon.phase, "step_budget"
+        if abort is not None:
+            # Let the scene come to rest so the terminal state is physical, not mid-motion.
+            try:
+                skills.hold(min(cfg.settle_steps, max(0, cfg.max_steps - mon.steps)), mon.phase)
+            except StepBudget:
+                pass
+        goal_m, goal_rad = task.goal_error(u)
+        functional_blocked = bool(mon.gripper_touched_task_object)
+        dt = u.control_timestep
+        xi = {
+            "grasped": mon.grasped,
+            "grasp_step": mon.grasp_step,
+            "dropped": mon.dropped,
+            "drop_step": mon.drop_step,
+            "slipped": mon.slipped,
+            "slip_step": mon.slip_step,
+            "max_slip_m": mon.max_slip_m,
+            "max_slip_rad": mon.max_slip_rad,
+            "holding_steps": mon.holding_steps,
+            "holding_s": mon.holding_steps * dt,
+            "table_contact_steps": mon.table_steps,
+            "other_contact_steps": mon.other_steps,
+            "other_contacts": sorted(mon.others),
+            "functional_blocked": functional_blocked,
+            "goal_error": goal_m,
+            "goal_angle_error": goal_rad,
+            "planner_failed": planner_failed,
+            "failed_phase": failed_phase,
+            "abort": abort,
+            "last_phase": mon.phase,
+            "steps": mon.steps,
+        }
+        return {
+            "schema": SCHEMA_VERSION,
+            "task": task.name,
+            "env_id": task.env_id,
+            "grasp_index": gi,
+            "trial": trial,
+            "seed": seed,
+            "status": "ok",
+            "perturbation": {
+                "object_dxy": [float(v) for v in dxy],
+                "object_dyaw": dyaw,
+                "grasp_dp": [float(v) for v in dp],
+                "grasp_drot": [float(v) for v in dr],
+                "action_noise": cfg.action_noise,
+            },
+            "success_once": bool(mon.success_once),
+            "success_at_end": bool(mon.success_now),
+            "xi": xi,
+            "x_g": skills.x_g,
+        }
+
+
+def main() -> int:
+    chan = Channel()
+    from .probe import probe
+
+    # Importing and building one env up front turns a missing driver into a clear message.
+    status = probe()
+    if not status["ok"]:
+        chan.send({"type": "fatal", "code": status["code"], "message": status["message"]})
+        return 3
+    chan.send({"type": "ready", "pid": os.getpid(), "schema": SCHEMA_VERSION, "versions": {k: v for k, v in status.items() if k != "ok"}})
+    runner = Runner(chan)
+    for line in sys.stdin:
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            req = json.loads(line)
+        except json.JSONDecodeError as e:
+            chan.send({"type": "error", "message": f"request is not JSON: {e}"})
+            continue
+        if req.get("v") != PROTOCOL_VERSION:
+            chan.send({"type": "error", "message": f"protocol version {req.get('v')!r}, this worker speaks {PROTOCOL_VERSION}"})
+            continue
+        kind = req.get("type")
+        if kind == "shutdown":
+            break
+        if kind != "run":
+            chan.send({"type": "error", "message": f"unknown request type {kind!r}"})
+            continue
+        try:
+            runner.run_request(req)
+        except (KeyError, ValueError, TypeError) as e:
+            chan.send({"type": "error", "grasp_index": req.get("grasp_index"), "message": f"bad request: {type(e).__name__}: {e}"})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
