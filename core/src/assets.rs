@@ -80,7 +80,8 @@ pub fn task(name: &str) -> Result<Task> {
 /// The spec of a built-in task.
 pub fn task_spec(name: &str) -> Result<TaskSpec> {
     for (n, text) in TASKS {
-        let spec: TaskSpec = toml::from_str(text).map_err(|e| Error::parse("TOML", format!("built-in task `{n}`: {e}")))?;
+        let spec: TaskSpec =
+            toml::from_str(text).map_err(|e| Error::parse("TOML", format!("built-in task `{n}`: {e}")))?;
         if *n == name || spec.env_id.eq_ignore_ascii_case(name) {
             return Ok(spec);
         }

@@ -81,16 +81,8 @@ impl Error {
     }
 
     /// Shorthand for [`Error::Unknown`].
-    pub fn unknown<S: AsRef<str>>(
-        kind: &'static str,
-        name: &str,
-        known: impl IntoIterator<Item = S>,
-    ) -> Self {
-        Self::Unknown {
-            kind,
-            name: name.to_owned(),
-            known: known.into_iter().map(|s| s.as_ref().to_owned()).collect(),
-        }
+    pub fn unknown<S: AsRef<str>>(kind: &'static str, name: &str, known: impl IntoIterator<Item = S>) -> Self {
+        Self::Unknown { kind, name: name.to_owned(), known: known.into_iter().map(|s| s.as_ref().to_owned()).collect() }
     }
 }
 

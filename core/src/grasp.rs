@@ -114,10 +114,7 @@ impl Grasp {
             }
         }
         if self.width < 0.0 {
-            return Err(Error::invalid(
-                Location::field(row, "width"),
-                format!("width is negative ({} m)", self.width),
-            ));
+            return Err(Error::invalid(Location::field(row, "width"), format!("width is negative ({} m)", self.width)));
         }
         if self.height < 0.0 {
             return Err(Error::invalid(
@@ -157,14 +154,7 @@ impl Grasp {
         rotation_from_matrix(rotation, Location::field(row, "rotation"))?;
         let ours = Mat3::from_cols(-rotation.z_axis, rotation.y_axis, rotation.x_axis);
         let q = Quat::from_mat3(&ours).normalize();
-        let g = Self {
-            pose: Pose::from_parts(translation, q),
-            width,
-            depth,
-            height,
-            score,
-            object_id,
-        };
+        let g = Self { pose: Pose::from_parts(translation, q), width, depth, height, score, object_id };
         g.validate(row)?;
         Ok(g)
     }

@@ -232,7 +232,11 @@ impl Gripper {
             if bad {
                 return Err(Error::invalid(
                     Location { row: None, field: Some(field.into()) },
-                    format!("gripper `{}`: {field} must be {} (got {v})", self.name, if strictly { "> 0" } else { ">= 0" }),
+                    format!(
+                        "gripper `{}`: {field} must be {} (got {v})",
+                        self.name,
+                        if strictly { "> 0" } else { ">= 0" }
+                    ),
                 ));
             }
         }
@@ -243,7 +247,9 @@ impl Gripper {
             ));
         }
         for (i, e) in self.extras.iter().enumerate() {
-            if e.half_extents.iter().chain(&e.centre).any(|v| !v.is_finite()) || e.half_extents.iter().any(|v| *v <= 0.0) {
+            if e.half_extents.iter().chain(&e.centre).any(|v| !v.is_finite())
+                || e.half_extents.iter().any(|v| *v <= 0.0)
+            {
                 return Err(Error::invalid(
                     Location::field(i, "extras.half_extents"),
                     format!("gripper `{}`: extra box {i} needs finite, positive half extents", self.name),

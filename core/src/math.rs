@@ -4,8 +4,8 @@
 //! `world_from_object * p_object` gives the point in the world frame. All lengths are in metres,
 //! angles in radians.
 
-pub use parry3d::math::{Mat3, Pose, Vec3};
 pub use parry3d::glamx::Quat;
+pub use parry3d::math::{Mat3, Pose, Vec3};
 
 use crate::error::{Error, Location, Result};
 
@@ -29,10 +29,7 @@ pub fn rotation_from_matrix(m: &Mat3, location: Location) -> Result<Quat> {
         return Err(Error::invalid(location, "rotation matrix has a NaN or infinite entry"));
     }
     let rtr = m.transpose() * *m;
-    let err = (rtr - Mat3::IDENTITY)
-        .to_cols_array()
-        .iter()
-        .fold(0.0_f32, |a, v| a.max(v.abs()));
+    let err = (rtr - Mat3::IDENTITY).to_cols_array().iter().fold(0.0_f32, |a, v| a.max(v.abs()));
     if err > ROTATION_TOLERANCE {
         return Err(Error::invalid(
             location,
@@ -41,10 +38,7 @@ pub fn rotation_from_matrix(m: &Mat3, location: Location) -> Result<Quat> {
     }
     let det = m.determinant();
     if det < 0.0 {
-        return Err(Error::invalid(
-            location,
-            format!("matrix is a reflection, not a rotation (determinant {det:.4})"),
-        ));
+        return Err(Error::invalid(location, format!("matrix is a reflection, not a rotation (determinant {det:.4})")));
     }
     Ok(Quat::from_mat3(m).normalize())
 }

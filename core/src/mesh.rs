@@ -58,8 +58,8 @@ impl Mesh {
     fn parse_obj(bytes: &[u8]) -> Result<Self> {
         let mut reader = std::io::BufReader::new(bytes);
         let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
-        let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Ok(Default::default()))
-            .map_err(|e| Error::parse("OBJ", e))?;
+        let (models, _) =
+            tobj::load_obj_buf(&mut reader, &opts, |_| Ok(Default::default())).map_err(|e| Error::parse("OBJ", e))?;
         let mut vertices = Vec::new();
         let mut triangles = Vec::new();
         for m in models {
@@ -103,7 +103,10 @@ impl Mesh {
         }
         let n = self.vertices.len();
         if let Some(t) = self.triangles.iter().position(|t| t.iter().any(|&i| i as usize >= n)) {
-            return Err(Error::invalid(Location::field(t, "triangle"), format!("vertex index out of range ({n} vertices)")));
+            return Err(Error::invalid(
+                Location::field(t, "triangle"),
+                format!("vertex index out of range ({n} vertices)"),
+            ));
         }
         let area: f32 = self.triangles.iter().map(|t| self.triangle_area(t)).sum();
         if area <= 1e-12 {

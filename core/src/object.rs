@@ -366,10 +366,7 @@ impl ObjectModel {
 
     /// The index of a part by name, with a helpful error listing the known parts.
     pub fn part_index(&self, name: &str) -> Result<usize> {
-        self.parts
-            .iter()
-            .position(|n| n == name)
-            .ok_or_else(|| Error::unknown("part", name, &self.parts))
+        self.parts.iter().position(|n| n == name).ok_or_else(|| Error::unknown("part", name, &self.parts))
     }
 
     /// Whether the named part is functional for the object's task.
@@ -462,14 +459,20 @@ fn build_shape(
             (SharedShape::new(b), m)
         }
         ShapeSpec::Capsule { half_length, radius, axis } => {
-            let c = Capsule::new_y(positive(*half_length, row, "shape.half_length")?, positive(*radius, row, "shape.radius")?);
+            let c = Capsule::new_y(
+                positive(*half_length, row, "shape.half_length")?,
+                positive(*radius, row, "shape.radius")?,
+            );
             let (v, t) = c.to_trimesh(24, 8);
             let local = y_to(*axis);
             let v = v.into_iter().map(|p| local.transform_point(p)).collect();
             (oriented(local, SharedShape::new(c)), (v, t))
         }
         ShapeSpec::Cylinder { half_length, radius, axis } => {
-            let c = Cylinder::new(positive(*half_length, row, "shape.half_length")?, positive(*radius, row, "shape.radius")?);
+            let c = Cylinder::new(
+                positive(*half_length, row, "shape.half_length")?,
+                positive(*radius, row, "shape.radius")?,
+            );
             let (v, t) = c.to_trimesh(32);
             let local = y_to(*axis);
             let v = v.into_iter().map(|p| local.transform_point(p)).collect();
@@ -479,7 +482,10 @@ fn build_shape(
             let mesh = match (file, vertices, triangles) {
                 (Some(f), None, None) => {
                     let fmt = MeshFormat::from_name(f).ok_or_else(|| {
-                        Error::invalid(Location::field(row, "shape.file"), format!("`{f}`: unknown mesh format (use .obj or .stl)"))
+                        Error::invalid(
+                            Location::field(row, "shape.file"),
+                            format!("`{f}`: unknown mesh format (use .obj or .stl)"),
+                        )
                     })?;
                     let bytes = resolve(f)?;
                     Mesh::parse(&bytes, fmt).map_err(|e| with_row(e, row, &format!("mesh `{f}`")))?
@@ -502,8 +508,12 @@ fn build_shape(
                 }
                 None => mesh,
             };
-            let tm = TriMesh::with_flags(mesh.vertices.clone(), mesh.triangles.clone(), TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES)
-                .map_err(|e| Error::invalid(Location::field(row, "shape"), format!("mesh rejected: {e}")))?;
+            let tm = TriMesh::with_flags(
+                mesh.vertices.clone(),
+                mesh.triangles.clone(),
+                TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES,
+            )
+            .map_err(|e| Error::invalid(Location::field(row, "shape"), format!("mesh rejected: {e}")))?;
             let out = (mesh.vertices, mesh.triangles);
             (SharedShape::new(tm), out)
         }
