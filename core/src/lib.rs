@@ -33,6 +33,7 @@ pub mod mesh;
 pub mod nms;
 pub mod object;
 pub mod pointcloud;
+pub mod prior;
 pub mod sampler;
 pub mod scene;
 pub mod task;

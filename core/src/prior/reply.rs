@@ -1,0 +1,185 @@
+//! The VLM's reply: the paper's five fields as free text, and a tolerant parser.
+//!
+//! Accepted shapes (case-insensitive keys; `-`/`*` bullets, `**bold**` keys and a surrounding
+//! markdown fence are ignored; a value may continue on following lines until the next key):
+//!
+//! ```text
+//! preferred_grasp_region: the middle-to-rear part of the straight handle
+//! forbidden_grasp_region: the hook tip, the curved hook and the hook-root transition
+//! optional_buffer_region: 2 cm of handle next to the hook root
+//! geometric_rule: approach from above; do not grasp from below
+//! explanation: the hook must stay free to engage the cube
+//! ```
+//!
+//! or the same keys in a JSON object (optionally with a `grounded` member, see
+//! [`super::GroundedPrior`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Location, Result};
+
+/// The five fields of the paper's task-prior reply, as text.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PriorText {
+    /// Which region should be grasped.
+    pub preferred_grasp_region: String,
+    /// Which region must not be grasped.
+    pub forbidden_grasp_region: String,
+    /// A margin region between them (may be empty).
+    #[serde(default)]
+    pub optional_buffer_region: String,
+    /// Geometric constraints (approach direction, avoid bottom/corners, …).
+    #[serde(default)]
+    pub geometric_rule: String,
+    /// Why.
+    #[serde(default)]
+    pub explanation: String,
+}
+
+/// The field names, in the paper's order.
+pub const FIELDS: [&str; 5] =
+    ["preferred_grasp_region", "forbidden_grasp_region", "optional_buffer_region", "geometric_rule", "explanation"];
+
+/// A parsed reply: the text, a grounded form if the reply carried one, and warnings about
+/// fields that were missing and filled with a documented default.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParsedReply {
+    /// The five fields.
+    pub text: PriorText,
+    /// A machine-readable prior carried by the reply (JSON replies only).
+    pub grounded: Option<super::GroundedPrior>,
+    /// Non-fatal problems.
+    pub warnings: Vec<String>,
+}
+
+/// Parses a VLM reply. `preferred_grasp_region` and `forbidden_grasp_region` are required (the
+/// value may be `none`); a missing buffer, rule or explanation is a warning and becomes empty.
+///
+/// ```
+/// let r = gtpfa::prior::parse_reply("```\npreferred_grasp_region: handle\nforbidden_grasp_region: hook\n```").unwrap();
+/// assert_eq!(r.text.forbidden_grasp_region, "hook");
+/// assert_eq!(r.warnings.len(), 3);
+/// let e = gtpfa::prior::parse_reply("preferred_grasp_region: handle").unwrap_err();
+/// assert!(e.to_string().contains("forbidden_grasp_region"));
+/// ```
+pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
+    let body = strip_fence(reply.trim());
+    if body.trim_start().starts_with('{') {
+        return parse_json(body);
+    }
+    let mut values: [Option<String>; 5] = Default::default();
+    let mut current: Option<usize> = None;
+    for line in body.lines() {
+        if let Some((k, v)) = key_value(line) {
+            if let Some(i) = FIELDS.iter().position(|f| *f == k) {
+                if values[i].is_some() {
+                    return Err(Error::invalid(field_loc(FIELDS[i]), format!("`{}` appears twice in the reply", FIELDS[i])));
+                }
+                values[i] = Some(v.to_owned());
+                current = Some(i);
+                continue;
+            }
+        }
+        let t = line.trim();
+        if t.is_empty() || t.starts_with("```") {
+            continue;
+        }
+        if let Some(i) = current {
+            let v = values[i].get_or_insert_with(String::new);
+            if !v.is_empty() {
+                v.push(' ');
+            }
+            v.push_str(clean(t));
+        }
+    }
+    finish(values, None)
+}
+
+fn parse_json(body: &str) -> Result<ParsedReply> {
+    let v: serde_json::Value = serde_json::from_str(body).map_err(|e| Error::parse("JSON", e))?;
+    let obj = v.as_object().ok_or_else(|| Error::parse("JSON", "the reply is not a JSON object"))?;
+    let mut values: [Option<String>; 5] = Default::default();
+    for (i, f) in FIELDS.iter().enumerate() {
+        if let Some(x) = obj.get(*f) {
+            values[i] = Some(match x {
+                serde_json::Value::String(s) => s.clone(),
+                serde_json::Value::Null => String::new(),
+                other => other.to_string(),
+            });
+        }
+    }
+    let grounded = match obj.get("grounded") {
+        Some(g) => Some(
+            serde_json::from_value(g.clone())
+                .map_err(|e| Error::invalid(field_loc("grounded"), format!("grounded prior: {e}")))?,
+        ),
+        None => None,
+    };
+    finish(values, grounded)
+}
+
+fn finish(values: [Option<String>; 5], grounded: Option<super::GroundedPrior>) -> Result<ParsedReply> {
+    let mut warnings = Vec::new();
+    for required in [0, 1] {
+        if values[required].is_none() {
+            return Err(Error::invalid(
+                field_loc(FIELDS[required]),
+                format!("the reply has no `{}` field (expected `{}: …`)", FIELDS[required], FIELDS[required]),
+            ));
+        }
+    }
+    for optional in [2, 3, 4] {
+        if values[optional].is_none() {
+            warnings.push(format!("reply has no `{}`; treated as empty", FIELDS[optional]));
+        }
+    }
+    let [a, b, c, d, e] = values.map(|v| v.map(|s| clean(&s).to_owned()).unwrap_or_default());
+    Ok(ParsedReply {
+        text: PriorText {
+            preferred_grasp_region: a,
+            forbidden_grasp_region: b,
+            optional_buffer_region: c,
+            geometric_rule: d,
+            explanation: e,
+        },
+        grounded,
+        warnings,
+    })
+}
+
+fn field_loc(f: &str) -> Location {
+    Location { row: None, field: Some(f.into()) }
+}
+
+/// Removes one surrounding markdown code fence, if any.
+fn strip_fence(s: &str) -> &str {
+    let Some(rest) = s.strip_prefix("```") else { return s };
+    let rest = rest.split_once('\n').map_or("", |(_, r)| r);
+    rest.trim_end().strip_suffix("```").unwrap_or(rest)
+}
+
+/// `key: value` with the key normalised (lowercase, bullets, bold and spaces removed).
+fn key_value(line: &str) -> Option<(String, &str)> {
+    let (k, v) = line.split_once(':')?;
+    let key: String = k
+        .trim()
+        .trim_start_matches(['-', '*', '#', ' '])
+        .trim_matches('*')
+        .trim()
+        .to_ascii_lowercase()
+        .replace([' ', '-'], "_");
+    if key.is_empty() || key.contains(|c: char| !(c.is_ascii_alphanumeric() || c == '_')) {
+        return None;
+    }
+    Some((key, v.trim()))
+}
+
+fn clean(s: &str) -> &str {
+    s.trim().trim_matches('*').trim().trim_matches('"').trim()
+}
+
+/// Whether a field's value means "nothing" (`none`, `n/a`, `-`, empty).
+pub fn is_none_value(s: &str) -> bool {
+    let t = s.trim().trim_end_matches('.').to_ascii_lowercase();
+    matches!(t.as_str(), "" | "none" | "n/a" | "na" | "-" | "nothing" | "no" | "null")
+}
