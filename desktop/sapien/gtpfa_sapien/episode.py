@@ -10,6 +10,8 @@ reachability.
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -17,6 +19,8 @@ import gymnasium as gym
 import numpy as np
 import sapien
 from transforms3d import euler, quaternions
+
+DEBUG = bool(os.environ.get("GTPFA_DEBUG"))
 
 #: Gripper links whose contacts count as "the gripper touched something".
 GRIPPER_LINKS = (
@@ -44,6 +48,7 @@ class Config:
     settle_steps: int = 15  # steps holding still at the end (success needs a static robot/object)
     max_steps: int = 1200  # hard cap on control steps per episode
     use_rrt: bool = True  # fall back to RRTConnect when screw motion fails
+    max_path_steps: int = 200  # a longer planned path (10 s) counts as no plan
     heartbeat_s: float = 1.0
 
     @classmethod
@@ -126,7 +131,8 @@ class Monitor(gym.Wrapper):
         self.u = u
         self.target = task.target(u)
         self.target_name = self.target._objs[0].name
-        self.gripper_names = {u.agent.robot.links_map[n]._objs[0].entity.name: n for n in GRIPPER_LINKS}
+        links = u.agent.robot.links_map
+        self.gripper_names = {links[n]._objs[0].entity.name: n for n in GRIPPER_LINKS if n in links}
         self.table_names = {a._objs[0].name for k, a in u.scene.actors.items() if k in ("table-workspace", "ground")}
         self.other_names = {
             a._objs[0].name: k
@@ -247,7 +253,7 @@ class Monitor(gym.Wrapper):
                 if self.ref_tcp_from_obj is not None:
                     now = self.tcp_from_obj()
                     dm = float(np.linalg.norm(now.p - self.ref_tcp_from_obj.p))
-                    dr = pose_angle(now, self.ref_tcp_from_obj)
+                    dr = pose_angle(now, self.ref_tcp_from_obj) if self.task.rotation_matters else 0.0
                     self.max_slip_m = max(self.max_slip_m, dm)
                     self.max_slip_rad = max(self.max_slip_rad, dr)
                     if not self.slipped and (dm > self.cfg.slip_translation or dr > self.cfg.slip_rotation):
@@ -295,13 +301,46 @@ class Skills:
         self.mon.phase = name
 
     def move_tcp(self, pose: sapien.Pose, phase: str, screw_only: bool = False):
-        """Moves the TCP to ``pose``: screw motion, then RRTConnect if allowed."""
+        """Moves the TCP to ``pose``: a screw motion; if there is none, or it is absurdly long
+        (near a singularity), an RRTConnect path when allowed. Raises :class:`PlannerFailed`."""
         self.phase(phase)
-        res = self.solver.move_to_pose_with_screw(pose)
-        if isinstance(res, int) and res == -1 and self.cfg.use_rrt and not screw_only:
-            res = self.solver.move_to_pose_with_RRTConnect(pose)
-        if isinstance(res, int) and res == -1:
-            raise PlannerFailed(phase)
+        statuses = []
+        plan = self._plan(self.solver.move_to_pose_with_screw, pose, statuses, "screw")
+        if plan is None and self.cfg.use_rrt and not screw_only:
+            plan = self._plan(self.solver.move_to_pose_with_RRTConnect, pose, statuses, "rrt")
+        if DEBUG:
+            print(f"[gtpfa] phase {phase}: {statuses}", file=sys.stderr)
+        if plan is None:
+            raise PlannerFailed(phase, "; ".join(statuses))
+        self.solver.follow_path(plan)
+
+    def reachable(self, tcp_goal: sapien.Pose) -> bool:
+        """Whether inverse kinematics finds the arm a configuration for ``tcp_goal``."""
+        base = self.u.agent.robot.pose.sp
+        goal = base.inv() * tcp_goal
+        qpos = self.u.agent.robot.get_qpos()[0].cpu().numpy()
+        status, _ = self.solver.planner.IK(np.concatenate([goal.p, goal.q]), qpos)
+        return status == "Success"
+
+    def first_reachable_object_goal(self, goals: list[sapien.Pose]) -> sapien.Pose:
+        """The first object goal whose TCP goal (through the realised grasp) has an IK
+        solution; the first goal when none has (the planner then reports the failure)."""
+        for g in goals:
+            if self.reachable(self.tcp_for_object(g)):
+                return g
+        return goals[0]
+
+    def _plan(self, method, pose, statuses, name):
+        res = method(pose, dry_run=True)
+        if isinstance(res, int):
+            statuses.append(f"{name}: no plan")
+            return None
+        n = int(res["position"].shape[0])
+        if n > self.cfg.max_path_steps:
+            statuses.append(f"{name}: {n} steps > max_path_steps")
+            return None
+        statuses.append(f"{name}: {n} steps")
+        return res
 
     def execute_grasp(self, world_from_grasp: sapien.Pose, width: float):
         """Approach along the grasp's +z, close, and record the realised grasp (x_g)."""
@@ -340,8 +379,15 @@ class Skills:
         self.phase("release")
         self.mon.carrying = False
         self.solver.open_gripper(t=8)
-        back = self.mon.tcp() * sapien.Pose([0, 0, -retreat])
-        self.move_tcp(back, "retreat")
+        # Best effort: back out along the approach, else straight up. The task is decided by
+        # now; a retreat without a plan just leaves the hand where it is.
+        tcp = self.mon.tcp()
+        for goal in (tcp * sapien.Pose([0, 0, -retreat]), sapien.Pose(tcp.p + [0, 0, retreat], tcp.q)):
+            try:
+                self.move_tcp(goal, "retreat")
+                return
+            except PlannerFailed:
+                continue
 
     def hold(self, n: int, phase: str = "settle"):
         """Keeps the current joint targets for ``n`` steps."""

@@ -29,6 +29,8 @@ class Task:
     #: The gripper touching a non-target object means the tool's working end is blocked
     #: (PullCubeTool, PokeCube: the cube should be moved by the tool, not by the hand).
     acts_on_other = False
+    #: Whether in-hand rotation counts as slip (not for a sphere).
+    rotation_matters = True
 
     def target(self, u):
         raise NotImplementedError
@@ -54,7 +56,6 @@ class PickCube(Task):
         s.move_object(s.object_goal_shifted([0, 0, LIFT]), "lift")
         goal = p(u.goal_site)
         s.move_object(sapien.Pose(goal, s.object_goal_shifted([0, 0, 0]).q), "transport")
-        s.hold(0, "done")
 
     def goal_error(self, u):
         return float(np.linalg.norm(p(u.goal_site) - p(u.cube))), 0.0
@@ -89,13 +90,20 @@ class LiftPegUpright(Task):
         s.move_object(s.object_goal_shifted([0, 0, 0.16]), "lift")
         now = s.object_goal_shifted([0, 0, 0])
         axis = now.to_transformation_matrix()[:3, 0]
-        # Stand the peg on the end away from the hand, so the hand ends up above the table.
+        # Prefer standing the peg on the end away from the hand (the hand ends up above the
+        # table); any turn about the vertical is as good for the task, so try a few for reach.
         grasp_x = float((s.tcp_from_obj.inv()).p[0])
-        up = np.array([0, 0, 1.0]) if grasp_x >= 0 else np.array([0, 0, -1.0])
-        q = (sapien.Pose(q=align_quat(axis, up)) * sapien.Pose(q=now.q)).q
+        ups = [1.0, -1.0] if grasp_x >= 0 else [-1.0, 1.0]
         xy = now.p[:2]
-        s.move_object(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.06], q), "rotate")
-        s.move_object(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.003], q), "place")
+        goals = []
+        for up in ups:
+            upright = sapien.Pose(q=align_quat(axis, np.array([0, 0, up]))) * sapien.Pose(q=now.q)
+            for k in range(8):
+                q = (sapien.Pose(q=rot_z(k * math.pi / 4)) * upright).q
+                goals.append(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.03], q))
+        g = s.first_reachable_object_goal(goals)
+        s.move_object(g, "rotate")
+        s.move_object(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.003], g.q), "place")
         s.release(retreat=0.06)
 
     def goal_error(self, u):
@@ -107,6 +115,7 @@ class LiftPegUpright(Task):
 
 class PlaceSphere(Task):
     name, env_id = "place-sphere", "PlaceSphere-v1"
+    rotation_matters = False
     RADIUS = 0.02
     PLATE = 0.0025
 

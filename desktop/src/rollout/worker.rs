@@ -67,17 +67,9 @@ impl<'a> RunRequest<'a> {
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Message {
     /// Start-up finished; the simulator works.
-    Ready {
-        /// Library versions the worker reports.
-        #[serde(default)]
-        versions: serde_json::Value,
-    },
+    Ready {},
     /// The worker is alive (sent from inside the simulation loop).
-    Heartbeat {
-        /// Control steps so far in the current episode.
-        #[serde(default)]
-        step: u64,
-    },
+    Heartbeat {},
     /// One finished trial.
     Episode {
         /// The record.
@@ -191,7 +183,7 @@ impl Worker {
         let mut w = Self { child, stdin, events: rx, stderr_tail: tail };
         loop {
             match w.next(startup) {
-                Ok(Event::Msg(Message::Ready { .. })) => return Ok(w),
+                Ok(Event::Msg(Message::Ready {})) => return Ok(w),
                 Ok(Event::Msg(Message::Fatal { code, message })) => {
                     w.kill();
                     return Err(StartError::Fatal(code, message));

@@ -1,0 +1,379 @@
+//! The rollout driver: spreads grasp conditions over worker processes and appends every
+//! episode record to a JSON Lines file as it arrives.
+//!
+//! Durability: each record is written with its newline in one `write` and synced before the
+//! next; `--resume` re-reads the file (ignoring a truncated last line, with a warning) and runs
+//! only the missing `(grasp, trial)` pairs. A worker that crashes or stops sending messages for
+//! `timeout` is killed and restarted; its condition's remaining trials are retried once, then
+//! recorded as `status: "error"` with the reason.
+
+pub mod worker;
+
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use gtpfa::episode::{EpisodeRecord, EpisodeStatus, GraspCondition, parse_records, trial_seed};
+use gtpfa::object::ObjectModel;
+
+use self::worker::{Event, Message, RunRequest, StartError, TrialSpec, Worker, WorkerSpec};
+use crate::inputs::BadInput;
+
+/// One grasp condition's pending trials.
+#[derive(Clone, Debug)]
+pub struct Job {
+    /// Candidate row.
+    pub grasp_index: usize,
+    /// The candidate (object frame).
+    pub grasp: GraspCondition,
+    /// Trials still to run.
+    pub trials: Vec<TrialSpec>,
+    /// 0 on the first attempt, 1 on the retry after a crash or hang.
+    pub attempt: u32,
+}
+
+/// Settings of a rollout run.
+#[derive(Debug)]
+pub struct Plan {
+    /// Built-in task name (kebab case).
+    pub task: String,
+    /// ManiSkill env id.
+    pub env_id: String,
+    /// The target object's model (labels contact parts, functional parts).
+    pub object: Arc<ObjectModel>,
+    /// How to start workers.
+    pub spec: WorkerSpec,
+    /// Number of worker processes.
+    pub workers: usize,
+    /// A worker silent for this long is considered hung.
+    pub timeout: Duration,
+    /// Start-up time allowed for a worker (imports, first env).
+    pub startup: Duration,
+    /// Worker config (perturbations, thresholds), passed through.
+    pub config: serde_json::Map<String, serde_json::Value>,
+}
+
+/// The trials of `rows × 0..k` not yet in `done`, grouped by condition, with their seeds.
+pub fn pending_jobs(
+    grasps: &[(usize, GraspCondition)],
+    k: u32,
+    base_seed: u64,
+    done: &BTreeSet<(usize, u32)>,
+) -> Vec<Job> {
+    grasps
+        .iter()
+        .filter_map(|&(grasp_index, grasp)| {
+            let trials: Vec<TrialSpec> = (0..k)
+                .filter(|t| !done.contains(&(grasp_index, *t)))
+                .map(|trial| TrialSpec { trial, seed: trial_seed(base_seed, grasp_index, trial) })
+                .collect();
+            (!trials.is_empty()).then_some(Job { grasp_index, grasp, trials, attempt: 0 })
+        })
+        .collect()
+}
+
+/// An append-only records file.
+#[derive(Debug)]
+pub struct RecordWriter {
+    file: File,
+    path: PathBuf,
+    written: BTreeSet<(usize, u32)>,
+}
+
+/// What was already in an output file.
+#[derive(Debug, Default)]
+pub struct Existing {
+    /// The records on disk.
+    pub records: Vec<EpisodeRecord>,
+    /// A warning about a truncated last line, if there was one.
+    pub warning: Option<String>,
+}
+
+impl RecordWriter {
+    /// Opens `path` for appending. With `resume`, reads what is there (cutting a truncated last
+    /// line); without, refuses a non-empty existing file.
+    pub fn open(path: &Path, resume: bool) -> Result<(Self, Existing)> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let mut existing = Existing::default();
+        let text = match std::fs::read(path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+            Err(e) => return Err(BadInput(format!("{}: cannot read: {e}", path.display())).into()),
+        };
+        if !text.is_empty() && !resume {
+            return Err(BadInput(format!(
+                "{}: already has records; pass --resume to run only the missing (grasp, trial) pairs, or choose another --out",
+                path.display()
+            ))
+            .into());
+        }
+        let text = String::from_utf8_lossy(&text);
+        let parsed = parse_records(&text).with_context(|| format!("{}: bad records file", path.display()))?;
+        let file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        if parsed.valid_len < text.len() {
+            // Cut the torn line so that the next record starts on a line of its own.
+            file.set_len(parsed.valid_len as u64).with_context(|| format!("truncating {}", path.display()))?;
+        }
+        if let Some(issue) = &parsed.truncated_tail {
+            existing.warning = Some(format!("{}: line {}: {}", path.display(), issue.line, issue.message));
+        }
+        let mut w = Self { file, path: path.to_path_buf(), written: BTreeSet::new() };
+        if parsed.missing_newline {
+            w.file.write_all(b"\n")?;
+        }
+        for r in &parsed.records {
+            w.written.insert(r.key());
+        }
+        existing.records = parsed.records;
+        Ok((w, existing))
+    }
+
+    /// Appends a record (one write of the line and its newline, then a sync). Returns `false`
+    /// for a duplicate `(grasp, trial)`, which is not written.
+    pub fn append(&mut self, rec: &EpisodeRecord) -> Result<bool> {
+        if !self.written.insert(rec.key()) {
+            return Ok(false);
+        }
+        let mut line = rec.to_json_line();
+        line.push('\n');
+        self.file.write_all(line.as_bytes()).with_context(|| format!("writing {}", self.path.display()))?;
+        self.file.sync_data().with_context(|| format!("syncing {}", self.path.display()))?;
+        Ok(true)
+    }
+}
+
+/// Fills in what only the driver knows: the object part of each contact, and whether a contact
+/// lies on a functional part of the target (the tool's working end is blocked).
+pub fn annotate(rec: &mut EpisodeRecord, object: &ObjectModel) {
+    if let Some(x) = &mut rec.x_g {
+        for c in &mut x.contacts {
+            let (part, _) = object.nearest_part(c.point_object.into());
+            c.part = Some(object.part_name(part).to_owned());
+            if object.is_functional_index(part) {
+                rec.xi.functional_blocked = true;
+            }
+        }
+    }
+}
+
+enum ToMain {
+    Record(Box<EpisodeRecord>),
+    Beat,
+    Notice(String),
+    Fatal(anyhow::Error),
+}
+
+/// Runs all `jobs`, writing records through `writer`; `on_record` sees every record written.
+pub fn run(plan: &Plan, jobs: Vec<Job>, writer: &mut RecordWriter, on_record: &mut dyn FnMut(&EpisodeRecord, bool)) -> Result<()> {
+    let total: usize = jobs.iter().map(|j| j.trials.len()).sum();
+    if total == 0 {
+        return Ok(());
+    }
+    let n_workers = plan.workers.clamp(1, jobs.len());
+    let queue = Arc::new(Mutex::new(jobs.into_iter().collect::<VecDeque<_>>()));
+    let (tx, rx) = mpsc::channel::<ToMain>();
+    std::thread::scope(|scope| -> Result<()> {
+        for id in 0..n_workers {
+            let tx = tx.clone();
+            let queue = Arc::clone(&queue);
+            scope.spawn(move || worker_loop(id, plan, &queue, &tx));
+        }
+        drop(tx);
+        let mut fatal = None;
+        for msg in rx {
+            match msg {
+                ToMain::Record(mut rec) => {
+                    annotate(&mut rec, &plan.object);
+                    let fresh = writer.append(&rec)?;
+                    on_record(&rec, fresh);
+                }
+                ToMain::Beat => {}
+                ToMain::Notice(s) => eprintln!("warning: {s}"),
+                ToMain::Fatal(e) => {
+                    // Stop handing out work; the other workers finish their current condition.
+                    if let Ok(mut q) = queue.lock() {
+                        q.clear();
+                    }
+                    fatal.get_or_insert(e);
+                }
+            }
+        }
+        fatal.map_or(Ok(()), Err)
+    })
+}
+
+fn start_error(e: StartError) -> anyhow::Error {
+    match e {
+        StartError::NoPython(m) => {
+            BadInput(format!("cannot run Python ({m}); {}", worker::install_hint())).into()
+        }
+        StartError::Fatal(code, m) => {
+            let what = match code.as_str() {
+                "no_vulkan" => "SAPIEN finds no Vulkan rendering device (ManiSkill needs one even for state-only simulation)",
+                "missing_package" => "the Python environment lacks ManiSkill3/SAPIEN or gtpfa_sapien",
+                _ => "the simulator cannot build an environment",
+            };
+            let m = m.lines().rev().take(6).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join("\n  ");
+            BadInput(format!("{what}: {m}\n{}", worker::install_hint())).into()
+        }
+        StartError::Other(m) => anyhow::anyhow!("rollout worker failed to start: {m}"),
+    }
+}
+
+/// One worker thread: keeps a process alive and feeds it jobs.
+fn worker_loop(id: usize, plan: &Plan, queue: &Mutex<VecDeque<Job>>, tx: &mpsc::Sender<ToMain>) {
+    let mut proc: Option<Worker> = None;
+    let mut start_failures = 0;
+    loop {
+        let Some(job) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
+        if proc.is_none() {
+            match Worker::start(&plan.spec, plan.startup) {
+                Ok(w) => {
+                    start_failures = 0;
+                    proc = Some(w);
+                }
+                Err(e) => {
+                    let fatal = !matches!(e, StartError::Other(_));
+                    start_failures += 1;
+                    if fatal || start_failures >= 2 {
+                        let _ = tx.send(ToMain::Fatal(start_error(e)));
+                        // Put the job back so that nothing is claimed as done.
+                        break;
+                    }
+                    let _ = tx.send(ToMain::Notice(format!("worker {id}: {}", start_error(e))));
+                    if let Ok(mut q) = queue.lock() {
+                        q.push_front(job);
+                    }
+                    continue;
+                }
+            }
+        }
+        let Some(w) = proc.as_mut() else { break };
+        match run_job(w, plan, &job, tx) {
+            Ok(()) => {}
+            Err((reason, remaining)) => {
+                if let Some(mut w) = proc.take() {
+                    w.kill();
+                }
+                if remaining.is_empty() {
+                    continue;
+                }
+                if job.attempt == 0 {
+                    let _ = tx.send(ToMain::Notice(format!(
+                        "worker {id}: {reason}; restarting it and retrying grasp {} ({} trials left)",
+                        job.grasp_index,
+                        remaining.len()
+                    )));
+                    if let Ok(mut q) = queue.lock() {
+                        q.push_front(Job { trials: remaining, attempt: 1, ..job });
+                    }
+                } else {
+                    let _ = tx.send(ToMain::Notice(format!(
+                        "worker {id}: {reason} again on grasp {}; recording its {} remaining trials as failed",
+                        job.grasp_index,
+                        remaining.len()
+                    )));
+                    for t in remaining {
+                        let msg = format!("{reason} (twice: first attempt and retry)");
+                        let rec = EpisodeRecord {
+                            grasp: Some(job.grasp),
+                            ..EpisodeRecord::failed(&plan.task, &plan.env_id, job.grasp_index, t.trial, t.seed, msg)
+                        };
+                        let _ = tx.send(ToMain::Record(Box::new(rec)));
+                    }
+                }
+            }
+        }
+    }
+    if let Some(w) = proc {
+        w.shutdown();
+    }
+}
+
+/// Runs one job on a live worker. On a crash or hang returns the reason and the trials that
+/// produced no record.
+fn run_job(w: &mut Worker, plan: &Plan, job: &Job, tx: &mpsc::Sender<ToMain>) -> Result<(), (String, Vec<TrialSpec>)> {
+    let mut left: BTreeMap<u32, TrialSpec> = job.trials.iter().map(|t| (t.trial, *t)).collect();
+    let req = RunRequest::new(&plan.task, job.grasp_index, &job.grasp, &job.trials, &plan.config);
+    if let Err(e) = w.send(&req) {
+        return Err((format!("cannot send to worker: {e}"), left.into_values().collect()));
+    }
+    loop {
+        match w.next(plan.timeout) {
+            Ok(Event::Msg(Message::Episode { record })) => {
+                let key_ok = record.grasp_index == job.grasp_index && left.remove(&record.trial).is_some();
+                if key_ok {
+                    let _ = tx.send(ToMain::Record(record));
+                } else {
+                    let _ = tx.send(ToMain::Notice(format!(
+                        "worker sent an unexpected record (grasp {}, trial {}); ignored",
+                        record.grasp_index, record.trial
+                    )));
+                }
+            }
+            Ok(Event::Msg(Message::Heartbeat {})) => {
+                let _ = tx.send(ToMain::Beat);
+            }
+            Ok(Event::Msg(Message::Done { grasp_index })) => {
+                if grasp_index == job.grasp_index && left.is_empty() {
+                    return Ok(());
+                }
+                return Err(("worker finished without all records".into(), left.into_values().collect()));
+            }
+            Ok(Event::Msg(Message::Error { message })) => {
+                // The request itself is bad (e.g. an unknown config field): not worth a retry.
+                let _ = tx.send(ToMain::Fatal(BadInput(format!("the worker rejected the request: {message}")).into()));
+                return Ok(());
+            }
+            Ok(Event::Garbage(line)) => {
+                let _ = tx.send(ToMain::Notice(format!("worker wrote a non-protocol line: {line}")));
+            }
+            Ok(Event::Msg(Message::Ready {} | Message::Fatal { .. })) => {}
+            Ok(Event::Eof) => {
+                std::thread::sleep(Duration::from_millis(200));
+                let status = w.exit_status().unwrap_or_else(|| "unknown status".into());
+                let tail = w.stderr_tail(3).replace('\n', " | ");
+                return Err((format!("worker crashed ({status}; stderr: {tail})"), left.into_values().collect()));
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                return Err((
+                    format!("worker hung (no message for {} s)", plan.timeout.as_secs()),
+                    left.into_values().collect(),
+                ));
+            }
+            Err(RecvTimeoutError::Disconnected) => {
+                return Err(("worker output closed".into(), left.into_values().collect()));
+            }
+        }
+    }
+}
+
+/// Counts of a finished run, for the summary line.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Tally {
+    /// Records written in this run.
+    pub written: usize,
+    /// Of those, status `error`.
+    pub errors: usize,
+}
+
+impl Tally {
+    /// Adds a record.
+    pub fn add(&mut self, rec: &EpisodeRecord) {
+        self.written += 1;
+        if rec.status == EpisodeStatus::Error {
+            self.errors += 1;
+        }
+    }
+}
