@@ -3,6 +3,7 @@
 mod cmd;
 mod inputs;
 mod progress;
+mod rollout;
 
 use std::process::ExitCode;
 
@@ -38,6 +39,8 @@ enum Command {
     Tasks(cmd::info::TasksArgs),
     /// List the gripper presets, or print one as TOML to start a custom gripper.
     Grippers(cmd::info::GrippersArgs),
+    /// Run grasp-conditioned SAPIEN rollouts (ManiSkill3) and append episode records.
+    Rollout(cmd::rollout::Args),
 }
 
 fn main() -> ExitCode {
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
         Command::Check(a) => cmd::check::run(&a),
         Command::Tasks(a) => cmd::info::tasks(&a),
         Command::Grippers(a) => cmd::info::grippers(&a),
+        Command::Rollout(a) => cmd::rollout::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

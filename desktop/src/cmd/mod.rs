@@ -2,6 +2,7 @@
 
 pub mod check;
 pub mod info;
+pub mod rollout;
 pub mod sample;
 
 use std::path::PathBuf;
