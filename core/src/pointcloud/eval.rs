@@ -1,0 +1,197 @@
+//! graspnetAPI's evaluation rule (`graspnetAPI/utils/eval_utils.py`, `collision_detection`).
+
+use parry3d::glamx::DVec3;
+use serde::{Deserialize, Serialize};
+
+use super::frame::{GraspFrame, LocalBox, dot};
+use super::index::PointCloudIndex;
+use super::{PointCloudVerdict, RegionCounts, validate_grasps, validate_length, validate_param};
+use crate::error::{Error, Location, Result};
+use crate::grasp::Grasp;
+use crate::math::Vec3;
+
+/// An axis-aligned crop box with **open** faces: a point is kept when `min < p < max` on every
+/// axis, as graspnetAPI crops the scene to the object's bounding box grown by `outlier`.
+///
+/// ```
+/// use gtpfa::math::Vec3;
+/// use gtpfa::pointcloud::CropBox;
+/// let crop = CropBox::around(&[Vec3::ZERO, Vec3::ONE], 0.05).unwrap();
+/// assert!(crop.contains([-0.04, 0.5, 1.04].into()));
+/// assert!(!crop.contains([-0.05, 0.5, 0.5].into()), "the faces are open");
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CropBox {
+    /// Lower corner (excluded).
+    pub min: DVec3,
+    /// Upper corner (excluded).
+    pub max: DVec3,
+}
+
+impl CropBox {
+    /// The bounding box of `model` grown by `outlier` on every side, computed in `f64` as
+    /// `min − outlier` and `max + outlier` (graspnetAPI's `xmin-outlier`, `xmax+outlier`).
+    ///
+    /// Errors on an empty model, a NaN/infinite model point (naming it) or a non-finite `outlier`.
+    pub fn around(model: &[Vec3], outlier: f64) -> Result<Self> {
+        validate_param("outlier", outlier)?;
+        if model.is_empty() {
+            return Err(Error::invalid(
+                Location { row: None, field: Some("model".into()) },
+                "cannot crop around an empty model",
+            ));
+        }
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for (i, p) in model.iter().enumerate() {
+            if !p.is_finite() {
+                return Err(Error::invalid(
+                    Location::field(i, "model point"),
+                    format!("model point {p} has a NaN or infinite coordinate"),
+                ));
+            }
+            let p = DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        Ok(Self { min: lo - DVec3::splat(outlier), max: hi + DVec3::splat(outlier) })
+    }
+
+    /// Whether `p` is strictly inside.
+    #[inline]
+    pub fn contains(&self, p: DVec3) -> bool {
+        self.contains_branchless(p)
+    }
+
+    #[inline]
+    fn contains_branchless(&self, p: DVec3) -> bool {
+        (p.x > self.min.x)
+            & (p.x < self.max.x)
+            & (p.y > self.min.y)
+            & (p.y < self.max.y)
+            & (p.z > self.min.z)
+            & (p.z < self.max.z)
+    }
+}
+
+/// Parameters of graspnetAPI's evaluation rule; the defaults are its constants.
+///
+/// The gripper there has a fixed finger height (`height`, *not* the grasp's own height), a palm
+/// ("bottom") box of thickness `finger_width` behind `depth_base`, and fingers of width
+/// `finger_width` outside the opening.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct EvalParams {
+    /// Finger height along the binormal, metres (graspnetAPI: `height = 0.02`).
+    pub height: f64,
+    /// How far behind the grasp centre the fingers start, metres (`depth_base = 0.02`).
+    pub depth_base: f64,
+    /// Finger (and palm) thickness, metres (`finger_width = 0.01`).
+    pub finger_width: f64,
+    /// A grasp with fewer points than this between the fingers is empty (`empty_thresh = 10`).
+    pub empty_thresh: u32,
+    /// Only points strictly inside this box count; `None` keeps every point.
+    pub crop: Option<CropBox>,
+}
+
+impl Default for EvalParams {
+    fn default() -> Self {
+        Self { height: 0.02, depth_base: 0.02, finger_width: 0.01, empty_thresh: 10, crop: None }
+    }
+}
+
+impl EvalParams {
+    fn validate(&self) -> Result<()> {
+        validate_length("height", self.height)?;
+        validate_length("depth_base", self.depth_base)?;
+        validate_length("finger_width", self.finger_width)?;
+        if let Some(c) = &self.crop
+            && !(c.min.is_finite() && c.max.is_finite())
+        {
+            return Err(Error::invalid(
+                Location { row: None, field: Some("crop".into()) },
+                "crop box has a NaN or infinite corner",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// graspnetAPI's evaluation rule on every grasp, with the points of `index`.
+///
+/// With local coordinates `(x, y, z)` in the grasp frame ([`GraspFrame`]; GraspNet's are
+/// `(z, y, −x)`), half opening `w/2`, finger width `f`, `depth_base` `b`, the grasp's `depth` `d`
+/// and the fixed finger height `h`, and only points inside the crop box:
+///
+/// - every region needs `−h/2 < x < h/2`;
+/// - **left finger**: `−b < z < d` and `−(w/2 + f) < y < −w/2`; **right**: `w/2 < y < w/2 + f`;
+/// - **bottom** (palm): `−(b + f) < z < −b` and `−(w/2 + f) < y < w/2 + f`;
+/// - **inner**: `−b < z < d` and `−w/2 ≤ y ≤ w/2` (closed in `y`);
+/// - `collision` = some point in left, right or bottom; `empty` = inner count `< empty_thresh`.
+///
+/// graspnetAPI's returned `collision_mask` is `collision || empty`
+/// ([`PointCloudVerdict::rejected`]); its `empty_mask` is `empty`. Errors name the first invalid
+/// grasp (NaN pose, non-unit rotation, negative width, …) or parameter.
+///
+/// ```
+/// use gtpfa::grasp::Grasp;
+/// use gtpfa::math::{Pose, Vec3};
+/// use gtpfa::pointcloud::{EvalParams, PointCloudIndex, check_graspnet_eval};
+/// // 27 points between the fingers of a 4 cm grasp at the origin.
+/// let mut pts = Vec::new();
+/// for i in -1..=1 { for j in -1..=1 { for k in -1..=1 {
+///     pts.push(Vec3::new(i as f32 * 0.005, j as f32 * 0.01, k as f32 * 0.005));
+/// }}}
+/// let index = PointCloudIndex::new(&pts, 0.01).unwrap();
+/// let grasp = Grasp::new(Pose::IDENTITY, 0.04);
+/// let v = &check_graspnet_eval(&index, &[grasp], &EvalParams::default()).unwrap()[0];
+/// assert!(!v.collision && !v.empty && v.counts.inner == 27);
+/// // Close the jaws to 1 cm: the outer points are now inside the fingers.
+/// let narrow = Grasp::new(Pose::IDENTITY, 0.01);
+/// let v = &check_graspnet_eval(&index, &[narrow], &EvalParams::default()).unwrap()[0];
+/// assert!(v.collision && v.counts.left == 9 && v.counts.right == 9);
+/// ```
+pub fn check_graspnet_eval(
+    index: &PointCloudIndex,
+    grasps: &[Grasp],
+    params: &EvalParams,
+) -> Result<Vec<PointCloudVerdict>> {
+    params.validate()?;
+    validate_grasps(grasps)?;
+    Ok(grasps.iter().map(|g| eval_one(index, g, params)).collect())
+}
+
+fn eval_one(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointCloudVerdict {
+    let frame = GraspFrame::from_grasp(grasp);
+    let half_w = f64::from(grasp.width) / 2.0;
+    let depth = f64::from(grasp.depth);
+    let (hh, b, f) = (p.height / 2.0, p.depth_base, p.finger_width);
+    let outer = half_w + f;
+    let bottom_lo = -(b + f);
+    let neg_b = -b;
+    let neg_hw = -half_w;
+    let query = LocalBox { lo: DVec3::new(-hh, -outer, bottom_lo), hi: DVec3::new(hh, outer, depth.max(neg_b)) };
+    // No crop box: infinite bounds keep every (finite) point and keep the loop branch-free.
+    let crop = p.crop.unwrap_or(CropBox { min: DVec3::NEG_INFINITY, max: DVec3::INFINITY });
+    let mut counts = RegionCounts::default();
+    index.for_each_candidate(&frame, &query, |pt| {
+        // Same arithmetic as `GraspFrame::to_local`. Non-short-circuit `&` keeps it branch-free.
+        let off = pt - frame.centre;
+        let (x, y, z) = (dot(off, frame.axes.x_axis), dot(off, frame.axes.y_axis), dot(off, frame.axes.z_axis));
+        let keep = crop.contains_branchless(pt) & (x > -hh) & (x < hh);
+        let fingers_z = (z > neg_b) & (z < depth);
+        let bottom_z = (z > bottom_lo) & (z < neg_b);
+        let span_y = (y > -outer) & (y < outer);
+        let left_y = y < neg_hw;
+        let right_y = y > half_w;
+        counts.left += u32::from(keep & fingers_z & left_y & span_y);
+        counts.right += u32::from(keep & fingers_z & right_y & span_y);
+        counts.inner += u32::from(keep & fingers_z & !left_y & !right_y);
+        counts.bottom += u32::from(keep & bottom_z & span_y);
+    });
+    PointCloudVerdict {
+        collision: counts.left + counts.right + counts.bottom > 0,
+        empty: counts.inner < p.empty_thresh,
+        counts,
+        ious: None,
+    }
+}
