@@ -4,8 +4,27 @@
 //! grounded, machine-readable form ([`GroundedPrior`]) that refers to the object's parts,
 //! Set-of-Mark ids, primitive regions and geometric rules.
 
-mod reply;
 mod region;
+mod reply;
 
 pub use region::{Along, GeometricRule, GroundedPrior, Region};
 pub use reply::{FIELDS, ParsedReply, PriorText, is_none_value, parse_reply};
+mod mask;
+
+pub use mask::{CompiledPrior, PriorScene, PriorVerdict, Verdict};
+mod ground;
+
+pub use ground::ground_text;
+mod file;
+mod select;
+
+pub use file::{PriorFile, TaskPrior};
+pub use select::{NoRisk, RiskModel, ScoredCandidate, SelectionWeights, argmax, score_candidates, top_k};
+mod marks;
+mod prompt;
+
+pub use marks::{MARK_FILE_FORMAT, Mark, MarkFile, MarkOptions, MarkTable, choose_marks};
+pub use prompt::{PromptOptions, QUALIFIERS, SYSTEM_PROMPT, approach_words, build_prompt, part_aabb};
+mod image_mask;
+
+pub use image_mask::{CameraIntrinsics, ImageMaskPrior, MaskRole};

@@ -103,7 +103,11 @@ impl Region {
             Self::HalfSpace { normal, offset } => format!("half-space n={normal:?} d={offset}"),
             Self::Union { of } => of.iter().map(Self::describe).collect::<Vec<_>>().join(" or "),
             Self::Difference { base, minus } => {
-                format!("{} except {}", base.describe(), minus.iter().map(Self::describe).collect::<Vec<_>>().join(", "))
+                format!(
+                    "{} except {}",
+                    base.describe(),
+                    minus.iter().map(Self::describe).collect::<Vec<_>>().join(", ")
+                )
             }
             Self::Margin { around, margin } => format!("within {:.0} mm of {}", margin * 1e3, around.describe()),
         }

@@ -73,7 +73,10 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
         if let Some((k, v)) = key_value(line) {
             if let Some(i) = FIELDS.iter().position(|f| *f == k) {
                 if values[i].is_some() {
-                    return Err(Error::invalid(field_loc(FIELDS[i]), format!("`{}` appears twice in the reply", FIELDS[i])));
+                    return Err(Error::invalid(
+                        field_loc(FIELDS[i]),
+                        format!("`{}` appears twice in the reply", FIELDS[i]),
+                    ));
                 }
                 values[i] = Some(v.to_owned());
                 current = Some(i);

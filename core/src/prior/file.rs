@@ -1,0 +1,103 @@
+//! Prior files: a VLM reply (text) with an optional grounded form, and the built-in priors.
+//!
+//! A prior file is TOML or JSON:
+//!
+//! ```toml
+//! task = "pull-cube-tool"
+//! reply = """
+//! preferred_grasp_region: middle-to-rear of the straight handle
+//! forbidden_grasp_region: hook, hook root
+//! optional_buffer_region: none
+//! geometric_rule: no grasps from below
+//! explanation: the hook must stay free to catch the cube
+//! """
+//! [grounded]            # optional; without it the reply text is grounded
+//! forbidden = [{ kind = "part", part = "hook" }]
+//! ```
+//!
+//! A plain reply (`.txt`, `.md`, `.yaml`: the five `key: value` lines) is a prior file too.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::ground::ground_text;
+use super::mask::CompiledPrior;
+use super::region::{GroundedPrior, Region};
+use super::reply::{PriorText, parse_reply};
+use crate::error::{Error, Result};
+use crate::object::ObjectModel;
+
+/// A prior file.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PriorFile {
+    /// The task it is for (informational).
+    #[serde(default)]
+    pub task: Option<String>,
+    /// The VLM reply, as the VLM wrote it.
+    pub reply: String,
+    /// The grounded form; when absent the reply is grounded from its text.
+    #[serde(default)]
+    pub grounded: Option<GroundedPrior>,
+}
+
+/// A prior ready to evaluate: text, grounded form, warnings.
+#[derive(Clone, Debug)]
+pub struct TaskPrior {
+    /// The five fields.
+    pub text: PriorText,
+    /// The compiled grounded form.
+    pub compiled: CompiledPrior,
+    /// Non-fatal problems met while parsing and grounding.
+    pub warnings: Vec<String>,
+}
+
+impl TaskPrior {
+    /// Builds a prior from a reply text and an optional grounded form (which wins over the
+    /// text); `marks` resolve Set-of-Mark ids of the text.
+    pub fn new(
+        reply: &str,
+        grounded: Option<GroundedPrior>,
+        object: &ObjectModel,
+        marks: &BTreeMap<u32, Region>,
+    ) -> Result<Self> {
+        let parsed = parse_reply(reply)?;
+        let mut warnings = parsed.warnings;
+        let grounded = match grounded.or(parsed.grounded) {
+            Some(mut g) => {
+                for (k, v) in marks {
+                    g.marks.entry(*k).or_insert_with(|| v.clone());
+                }
+                g
+            }
+            None => {
+                let (g, w) = ground_text(&parsed.text, object, marks)?;
+                warnings.extend(w);
+                g
+            }
+        };
+        Ok(Self { text: parsed.text, compiled: CompiledPrior::new(grounded, object)?, warnings })
+    }
+
+    /// Parses a prior file: TOML/JSON [`PriorFile`], or a bare reply when `name` ends in
+    /// `.txt`, `.md`, `.yaml` or `.yml`.
+    pub fn from_file_text(name: &str, text: &str, object: &ObjectModel, marks: &BTreeMap<u32, Region>) -> Result<Self> {
+        let lower = name.to_ascii_lowercase();
+        let file: PriorFile = if lower.ends_with(".toml") {
+            toml::from_str(text).map_err(|e| Error::parse("TOML", e))?
+        } else if lower.ends_with(".json") && !text.contains("preferred_grasp_region\":") {
+            serde_json::from_str(text).map_err(|e| Error::parse("JSON", e))?
+        } else {
+            PriorFile { task: None, reply: text.to_owned(), grounded: None }
+        };
+        Self::new(&file.reply, file.grounded, object, marks)
+    }
+
+    /// The built-in prior of a task (`assets/priors/<task>.toml`).
+    pub fn builtin(task: &str, object: &ObjectModel) -> Result<Self> {
+        let spec = crate::assets::task_spec(task)?;
+        let text = crate::assets::prior_text(&spec.name)?;
+        Self::from_file_text(&format!("{}.toml", spec.name), text, object, &BTreeMap::new())
+    }
+}

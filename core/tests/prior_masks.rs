@@ -1,0 +1,157 @@
+//! Region masks on the built-in tasks: verdicts checked against the geometry independently.
+
+#![allow(clippy::unwrap_used)]
+
+use gtpfa::check::{CheckConfig, GraspReport, check_grasps};
+use gtpfa::grasp::Grasp;
+use gtpfa::gripper::Gripper;
+use gtpfa::prior::{PriorScene, PriorVerdict, TaskPrior, Verdict};
+use gtpfa::sampler::AntipodalSampler;
+
+struct Run {
+    reports: Vec<GraspReport>,
+    verdicts: Vec<PriorVerdict>,
+}
+
+fn run(task: &str, n: usize) -> Run {
+    let t = gtpfa::assets::task(task).unwrap();
+    let target = t.target_object();
+    let gripper = Gripper::panda();
+    let grasps: Vec<Grasp> = AntipodalSampler::new(&target.model, &gripper).sample(n, 1);
+    let reports = check_grasps(&t.scene, t.target, &gripper, &grasps, &CheckConfig::default());
+    let prior = TaskPrior::builtin(task, &target.model).unwrap();
+    let scene = PriorScene { object: &target.model, world_from_object: target.world_from_object, table: t.scene.table };
+    let verdicts = grasps.iter().zip(&reports).map(|(g, r)| prior.compiled.evaluate(&scene, &gripper, g, r)).collect();
+    Run { reports, verdicts }
+}
+
+/// Asserts the two halves of the acceptance rule: every candidate touching `bad` is
+/// dropped; ≥ 95 % of geometry-passing candidates wholly in `good` are kept.
+fn assert_masks(
+    task: &str,
+    bad: impl Fn(&gtpfa::check::Contact) -> bool,
+    good: impl Fn(&gtpfa::check::Contact) -> bool,
+) {
+    let r = run(task, 3000);
+    let mut n_bad = 0;
+    let (mut n_good, mut kept_good) = (0, 0);
+    for (rep, v) in r.reports.iter().zip(&r.verdicts) {
+        if rep.contacts.iter().any(&bad) {
+            n_bad += 1;
+            assert_eq!(
+                v.verdict,
+                Verdict::Drop,
+                "{task}: candidate {} touches the forbidden region but is {:?}: {}",
+                rep.index,
+                v.verdict,
+                v.reason
+            );
+        }
+        if rep.pass && rep.contacts.len() == 2 && rep.contacts.iter().all(&good) {
+            n_good += 1;
+            if v.verdict != Verdict::Drop {
+                kept_good += 1;
+            }
+        }
+    }
+    assert!(n_bad > 20, "{task}: only {n_bad} candidates touch the forbidden region; the test needs more");
+    assert!(n_good > 20, "{task}: only {n_good} passing candidates lie wholly in the preferred region");
+    let frac = kept_good as f64 / n_good as f64;
+    assert!(
+        frac >= 0.95,
+        "{task}: kept {kept_good}/{n_good} ({:.1}%) of the candidates wholly in the preferred region",
+        frac * 100.0
+    );
+}
+
+#[test]
+fn pull_cube_tool_drops_the_hook_and_keeps_the_rear_handle() {
+    // L-tool: handle x ∈ [0, 0.15]; hook root x ∈ [0.15, 0.2] (y ±0.025); hook x ∈ [0.15, 0.2],
+    // y ∈ [0.025, 0.1]. Middle-to-rear of the handle: x ≤ 0.75 · 0.15.
+    assert_masks(
+        "pull-cube-tool",
+        |c| c.part == "hook" || c.part == "hook_root" || c.point.x > 0.15 + 1e-4,
+        |c| c.part == "handle" && c.point.x <= 0.75 * 0.15,
+    );
+}
+
+#[test]
+fn poke_cube_drops_the_front_end_and_keeps_the_rear_half() {
+    // Peg x ∈ [−0.12, 0.12], head at +x; the front end is x ≥ 0.042 (35 % into the head).
+    assert_masks("poke-cube", |c| c.point.x >= 0.042 + 1e-4, |c| c.point.x <= 0.0);
+}
+
+#[test]
+fn lift_peg_upright_drops_the_red_end_and_keeps_the_middle_and_blue_side() {
+    // Peg x ∈ [−0.12, 0.12], red half at −x; "near the red end" is its outer 60 %: x ≤ −0.048.
+    assert_masks("lift-peg-upright", |c| c.point.x <= -0.048 - 1e-4, |c| c.point.x >= -0.024);
+}
+
+#[test]
+fn pour_water_keeps_only_handle_grasps() {
+    let r = run("pour-water", 3000);
+    let mut kept = 0;
+    for (rep, v) in r.reports.iter().zip(&r.verdicts) {
+        if v.verdict != Verdict::Drop {
+            kept += 1;
+            assert!(
+                rep.contacts.iter().all(|c| c.part == "handle"),
+                "kept candidate {} touches {:?}",
+                rep.index,
+                rep.contacts.iter().map(|c| &c.part).collect::<Vec<_>>()
+            );
+        }
+        if rep.contacts.iter().any(|c| c.part == "body" || c.part == "rim") {
+            assert_eq!(v.verdict, Verdict::Drop);
+        }
+    }
+    assert!(kept > 0, "some handle grasps must be kept");
+}
+
+#[test]
+fn weak_cube_prior_drops_bottom_and_edge_contacts_only() {
+    let r = run("pick-cube", 2000);
+    for (rep, v) in r.reports.iter().zip(&r.verdicts) {
+        if !rep.pass {
+            continue;
+        }
+        let near_edge = rep.contacts.iter().any(|c| {
+            let mut a = c.point.abs().to_array();
+            a.sort_by(f32::total_cmp);
+            // On a face of the 2 cm half-size cube: distance to the nearest edge is 0.02 − the
+            // second largest |coordinate|.
+            0.02 - a[1] < 0.005 - 1e-4
+        });
+        let bottom = rep.contacts.iter().any(|c| c.point.z <= -0.018);
+        if near_edge || bottom {
+            assert_eq!(
+                v.verdict,
+                Verdict::Drop,
+                "candidate {} ({:?}) near an edge or on the bottom: {}",
+                rep.index,
+                rep.contacts.iter().map(|c| c.point).collect::<Vec<_>>(),
+                v.reason
+            );
+        }
+    }
+    let kept = r.verdicts.iter().zip(&r.reports).filter(|(v, rep)| rep.pass && v.verdict == Verdict::Keep).count();
+    assert!(kept > 30, "the weak prior must keep most centred side/top grasps (kept {kept})");
+}
+
+#[test]
+fn verdict_reasons_name_the_part_and_the_rule() {
+    let r = run("pull-cube-tool", 1500);
+    let hook = r
+        .reports
+        .iter()
+        .zip(&r.verdicts)
+        .find(|(rep, _)| rep.pass && rep.contacts.iter().any(|c| c.part == "hook"))
+        .map(|(_, v)| v.clone())
+        .expect("a passing hook grasp");
+    assert!(
+        hook.reason.starts_with("dropped:") && hook.reason.contains("part `hook`") && hook.reason.contains("forbidden"),
+        "{}",
+        hook.reason
+    );
+    assert_eq!(hook.s_prior, -1.0);
+}

@@ -1,0 +1,231 @@
+//! The VLM reply parser, text grounding, 2D masks and selection.
+
+#![allow(clippy::unwrap_used)]
+
+use std::collections::BTreeMap;
+
+use gtpfa::math::{Mat3, Pose, Quat, Vec3};
+use gtpfa::object::Axis;
+use gtpfa::prior::{
+    CameraIntrinsics, GeometricRule, ImageMaskPrior, MaskRole, NoRisk, Region, SelectionWeights, TaskPrior, Verdict,
+    argmax, ground_text, parse_reply, score_candidates, top_k,
+};
+
+const PAPER_REPLY: &str = "Here is my analysis.\n\n```\npreferred_grasp_region: the middle-to-rear part of the straight handle\nforbidden_grasp_region: the hook tip, the curved hook and the hook-root transition\noptional_buffer_region: none\ngeometric_rule: approach from above, never from below\nexplanation: the hook must engage the cube\n```\n";
+
+#[test]
+fn parses_the_papers_reply_format_in_a_fence() {
+    let r = parse_reply(PAPER_REPLY).unwrap();
+    assert_eq!(r.text.preferred_grasp_region, "the middle-to-rear part of the straight handle");
+    assert_eq!(r.text.forbidden_grasp_region, "the hook tip, the curved hook and the hook-root transition");
+    assert_eq!(r.text.optional_buffer_region, "none");
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+}
+
+#[test]
+fn parses_bullets_bold_keys_and_continuation_lines() {
+    let text = "- **Preferred grasp region**: the rear half\n  of the peg\n- **Forbidden grasp region**: the head\n* geometric rule: none\n";
+    let r = parse_reply(text).unwrap();
+    assert_eq!(r.text.preferred_grasp_region, "the rear half of the peg");
+    assert_eq!(r.text.forbidden_grasp_region, "the head");
+    assert_eq!(r.warnings.len(), 2, "buffer and explanation missing: {:?}", r.warnings);
+}
+
+#[test]
+fn parses_json_replies_with_a_grounded_block() {
+    let json = r#"{"preferred_grasp_region": "handle", "forbidden_grasp_region": "hook",
+        "optional_buffer_region": "", "geometric_rule": "", "explanation": "x",
+        "grounded": {"forbidden": [{"kind": "part", "part": "hook"}]}}"#;
+    let r = parse_reply(json).unwrap();
+    assert_eq!(r.grounded.unwrap().forbidden, vec![Region::part("hook")]);
+}
+
+#[test]
+fn broken_replies_name_the_field() {
+    let e = parse_reply("preferred_grasp_region: handle\nexplanation: none").unwrap_err().to_string();
+    assert!(e.contains("forbidden_grasp_region"), "{e}");
+    let e = parse_reply("forbidden_grasp_region: hook").unwrap_err().to_string();
+    assert!(e.contains("preferred_grasp_region"), "{e}");
+    let e = parse_reply("preferred_grasp_region: a\nforbidden_grasp_region: b\nforbidden_grasp_region: c")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("twice"), "{e}");
+    let e =
+        parse_reply(r#"{"preferred_grasp_region": "a", "forbidden_grasp_region": "b", "grounded": {"forbid": []}}"#)
+            .unwrap_err()
+            .to_string();
+    assert!(e.contains("grounded"), "{e}");
+}
+
+#[test]
+fn grounds_the_papers_pull_cube_tool_reply() {
+    let tool = gtpfa::assets::object("l_tool").unwrap();
+    let r = parse_reply(PAPER_REPLY).unwrap();
+    let (g, warnings) = ground_text(&r.text, &tool, &BTreeMap::new()).unwrap();
+    assert!(warnings.is_empty(), "{warnings:?}");
+    // "middle-to-rear" of the handle: front is towards the hook (+x), so 0–75 % along x.
+    assert_eq!(g.preferred, vec![Region::part_along("handle", Axis::X, 0.0, 0.75)]);
+    assert!(
+        g.forbidden.contains(&Region::part_along("hook", Axis::Y, 0.8, 1.0))
+            || g.forbidden.iter().any(|r| matches!(r, Region::Part { part, .. } if part == "hook")),
+        "{:?}",
+        g.forbidden
+    );
+    assert!(
+        g.forbidden.iter().any(|r| matches!(r, Region::Part { part, .. } if part == "hook_root")),
+        "{:?}",
+        g.forbidden
+    );
+    assert!(g.rules.contains(&GeometricRule::NoApproachFromBelow { max_up: 0.0 }));
+    assert!(g.rules.iter().any(|r| matches!(r, GeometricRule::ApproachCone { .. })));
+}
+
+#[test]
+fn rear_and_front_follow_the_functional_part() {
+    // LiftPegUpright: the red end (at −x) is functional, so "the red end" is its outer part at −x.
+    let peg = gtpfa::assets::object("peg_lift").unwrap();
+    let text = gtpfa::prior::PriorText {
+        preferred_grasp_region: "the middle of the blue end".into(),
+        forbidden_grasp_region: "near the red end".into(),
+        ..Default::default()
+    };
+    let (g, _) = ground_text(&text, &peg, &BTreeMap::new()).unwrap();
+    assert_eq!(g.forbidden, vec![Region::part_along("red_end", Axis::X, 0.0, 1.0 - 0.67)]);
+}
+
+#[test]
+fn unknown_parts_and_marks_give_errors_listing_what_exists() {
+    let tool = gtpfa::assets::object("l_tool").unwrap();
+    let text = gtpfa::prior::PriorText {
+        preferred_grasp_region: "the shaft".into(),
+        forbidden_grasp_region: "hook".into(),
+        ..Default::default()
+    };
+    let e = ground_text(&text, &tool, &BTreeMap::new()).unwrap_err().to_string();
+    assert!(e.contains("preferred_grasp_region") && e.contains("handle") && e.contains("hook_root"), "{e}");
+
+    let marks: BTreeMap<u32, Region> = [(1, Region::part("handle")), (2, Region::part("hook"))].into();
+    let text = gtpfa::prior::PriorText {
+        preferred_grasp_region: "mark 1".into(),
+        forbidden_grasp_region: "marks 2 and 7".into(),
+        ..Default::default()
+    };
+    let e = ground_text(&text, &tool, &marks).unwrap_err().to_string();
+    assert!(e.contains("unknown mark `7`") && e.contains("1, 2"), "{e}");
+
+    let text = gtpfa::prior::PriorText {
+        preferred_grasp_region: "mark 1".into(),
+        forbidden_grasp_region: "#2".into(),
+        ..Default::default()
+    };
+    let (g, _) = ground_text(&text, &tool, &marks).unwrap();
+    assert_eq!(g.preferred, vec![Region::Mark { id: 1 }]);
+    assert_eq!(g.forbidden, vec![Region::Mark { id: 2 }]);
+
+    let e = TaskPrior::new(
+        "preferred_grasp_region: x\nforbidden_grasp_region: y",
+        Some(gtpfa::prior::GroundedPrior { forbidden: vec![Region::part("blade")], ..Default::default() }),
+        &tool,
+        &BTreeMap::new(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("unknown part `blade`") && e.contains("handle"), "{e}");
+}
+
+#[test]
+fn contradictory_priors_are_rejected_and_vague_rules_warn() {
+    let tool = gtpfa::assets::object("l_tool").unwrap();
+    let text = gtpfa::prior::PriorText {
+        preferred_grasp_region: "the hook".into(),
+        forbidden_grasp_region: "the hook".into(),
+        ..Default::default()
+    };
+    let e = ground_text(&text, &tool, &BTreeMap::new()).unwrap_err().to_string();
+    assert!(e.contains("contradictory"), "{e}");
+    let text = gtpfa::prior::PriorText {
+        preferred_grasp_region: "handle".into(),
+        forbidden_grasp_region: "hook".into(),
+        geometric_rule: "be careful".into(),
+        ..Default::default()
+    };
+    let (g, w) = ground_text(&text, &tool, &BTreeMap::new()).unwrap();
+    assert!(g.rules.is_empty());
+    assert!(w.iter().any(|w| w.contains("be careful")), "{w:?}");
+}
+
+#[test]
+fn image_mask_projects_known_points_through_a_known_camera() {
+    // Camera 1 m above the origin looking straight down: camera x = world x, camera y = world −y,
+    // camera z (optical axis) = world −z.
+    let r = Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z);
+    let world_from_camera = Pose::from_parts(Vec3::new(0.0, 0.0, 1.0), Quat::from_mat3(&r));
+    let cam = CameraIntrinsics { fx: 500.0, fy: 500.0, cx: 320.0, cy: 240.0, width: 640, height: 480 };
+    // Label 2 (forbidden) on u ∈ [360, 380) × v ∈ [205, 225); label 1 (preferred) elsewhere.
+    let mut labels = vec![1u32; 640 * 480];
+    for v in 205..225 {
+        for u in 360..380 {
+            labels[v * 640 + u] = 2;
+        }
+    }
+    let roles = [(1, MaskRole::Preferred), (2, MaskRole::Forbidden)].into();
+    let m = ImageMaskPrior::new(cam, world_from_camera, labels.clone(), (640, 480), roles).unwrap();
+    // (0.1, 0.05, 0): camera coords (0.1, −0.05, 1) → u = 500·0.1 + 320 = 370, v = −25 + 240 = 215.
+    let (u, v) = m.project(Vec3::new(0.1, 0.05, 0.0)).unwrap();
+    assert!((u - 370.0).abs() < 1e-3 && (v - 215.0).abs() < 1e-3, "({u}, {v})");
+    assert_eq!(m.label_at(Vec3::new(0.1, 0.05, 0.0)), Some(2));
+    // (−0.2, −0.1, 0.5): camera (−0.2, 0.1, 0.5) → u = 500·(−0.4) + 320 = 120, v = 100 + 240 = 340.
+    let (u, v) = m.project(Vec3::new(-0.2, -0.1, 0.5)).unwrap();
+    assert!((u - 120.0).abs() < 1e-3 && (v - 340.0).abs() < 1e-3, "({u}, {v})");
+    assert_eq!(m.project(Vec3::new(0.0, 0.0, 2.0)), None, "behind the camera");
+
+    assert_eq!(m.evaluate(&[Vec3::new(0.1, 0.05, 0.0), Vec3::new(-0.2, -0.1, 0.5)]).verdict, Verdict::Drop);
+    let keep = m.evaluate(&[Vec3::new(-0.2, -0.1, 0.5), Vec3::new(0.0, 0.0, 0.0)]);
+    assert_eq!((keep.verdict, keep.s_prior), (Verdict::Keep, 1.0));
+    // Outside the image: never a silent keep.
+    assert_eq!(m.evaluate(&[Vec3::new(5.0, 0.0, 0.0)]).verdict, Verdict::Buffer);
+
+    let e = ImageMaskPrior::new(cam, world_from_camera, labels, (320, 240), BTreeMap::new()).unwrap_err().to_string();
+    assert!(e.contains("320×240") && e.contains("640×480"), "{e}");
+}
+
+#[test]
+fn selection_scores_every_term_and_picks_the_best_eligible() {
+    let t = gtpfa::assets::task("pull-cube-tool").unwrap();
+    let target = t.target_object();
+    let gripper = gtpfa::gripper::Gripper::panda();
+    let grasps = gtpfa::sampler::AntipodalSampler::new(&target.model, &gripper).sample(1500, 3);
+    let reports = gtpfa::check::check_grasps(&t.scene, t.target, &gripper, &grasps, &Default::default());
+    let prior = TaskPrior::builtin("pull-cube-tool", &target.model).unwrap();
+    let scene = gtpfa::prior::PriorScene {
+        object: &target.model,
+        world_from_object: target.world_from_object,
+        table: t.scene.table,
+    };
+    let verdicts: Vec<_> =
+        grasps.iter().zip(&reports).map(|(g, r)| prior.compiled.evaluate(&scene, &gripper, g, r)).collect();
+    for lambda in [0.0_f32, 1.0, 3.0] {
+        let w = SelectionWeights { lambda, beta: 1.0 };
+        let scored = score_candidates(&grasps, &reports, &verdicts, w, &NoRisk);
+        for s in &scored {
+            assert!((s.score - (s.s_base + lambda * s.s_prior)).abs() < 1e-6);
+        }
+        let best = argmax(&scored).unwrap();
+        let expected = scored
+            .iter()
+            .filter(|s| s.geometry_pass && s.verdict != Verdict::Drop)
+            .map(|s| s.score)
+            .fold(f32::NEG_INFINITY, f32::max);
+        assert_eq!(best.score, expected);
+        assert!(best.verdict != Verdict::Drop && best.geometry_pass);
+        let top = top_k(&scored, 5);
+        assert!(top.windows(2).all(|w| w[0].score >= w[1].score));
+        if lambda >= 1.0 {
+            assert_eq!(
+                reports[best.index].contacts.iter().filter(|c| c.part == "handle").count(),
+                2,
+                "with the prior on, g* grasps the handle"
+            );
+        }
+    }
+}
