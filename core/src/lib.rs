@@ -36,6 +36,7 @@ pub mod pointcloud;
 pub mod prior;
 pub mod sampler;
 pub mod scene;
+pub mod som;
 pub mod task;
 
 pub use error::{Error, Result};

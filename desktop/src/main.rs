@@ -3,6 +3,8 @@
 mod cmd;
 mod inputs;
 mod progress;
+#[cfg(feature = "vlm")]
+mod vlm;
 mod rollout;
 
 use std::process::ExitCode;
@@ -39,6 +41,11 @@ enum Command {
     Tasks(cmd::info::TasksArgs),
     /// List the gripper presets, or print one as TOML to start a custom gripper.
     Grippers(cmd::info::GrippersArgs),
+    /// Write the task-prior prompt, its Set-of-Mark image and the mark table for a VLM.
+    Prompt(Box<cmd::prompt::Args>),
+    /// Ask an OpenAI-compatible VLM for a task prior (prompt + Set-of-Mark image) and parse it.
+    #[cfg(feature = "vlm")]
+    Vlm(Box<cmd::vlm::Args>),
     /// Run grasp-conditioned SAPIEN rollouts (ManiSkill3) and append episode records.
     Rollout(cmd::rollout::Args),
 }
@@ -50,6 +57,9 @@ fn main() -> ExitCode {
         Command::Check(a) => cmd::check::run(&a),
         Command::Tasks(a) => cmd::info::tasks(&a),
         Command::Grippers(a) => cmd::info::grippers(&a),
+        Command::Prompt(a) => cmd::prompt::run(&a),
+        #[cfg(feature = "vlm")]
+        Command::Vlm(a) => cmd::vlm::run(&a),
         Command::Rollout(a) => cmd::rollout::run(&a),
     };
     match result {

@@ -2,8 +2,11 @@
 
 pub mod check;
 pub mod info;
+pub mod prompt;
 pub mod rollout;
 pub mod sample;
+#[cfg(feature = "vlm")]
+pub mod vlm;
 
 use std::path::PathBuf;
 

@@ -1,0 +1,287 @@
+//! An OpenAI-compatible chat-completions client that asks a VLM for a task prior.
+//!
+//! One request: `POST {base_url}/chat/completions` with a JSON body
+//!
+//! ```json
+//! { "model": "...", "temperature": 0.0,
+//!   "messages": [
+//!     { "role": "system", "content": "<gtpfa::prior::SYSTEM_PROMPT>" },
+//!     { "role": "user", "content": [
+//!         { "type": "text", "text": "<the prompt>" },
+//!         { "type": "image_url", "image_url": { "url": "data:image/png;base64,<the SoM image>" } } ] } ] }
+//! ```
+//!
+//! and `Authorization: Bearer <key>` when a key is known. The answer is
+//! `choices[0].message.content` (a string, or a list of `{type: "text", text}` parts).
+//!
+//! Configuration comes from flags first, then the environment: `GTPFA_VLM_BASE_URL` (fallback
+//! `OPENAI_BASE_URL`), `GTPFA_VLM_MODEL`, `GTPFA_VLM_API_KEY` (fallback `OPENAI_API_KEY`). A base
+//! URL that already ends in `/chat/completions` is used as it is.
+//!
+//! Failures retried with exponential backoff (honouring a `Retry-After` of whole seconds, capped
+//! at 30 s): HTTP 429 and 5xx, refused or dropped connections and timeouts. Not retried: other
+//! HTTP statuses (401, 404, …) and answers that are not chat completions.
+
+use std::time::Duration;
+
+use base64::Engine as _;
+use serde_json::{Value, json};
+
+/// Environment variables read, in order of preference, for each setting.
+pub const ENV_BASE_URL: [&str; 2] = ["GTPFA_VLM_BASE_URL", "OPENAI_BASE_URL"];
+/// See [`ENV_BASE_URL`].
+pub const ENV_MODEL: [&str; 1] = ["GTPFA_VLM_MODEL"];
+/// See [`ENV_BASE_URL`].
+pub const ENV_API_KEY: [&str; 2] = ["GTPFA_VLM_API_KEY", "OPENAI_API_KEY"];
+
+/// Where to send the request.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Endpoint {
+    /// The full `…/chat/completions` URL.
+    pub url: String,
+    /// Model name.
+    pub model: String,
+    /// Bearer token, if any.
+    pub api_key: Option<String>,
+}
+
+impl std::fmt::Debug for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Endpoint")
+            .field("url", &self.url)
+            .field("model", &self.model)
+            .field("api_key", &self.api_key.as_ref().map(|_| "<set>"))
+            .finish()
+    }
+}
+
+/// How to send it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClientConfig {
+    /// Whole-request timeout.
+    pub timeout: Duration,
+    /// Connection timeout.
+    pub connect_timeout: Duration,
+    /// Extra attempts after the first.
+    pub retries: u32,
+    /// Wait before the first retry; doubles each time, capped at 30 s.
+    pub backoff: Duration,
+    /// Sampling temperature.
+    pub temperature: f32,
+    /// `max_tokens`, when set.
+    pub max_tokens: Option<u32>,
+}
+
+impl Default for ClientConfig {
+    fn default() -> Self {
+        Self {
+            timeout: Duration::from_secs(120),
+            connect_timeout: Duration::from_secs(10),
+            retries: 3,
+            backoff: Duration::from_millis(500),
+            temperature: 0.0,
+            max_tokens: None,
+        }
+    }
+}
+
+/// What can go wrong talking to the VLM.
+#[derive(Debug, thiserror::Error)]
+pub enum VlmError {
+    /// No base URL from flag or environment.
+    #[error(
+        "no VLM endpoint: pass --endpoint URL (e.g. http://localhost:8000/v1) or set GTPFA_VLM_BASE_URL (or OPENAI_BASE_URL)"
+    )]
+    MissingEndpoint,
+    /// No model from flag or environment.
+    #[error("no VLM model: pass --model NAME or set GTPFA_VLM_MODEL")]
+    MissingModel,
+    /// The base URL is not http(s).
+    #[error("bad VLM endpoint `{0}`: it must start with http:// or https://")]
+    BadEndpoint(String),
+    /// The server could not be reached.
+    #[error("cannot reach the VLM at {url} after {attempts} attempt(s): {detail}")]
+    Unreachable {
+        /// The URL.
+        url: String,
+        /// Attempts made.
+        attempts: u32,
+        /// The transport error.
+        detail: String,
+    },
+    /// The server answered with an error status.
+    #[error("the VLM at {url} answered HTTP {status} (after {attempts} attempt(s)): {excerpt}")]
+    Http {
+        /// The URL.
+        url: String,
+        /// HTTP status.
+        status: u16,
+        /// Attempts made.
+        attempts: u32,
+        /// The start of the response body.
+        excerpt: String,
+    },
+    /// The server answered 200 but not with a chat completion.
+    #[error("the answer from {url} is not a chat completion: {detail}")]
+    BadResponse {
+        /// The URL.
+        url: String,
+        /// What is missing or malformed.
+        detail: String,
+    },
+}
+
+/// Resolves the endpoint from flags, then `env` (a lookup such as `std::env::var(..).ok()`).
+pub fn endpoint(
+    base_url: Option<&str>,
+    model: Option<&str>,
+    api_key: Option<&str>,
+    env: impl Fn(&str) -> Option<String>,
+) -> Result<Endpoint, VlmError> {
+    let from_env = |names: &[&str]| names.iter().find_map(|n| env(n).filter(|v| !v.trim().is_empty()));
+    let base = base_url.map(str::to_owned).or_else(|| from_env(&ENV_BASE_URL)).ok_or(VlmError::MissingEndpoint)?;
+    let base = base.trim().trim_end_matches('/').to_owned();
+    if !(base.starts_with("http://") || base.starts_with("https://")) {
+        return Err(VlmError::BadEndpoint(base));
+    }
+    let url = if base.ends_with("/chat/completions") { base } else { format!("{base}/chat/completions") };
+    let model = model.map(str::to_owned).or_else(|| from_env(&ENV_MODEL)).ok_or(VlmError::MissingModel)?;
+    let api_key = api_key.map(str::to_owned).or_else(|| from_env(&ENV_API_KEY));
+    Ok(Endpoint { url, model, api_key })
+}
+
+/// The request body (see the module docs).
+pub fn request_body(endpoint: &Endpoint, config: &ClientConfig, prompt: &str, png: &[u8]) -> Value {
+    let image = format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(png));
+    let mut body = json!({
+        "model": endpoint.model,
+        "temperature": config.temperature,
+        "messages": [
+            { "role": "system", "content": gtpfa::prior::SYSTEM_PROMPT },
+            { "role": "user", "content": [
+                { "type": "text", "text": prompt },
+                { "type": "image_url", "image_url": { "url": image } }
+            ] }
+        ]
+    });
+    if let (Some(n), Some(o)) = (config.max_tokens, body.as_object_mut()) {
+        o.insert("max_tokens".into(), json!(n));
+    }
+    body
+}
+
+/// A chat completion's text and how it was obtained.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Completion {
+    /// `choices[0].message.content`.
+    pub content: String,
+    /// The model the server says answered.
+    pub model: Option<String>,
+    /// Attempts it took.
+    pub attempts: u32,
+}
+
+/// Sends the prompt and the image and returns the reply text.
+pub fn complete(endpoint: &Endpoint, config: &ClientConfig, prompt: &str, png: &[u8]) -> Result<Completion, VlmError> {
+    // rustls needs a process-wide crypto provider for https; a second install is a no-op error.
+    // ring (classical key exchange only, hence the deprecation) keeps the build free of the
+    // cmake/C toolchain that aws-lc-rs needs.
+    #[allow(deprecated)]
+    let _ = rustls::crypto::ring::default_provider().install_default();
+    let agent: ureq::Agent = ureq::Agent::config_builder()
+        .timeout_global(Some(config.timeout))
+        .timeout_connect(Some(config.connect_timeout))
+        .http_status_as_error(false)
+        .build()
+        .new_agent();
+    let body = request_body(endpoint, config, prompt, png).to_string();
+    let url = endpoint.url.clone();
+    let mut attempt = 0;
+    loop {
+        attempt += 1;
+        let mut req = agent.post(&url).header("Content-Type", "application/json");
+        if let Some(k) = &endpoint.api_key {
+            req = req.header("Authorization", format!("Bearer {k}"));
+        }
+        let last = attempt > config.retries;
+        let wait = config.backoff.saturating_mul(1 << (attempt - 1).min(16)).min(Duration::from_secs(30));
+        match req.send(body.as_bytes()) {
+            Ok(mut resp) => {
+                let status = resp.status().as_u16();
+                let retry_after = resp
+                    .headers()
+                    .get("retry-after")
+                    .and_then(|v| v.to_str().ok())
+                    .and_then(|v| v.trim().parse::<u64>().ok())
+                    .map(|s| Duration::from_secs(s.min(30)));
+                let text = resp.body_mut().with_config().limit(32 << 20).read_to_string().unwrap_or_default();
+                if status == 200 || (200..300).contains(&status) {
+                    return parse_completion(&url, &text, attempt);
+                }
+                if !last && (status == 429 || (500..600).contains(&status)) {
+                    std::thread::sleep(retry_after.unwrap_or(wait));
+                    continue;
+                }
+                return Err(VlmError::Http { url, status, attempts: attempt, excerpt: excerpt(&text) });
+            }
+            Err(e) => {
+                let retryable = matches!(
+                    e,
+                    ureq::Error::Io(_)
+                        | ureq::Error::ConnectionFailed
+                        | ureq::Error::Timeout(_)
+                        | ureq::Error::BodyStalled
+                );
+                if retryable && !last {
+                    std::thread::sleep(wait);
+                    continue;
+                }
+                return Err(VlmError::Unreachable { url, attempts: attempt, detail: e.to_string() });
+            }
+        }
+    }
+}
+
+fn parse_completion(url: &str, text: &str, attempts: u32) -> Result<Completion, VlmError> {
+    let bad = |detail: String| VlmError::BadResponse { url: url.into(), detail };
+    let v: Value = serde_json::from_str(text).map_err(|e| bad(format!("not JSON ({e}): {}", excerpt(text))))?;
+    if let Some(err) = v.get("error") {
+        let msg = err.get("message").and_then(Value::as_str).map_or_else(|| err.to_string(), str::to_owned);
+        return Err(bad(format!("the server reports an error: {msg}")));
+    }
+    let message = v
+        .get("choices")
+        .and_then(|c| c.get(0))
+        .and_then(|c| c.get("message"))
+        .ok_or_else(|| bad(format!("no `choices[0].message`: {}", excerpt(text))))?;
+    let content = match message.get("content") {
+        Some(Value::String(s)) => s.clone(),
+        Some(Value::Array(parts)) => {
+            parts.iter().filter_map(|p| p.get("text").and_then(Value::as_str)).collect::<Vec<_>>().join("\n")
+        }
+        _ => {
+            let refusal = message.get("refusal").and_then(Value::as_str);
+            return Err(bad(match refusal {
+                Some(r) => format!("the model refused: {r}"),
+                None => "`choices[0].message.content` is missing or not text".into(),
+            }));
+        }
+    };
+    if content.trim().is_empty() {
+        return Err(bad("`choices[0].message.content` is empty".into()));
+    }
+    Ok(Completion { content, model: v.get("model").and_then(Value::as_str).map(str::to_owned), attempts })
+}
+
+/// The first 300 characters of a body, on one line.
+fn excerpt(text: &str) -> String {
+    let one_line: String = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    if one_line.is_empty() {
+        return "(empty body)".into();
+    }
+    let mut out: String = one_line.chars().take(300).collect();
+    if one_line.chars().count() > 300 {
+        out.push('…');
+    }
+    out
+}
