@@ -3,9 +3,9 @@
 mod cmd;
 mod inputs;
 mod progress;
+mod rollout;
 #[cfg(feature = "vlm")]
 mod vlm;
-mod rollout;
 
 use std::process::ExitCode;
 
@@ -41,13 +41,15 @@ enum Command {
     Tasks(cmd::info::TasksArgs),
     /// List the gripper presets, or print one as TOML to start a custom gripper.
     Grippers(cmd::info::GrippersArgs),
+    /// Filter candidates with a task prior and rank them by S = s_base + λ·s_prior − β·risk.
+    Filter(Box<cmd::filter::Args>),
+    /// Run grasp-conditioned SAPIEN rollouts (ManiSkill3) and append episode records.
+    Rollout(cmd::rollout::Args),
     /// Write the task-prior prompt, its Set-of-Mark image and the mark table for a VLM.
     Prompt(Box<cmd::prompt::Args>),
     /// Ask an OpenAI-compatible VLM for a task prior (prompt + Set-of-Mark image) and parse it.
     #[cfg(feature = "vlm")]
     Vlm(Box<cmd::vlm::Args>),
-    /// Run grasp-conditioned SAPIEN rollouts (ManiSkill3) and append episode records.
-    Rollout(cmd::rollout::Args),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +59,7 @@ fn main() -> ExitCode {
         Command::Check(a) => cmd::check::run(&a),
         Command::Tasks(a) => cmd::info::tasks(&a),
         Command::Grippers(a) => cmd::info::grippers(&a),
+        Command::Filter(a) => cmd::filter::run(&a),
         Command::Prompt(a) => cmd::prompt::run(&a),
         #[cfg(feature = "vlm")]
         Command::Vlm(a) => cmd::vlm::run(&a),

@@ -174,3 +174,52 @@ fn help_explains_the_conventions() {
     let text = stdout(&out);
     assert!(text.contains("grasp frame") && text.contains("approach") && text.contains("Exit codes"), "{text}");
 }
+
+#[test]
+fn filter_keeps_no_hook_grasp_and_reports_every_term() {
+    let dir = tempfile::tempdir().unwrap();
+    let kept = dir.path().join("kept.npy");
+    let report = dir.path().join("filter.json");
+    let out = gtpfa()
+        .args(["filter", "--task", "pull-cube-tool", "-n", "1500", "--lambda", "2", "--out"])
+        .arg(&kept)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert!(
+        text.contains("prior keeps") && text.contains("forbidden_region") && text.contains("g* = candidate"),
+        "{text}"
+    );
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let rows = json["candidates"].as_array().unwrap();
+    assert_eq!(rows.len(), 1500);
+    let mut kept_rows = 0;
+    for r in rows {
+        let s = r["score"].as_f64().unwrap();
+        let expected =
+            r["s_base"].as_f64().unwrap() + 2.0 * r["s_prior"].as_f64().unwrap() - r["risk"].as_f64().unwrap();
+        assert!((s - expected).abs() < 1e-5);
+        let touches_hook = r["contacts"].as_array().unwrap().iter().any(|c| c == "hook" || c == "hook_root");
+        let eligible = r["geometry_pass"] == true && r["verdict"] != "drop";
+        if eligible {
+            kept_rows += 1;
+            assert!(!touches_hook, "kept a hook grasp: {r}");
+        }
+    }
+    let kept = gtpfa::io::read_graspnet_npy(&std::fs::read(&kept).unwrap()).unwrap();
+    assert_eq!(kept.len(), kept_rows);
+}
+
+#[test]
+fn filter_with_an_ungroundable_reply_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let reply = dir.path().join("reply.txt");
+    std::fs::write(&reply, "preferred_grasp_region: the blade\nforbidden_grasp_region: the hook\n").unwrap();
+    let out = gtpfa().args(["filter", "--task", "pull-cube-tool", "-n", "50", "--prior"]).arg(&reply).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = stderr(&out);
+    assert!(e.contains("reply.txt") && e.contains("preferred_grasp_region") && e.contains("handle"), "{e}");
+}

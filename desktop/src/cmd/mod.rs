@@ -1,6 +1,7 @@
 //! The subcommands.
 
 pub mod check;
+pub mod filter;
 pub mod info;
 pub mod prompt;
 pub mod rollout;
