@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used)]
 
 use assert_cmd::Command;
+use gtpfa::prior::Region;
 
 fn gtpfa() -> Command {
     Command::cargo_bin("gtpfa").expect("binary built")
@@ -222,4 +223,62 @@ fn filter_with_an_ungroundable_reply_exits_2() {
     assert_eq!(out.status.code(), Some(2));
     let e = stderr(&out);
     assert!(e.contains("reply.txt") && e.contains("preferred_grasp_region") && e.contains("handle"), "{e}");
+}
+
+#[test]
+fn filter_grounds_mark_ids_from_the_prompt_mark_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let cands = dir.path().join("c.npy");
+    let marks = dir.path().join("marks.json");
+    let out = gtpfa().args(["sample", "--task", "pull-cube-tool", "-n", "1500", "-o"]).arg(&cands).output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = gtpfa()
+        .args(["prompt", "--task", "pull-cube-tool", "--candidates"])
+        .arg(&cands)
+        .arg("--out")
+        .arg(dir.path().join("prompt.md"))
+        .arg("--image")
+        .arg(dir.path().join("marks.png"))
+        .arg("--marks-json")
+        .arg(&marks)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let file = gtpfa::prior::MarkFile::from_json_str(&std::fs::read_to_string(&marks).unwrap()).unwrap();
+    let table = file.table();
+    let rows = table.candidates();
+    assert!(rows.len() >= 2, "need two marks");
+    let (&m1, &c1) = rows.iter().next().unwrap();
+    let reply = dir.path().join("reply.txt");
+    std::fs::write(
+        &reply,
+        format!("preferred_grasp_region: none\nforbidden_grasp_region: mark {m1}\ngeometric_rule: none\n"),
+    )
+    .unwrap();
+    let report = dir.path().join("r.json");
+    let out = gtpfa()
+        .args(["filter", "--task", "pull-cube-tool", "--candidates"])
+        .arg(&cands)
+        .arg("--prior")
+        .arg(&reply)
+        .arg("--marks")
+        .arg(&marks)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let row = &json["candidates"][c1];
+    assert_eq!(row["verdict"], "drop", "the marked candidate itself lies in its forbidden mark: {row}");
+    // Every dropped candidate's grasp centre or contacts lie in the mark's ball; candidates far
+    // from it are not dropped.
+    let Region::Sphere { centre, radius } = file.regions[&m1].clone() else { panic!("marks are balls") };
+    let grasps = gtpfa::io::read_graspnet_npy(&std::fs::read(&cands).unwrap()).unwrap();
+    for (i, r) in json["candidates"].as_array().unwrap().iter().enumerate() {
+        let far = (grasps[i].centre() - gtpfa::math::Vec3::from(centre)).length() > radius + 0.2;
+        if far {
+            assert_ne!(r["verdict"], "drop", "candidate {i} is 20 cm from the mark but dropped: {r}");
+        }
+    }
 }

@@ -138,7 +138,7 @@ impl CompiledPrior {
                 }
             }
         }
-        let contacts: Vec<&Probe> = probes.iter().filter(|p| p.point.is_some()).collect();
+        let contacts: Vec<&Probe> = probes.iter().filter(|p| matches!(p.point, Some((_, Some(_))))).collect();
         let preferred_hits =
             contacts.iter().filter(|pr| p.preferred.iter().any(|r| self.probe_in(object, r, pr, 0.0))).count();
         if p.require_preferred && !p.preferred.is_empty() && preferred_hits == 0 {
@@ -175,7 +175,7 @@ impl CompiledPrior {
 
     fn probe_in(&self, object: &ObjectModel, region: &Region, probe: &Probe, margin: f32) -> bool {
         if let Some((p, part)) = probe.point {
-            return point_in(object, &self.prior, region, p, Some(part), margin, 0);
+            return point_in(object, &self.prior, region, p, part, margin, 0);
         }
         if let Some((pose, cuboid)) = &probe.volume {
             return volume_in(object, &self.prior, region, pose, cuboid, margin, 0);
@@ -262,8 +262,9 @@ fn validate_region(r: &Region, object: &ObjectModel, prior: &GroundedPrior, fiel
 #[derive(Clone, Debug)]
 struct Probe {
     finger: GripperBody,
-    /// A contact: point (object frame) and part index.
-    point: Option<(Vec3, usize)>,
+    /// A point (object frame) and the part it lies on (`None` for the grasp centre, which only
+    /// geometric regions — marks, boxes, spheres, half-spaces — can contain).
+    point: Option<(Vec3, Option<usize>)>,
     /// A swept finger volume (object frame).
     volume: Option<(Pose, Cuboid)>,
     part_name: String,
@@ -276,7 +277,9 @@ impl Probe {
             GripperBody::RightFinger => "right",
             _ => "gripper",
         };
-        if self.point.is_some() {
+        if let Some((_, None)) = self.point {
+            "grasp centre".to_owned()
+        } else if self.point.is_some() {
             format!("{side} contact on part `{}`", self.part_name)
         } else {
             format!("{side} finger's closing sweep")
@@ -288,8 +291,19 @@ fn probes(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, report: &Grasp
     let mut out = Vec::new();
     for c in &report.contacts {
         let part = object.part_index(&c.part).unwrap_or(0);
-        out.push(Probe { finger: c.finger, point: Some((c.point, part)), volume: None, part_name: c.part.clone() });
+        out.push(Probe {
+            finger: c.finger,
+            point: Some((c.point, Some(part))),
+            volume: None,
+            part_name: c.part.clone(),
+        });
     }
+    out.push(Probe {
+        finger: GripperBody::Palm,
+        point: Some((grasp.centre(), None)),
+        volume: None,
+        part_name: String::new(),
+    });
     for b in gripper.boxes(grasp.width, grasp.depth) {
         let (sign, body) = match b.body {
             GripperBody::LeftFinger => (1.0, b.body),

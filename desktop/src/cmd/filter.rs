@@ -85,23 +85,13 @@ struct ReportFile<'a> {
     candidates: Vec<Row<'a>>,
 }
 
-/// Reads a mark table: `{"marks": {"1": region, …}}` or a bare `{"1": region, …}`.
+/// Reads a mark table written by `gtpfa prompt` (`marks.json`, format `gtpfa.marks`).
 fn read_marks(path: &std::path::Path) -> Result<BTreeMap<u32, Region>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    let map = v.get("marks").cloned().unwrap_or(v);
-    let raw: BTreeMap<String, serde_json::Value> = serde_json::from_value(map)
-        .with_context(|| format!("{}: expected an object of mark id → region", path.display()))?;
-    let mut out = BTreeMap::new();
-    for (k, v) in raw {
-        let id: u32 =
-            k.parse().map_err(|_| inputs::BadInput(format!("{}: mark id `{k}` is not a number", path.display())))?;
-        let region = v.get("region").cloned().unwrap_or(v);
-        let region: Region =
-            serde_json::from_value(region).with_context(|| format!("{}: mark {id}: not a region", path.display()))?;
-        out.insert(id, region);
-    }
-    Ok(out)
+    let text =
+        std::fs::read_to_string(path).map_err(|e| inputs::BadInput(format!("{}: cannot read: {e}", path.display())))?;
+    let file =
+        gtpfa::prior::MarkFile::from_json_str(&text).with_context(|| format!("{}: bad mark file", path.display()))?;
+    Ok(file.regions)
 }
 
 /// Runs `gtpfa filter`.
