@@ -50,6 +50,10 @@ class Config:
     use_rrt: bool = True  # fall back to RRTConnect when screw motion fails
     max_path_steps: int = 200  # a longer planned path (10 s) counts as no plan
     heartbeat_s: float = 1.0
+    # Fault injection for the driver's recovery tests: at step 5 of trial `fault_trial` the
+    # process exits hard (`crash`) or stops responding (`hang`). -1 = off.
+    fault_trial: int = -1
+    fault_kind: str = "crash"
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "Config":
@@ -230,6 +234,10 @@ class Monitor(gym.Wrapper):
             action[:7] += self.rng.normal(0.0, self.cfg.action_noise, 7).astype(np.float32)
         obs, rew, term, trunc, info = self.env.step(action)
         self.steps += 1
+        if self.trial == self.cfg.fault_trial and self.steps == 5:
+            if self.cfg.fault_kind == "hang":
+                time.sleep(3600)
+            os._exit(70)
         self.observe(info)
         now = time.monotonic()
         if now - self.last_beat >= self.cfg.heartbeat_s:

@@ -155,17 +155,25 @@ impl RecordWriter {
 
 /// Fills in what only the driver knows: the object part of each contact, and whether a contact
 /// lies on a functional part of the target (the tool's working end is blocked).
+///
+/// Only for tasks whose target is a tool acting on another object ([`TOOL_TASKS`]); elsewhere a
+/// functional part is one the task prefers free (LiftPegUpright's red end), and touching it is
+/// not a blocked tool.
 pub fn annotate(rec: &mut EpisodeRecord, object: &ObjectModel) {
+    let tool = TOOL_TASKS.contains(&rec.task.as_str());
     if let Some(x) = &mut rec.x_g {
         for c in &mut x.contacts {
             let (part, _) = object.nearest_part(c.point_object.into());
             c.part = Some(object.part_name(part).to_owned());
-            if object.is_functional_index(part) {
+            if tool && object.is_functional_index(part) {
                 rec.xi.functional_blocked = true;
             }
         }
     }
 }
+
+/// Tasks whose target object is a tool with a working end (hook, peg head).
+pub const TOOL_TASKS: &[&str] = &["pull-cube-tool", "poke-cube"];
 
 enum ToMain {
     Record(Box<EpisodeRecord>),
@@ -175,7 +183,12 @@ enum ToMain {
 }
 
 /// Runs all `jobs`, writing records through `writer`; `on_record` sees every record written.
-pub fn run(plan: &Plan, jobs: Vec<Job>, writer: &mut RecordWriter, on_record: &mut dyn FnMut(&EpisodeRecord, bool)) -> Result<()> {
+pub fn run(
+    plan: &Plan,
+    jobs: Vec<Job>,
+    writer: &mut RecordWriter,
+    on_record: &mut dyn FnMut(&EpisodeRecord, bool),
+) -> Result<()> {
     let total: usize = jobs.iter().map(|j| j.trials.len()).sum();
     if total == 0 {
         return Ok(());
@@ -215,12 +228,12 @@ pub fn run(plan: &Plan, jobs: Vec<Job>, writer: &mut RecordWriter, on_record: &m
 
 fn start_error(e: StartError) -> anyhow::Error {
     match e {
-        StartError::NoPython(m) => {
-            BadInput(format!("cannot run Python ({m}); {}", worker::install_hint())).into()
-        }
+        StartError::NoPython(m) => BadInput(format!("cannot run Python ({m}); {}", worker::install_hint())).into(),
         StartError::Fatal(code, m) => {
             let what = match code.as_str() {
-                "no_vulkan" => "SAPIEN finds no Vulkan rendering device (ManiSkill needs one even for state-only simulation)",
+                "no_vulkan" => {
+                    "SAPIEN finds no Vulkan rendering device (ManiSkill needs one even for state-only simulation)"
+                }
                 "missing_package" => "the Python environment lacks ManiSkill3/SAPIEN or gtpfa_sapien",
                 _ => "the simulator cannot build an environment",
             };
