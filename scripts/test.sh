@@ -15,6 +15,9 @@ cargo fmt --all -- --check
 step "clippy"
 cargo clippy --workspace --all-targets -- -D warnings
 
+step "SAPIEN/ManiSkill3 rollout worker (Vulkan driver, .venv-sapien; fast when installed)"
+desktop/sapien/install.sh >/dev/null
+
 step "tests (unit, integration, doc)"
 cargo test --workspace
 
