@@ -1,1 +1,27 @@
 //! Candidate I/O: GraspNet `.npy` and JSON.
+//!
+//! - [`npy`]: GraspNet `GraspGroup` arrays (`N × 17`, float32/float64) —
+//!   [`read_graspnet_npy`], [`write_graspnet_npy`];
+//! - [`json`]: the versioned `gtpfa.grasps` JSON document (or a bare array of grasps) —
+//!   [`read_grasps_json`], [`write_grasps_json`].
+//!
+//! Both readers validate every grasp and name the row and field of the first bad one; neither
+//! panics on malformed input. Bytes and strings in, bytes and strings out: the core never touches
+//! files.
+//!
+//! ```
+//! use gtpfa::io::{read_graspnet_npy, write_graspnet_npy, read_grasps_json, write_grasps_json, GraspFrame};
+//! use gtpfa::grasp::Grasp;
+//! use gtpfa::math::{Pose, Vec3};
+//! let grasps = vec![Grasp::new(Pose::from_translation(Vec3::new(0.0, 0.0, 0.1)), 0.06)];
+//! // GraspNet npy → JSON.
+//! let from_npy = read_graspnet_npy(&write_graspnet_npy(&grasps)).unwrap();
+//! let text = write_grasps_json(&from_npy, GraspFrame::Object);
+//! assert_eq!(read_grasps_json(&text).unwrap().grasps.len(), 1);
+//! ```
+
+pub mod json;
+pub mod npy;
+
+pub use json::{GRASPS_FORMAT, GRASPS_VERSION, GraspFrame, GraspList, read_grasps_json, write_grasps_json};
+pub use npy::{GRASPNET_COLUMN_FIELDS, GRASPNET_COLUMNS, read_graspnet_npy, write_graspnet_npy};
