@@ -1,0 +1,352 @@
+//! `gtpfa-inspector`: the grasp-filtering inspector's egui views, shared by the web page and
+//! the desktop tool. No platform code: the host (eframe on the web or natively, or an
+//! egui_kittest harness) gives the wgpu target format, passes dropped files to
+//! [`Inspector::open_file`] and saves what [`Inspector::take_downloads`] returns.
+//!
+//! The views:
+//! - a 3D view ([`view3d`], drawn with wgpu through an egui paint callback, [`render3d`]): the
+//!   object shaded by part, functional parts starred, the table, every candidate as a gripper
+//!   (yellow raw; green kept, orange buffer, red dropped; g* cyan; the picked one white);
+//! - the candidate table ([`table`]): sortable, filterable by verdict and reason;
+//! - the prior panel and charts ([`panels`]): five fields, grounded rules with toggles, λ/β
+//!   sliders, per-reason bar chart, S histogram.
+//!
+//! The data and the pipeline are in [`session`].
+#![warn(missing_docs)]
+
+pub mod panels;
+pub mod render3d;
+pub mod session;
+pub mod table;
+pub mod view3d;
+
+pub use egui_wgpu::wgpu::TextureFormat;
+pub use session::{Bucket, Counts, ResultSummary, Session, SessionError};
+
+/// A file the inspector wants saved (the host offers it as a download or writes it).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Download {
+    /// Suggested file name.
+    pub name: String,
+    /// MIME type.
+    pub mime: &'static str,
+    /// Contents.
+    pub bytes: Vec<u8>,
+}
+
+/// How serious a message is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    /// Something worked.
+    Info,
+    /// Something was refused; the inspector kept what it had.
+    Error,
+}
+
+/// A message shown at the top of the inspector.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Message {
+    /// Info or error.
+    pub level: Level,
+    /// The text, naming the file and the problem.
+    pub text: String,
+}
+
+/// What a file is, judged by its name and, for JSON/TOML, its top-level keys.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FileKind {
+    /// Candidates (`.npy`, or JSON with `grasps` or a bare array).
+    Candidates,
+    /// An object (`.obj`, `.stl`, or TOML/JSON with `pieces`).
+    Object,
+    /// A prior file or a bare VLM reply.
+    Prior,
+}
+
+impl FileKind {
+    /// Guesses the kind of a file; `None` when the name says nothing we read.
+    pub fn guess(name: &str, bytes: &[u8]) -> Option<Self> {
+        let lower = name.to_ascii_lowercase();
+        let text = std::str::from_utf8(bytes).unwrap_or("");
+        let has_key =
+            |k: &str| text.contains(&format!("\"{k}\"")) || text.lines().any(|l| l.trim_start().starts_with(k));
+        if lower.ends_with(".npy") {
+            Some(Self::Candidates)
+        } else if lower.ends_with(".obj") || lower.ends_with(".stl") {
+            Some(Self::Object)
+        } else if [".txt", ".md", ".yaml", ".yml"].iter().any(|e| lower.ends_with(e)) {
+            Some(Self::Prior)
+        } else if lower.ends_with(".json") || lower.ends_with(".toml") {
+            if has_key("pieces") {
+                Some(Self::Object)
+            } else if has_key("reply") || has_key("preferred_grasp_region") {
+                Some(Self::Prior)
+            } else {
+                Some(Self::Candidates)
+            }
+        } else {
+            None
+        }
+    }
+}
+
+/// Timings of the last update, for the performance readout and the browser benchmark.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Timing {
+    /// Milliseconds the last pipeline update took (checks / prior / scoring as needed).
+    pub update_ms: f64,
+    /// Milliseconds the last whole `ui` call took (update + views + geometry).
+    pub frame_ms: f64,
+}
+
+/// The inspector: a [`Session`] and the state of every view.
+#[derive(Debug)]
+pub struct Inspector {
+    /// Data and results.
+    pub session: Session,
+    /// The candidate picked in the table or the 3D view.
+    pub picked: Option<usize>,
+    /// The 3D view.
+    pub view: view3d::View3d,
+    /// The candidate table.
+    pub table: table::TableState,
+    /// Messages shown at the top (newest last).
+    pub messages: Vec<Message>,
+    /// Timings of the last frame.
+    pub timing: Timing,
+    /// Candidates to sample with the "Sample" button.
+    pub sample_count: usize,
+    /// Seed for sampling.
+    pub seed: u64,
+    /// Leave buffer candidates out of the exported kept set.
+    pub export_without_buffer: bool,
+    target_format: Option<TextureFormat>,
+    downloads: Vec<Download>,
+    scroll_table: bool,
+}
+
+impl Inspector {
+    /// An inspector on a built-in task with `n` sampled candidates. `target_format` is the
+    /// host's wgpu target format (`None`: no 3D view).
+    pub fn new(task: &str, n: usize, target_format: Option<TextureFormat>) -> Result<Self, SessionError> {
+        let mut session = Session::builtin(task)?;
+        session.sample(n, 0);
+        Ok(Self {
+            session,
+            picked: None,
+            view: view3d::View3d::default(),
+            table: table::TableState::default(),
+            messages: Vec::new(),
+            timing: Timing::default(),
+            sample_count: n,
+            seed: 0,
+            export_without_buffer: false,
+            target_format,
+            downloads: Vec::new(),
+            scroll_table: false,
+        })
+    }
+
+    /// Shows a message.
+    pub fn message(&mut self, level: Level, text: impl Into<String>) {
+        self.messages.push(Message { level, text: text.into() });
+        let excess = self.messages.len().saturating_sub(4);
+        self.messages.drain(..excess);
+    }
+
+    /// Opens a dropped or picked file by its kind; on error shows a message and keeps
+    /// everything as it was.
+    pub fn open_file(&mut self, name: &str, bytes: &[u8]) -> Result<FileKind, SessionError> {
+        let result = match FileKind::guess(name, bytes) {
+            Some(FileKind::Candidates) => self.session.load_candidates(name, bytes).map(|n| {
+                (FileKind::Candidates, format!("{name}: {n} candidates"))
+            }),
+            Some(FileKind::Object) => {
+                self.session.load_object(name, bytes).map(|()| (FileKind::Object, format!("{name}: object loaded")))
+            }
+            Some(FileKind::Prior) => match std::str::from_utf8(bytes) {
+                Ok(text) => self.session.load_prior(name, text).map(|()| (FileKind::Prior, format!("{name}: prior loaded"))),
+                Err(e) => Err(SessionError::BadFile { name: name.into(), message: format!("not UTF-8 text: {e}") }),
+            },
+            None => Err(SessionError::BadFile {
+                name: name.into(),
+                message: "unknown file type (candidates .npy/.json, objects .toml/.json/.obj/.stl, priors .toml/.json/.txt/.md/.yaml)".into(),
+            }),
+        };
+        match result {
+            Ok((kind, text)) => {
+                if kind != FileKind::Prior {
+                    self.picked = None;
+                }
+                self.message(Level::Info, text);
+                Ok(kind)
+            }
+            Err(e) => {
+                self.message(Level::Error, e.to_string());
+                Err(e)
+            }
+        }
+    }
+
+    /// Switches to a built-in task and samples candidates on it.
+    pub fn load_task(&mut self, task: &str) -> Result<(), SessionError> {
+        match self.session.load_task(task) {
+            Ok(()) => {
+                self.session.sample(self.sample_count, self.seed);
+                self.picked = None;
+                Ok(())
+            }
+            Err(e) => {
+                self.message(Level::Error, e.to_string());
+                Err(e)
+            }
+        }
+    }
+
+    /// Files the user asked to export since the last call.
+    pub fn take_downloads(&mut self) -> Vec<Download> {
+        std::mem::take(&mut self.downloads)
+    }
+
+    /// Queues the kept candidates (`.npy`) for download.
+    pub fn export_kept(&mut self) {
+        self.session.update();
+        self.downloads.push(Download {
+            name: "kept.npy".into(),
+            mime: "application/octet-stream",
+            bytes: self.session.kept_npy(self.export_without_buffer),
+        });
+    }
+
+    /// Queues the JSON report for download.
+    pub fn export_report(&mut self) {
+        self.session.update();
+        self.downloads.push(Download {
+            name: "report.json".into(),
+            mime: "application/json",
+            bytes: self.session.report_json().into_bytes(),
+        });
+    }
+
+    /// Runs the stale pipeline stages, timing them.
+    pub fn update(&mut self) {
+        let start = web_time::Instant::now();
+        if self.session.update().any() {
+            self.timing.update_ms = start.elapsed().as_secs_f64() * 1e3;
+        }
+        if self.picked.is_some_and(|p| p >= self.session.grasps().len()) {
+            self.picked = None;
+        }
+    }
+
+    fn top_bar_ui(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal_wrapped(|ui| {
+            ui.strong("gtpfa inspector");
+            let current = self.session.task().unwrap_or("custom").to_owned();
+            let mut chosen = current.clone();
+            egui::ComboBox::from_id_salt("gtpfa_task").selected_text(&chosen).show_ui(ui, |ui| {
+                for t in gtpfa::assets::task_names() {
+                    ui.selectable_value(&mut chosen, t.to_owned(), t);
+                }
+            });
+            if chosen != current {
+                let _ = self.load_task(&chosen);
+            }
+            let gripper = self.session.gripper().name.clone();
+            let mut g = gripper.clone();
+            egui::ComboBox::from_id_salt("gtpfa_gripper").selected_text(&g).show_ui(ui, |ui| {
+                for p in gtpfa::gripper::PRESETS {
+                    ui.selectable_value(&mut g, p.to_owned(), p);
+                }
+            });
+            if g != gripper
+                && let Err(e) = self.session.set_gripper_preset(&g)
+            {
+                self.message(Level::Error, e.to_string());
+            }
+            ui.add(egui::DragValue::new(&mut self.sample_count).range(1..=50_000).prefix("n = "));
+            ui.add(egui::DragValue::new(&mut self.seed).prefix("seed "));
+            if ui.button("Sample").clicked() {
+                self.session.sample(self.sample_count, self.seed);
+                self.picked = None;
+            }
+            ui.separator();
+            if ui.button("Export kept .npy").clicked() {
+                self.export_kept();
+            }
+            if ui.button("Export report .json").clicked() {
+                self.export_report();
+            }
+            ui.checkbox(&mut self.export_without_buffer, "without buffer");
+        });
+        ui.label(
+            egui::RichText::new(format!(
+                "{} · candidates: {} · drop .npy/.json candidates, .toml/.json/.obj/.stl objects or prior files here",
+                self.session.scene_name(),
+                self.session.candidates_name()
+            ))
+            .weak(),
+        );
+        for m in &self.messages {
+            let color = match m.level {
+                Level::Info => ui.visuals().text_color(),
+                Level::Error => ui.visuals().error_fg_color,
+            };
+            ui.colored_label(color, &m.text);
+        }
+    }
+
+    fn view_options_ui(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal_wrapped(|ui| {
+            use view3d::ColorMode;
+            ui.selectable_value(&mut self.view.color_mode, ColorMode::Raw, "raw");
+            ui.selectable_value(&mut self.view.color_mode, ColorMode::Filtered, "filtered");
+            let v = &mut self.view.visibility;
+            ui.checkbox(&mut v.keep, "kept");
+            ui.checkbox(&mut v.buffer, "buffer");
+            ui.checkbox(&mut v.drop, "dropped");
+            ui.checkbox(&mut v.geometry_fail, "geometry fails");
+            ui.label(
+                egui::RichText::new(format!(
+                    "drag: orbit · right/shift-drag: pan · scroll: zoom · click: pick · update {:.1} ms, frame {:.1} ms",
+                    self.timing.update_ms, self.timing.frame_ms
+                ))
+                .weak(),
+            );
+        });
+    }
+
+    /// Draws the whole inspector into `ui`.
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let start = web_time::Instant::now();
+        self.update();
+        egui::Panel::top("gtpfa_top").show(ui, |ui| self.top_bar_ui(ui));
+        egui::Panel::left("gtpfa_prior").resizable(true).default_size(280.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| panels::prior_ui(ui, &mut self.session));
+        });
+        // Slider and toggle changes re-score now, so every view below shows the same results.
+        self.update();
+        egui::Panel::right("gtpfa_charts").resizable(true).default_size(260.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                panels::counts_ui(ui, &self.session);
+                ui.separator();
+                panels::charts_ui(ui, &self.session);
+            });
+        });
+        egui::Panel::bottom("gtpfa_table").resizable(true).default_size(220.0).show(ui, |ui| {
+            let before = self.picked;
+            self.table.ui(ui, &self.session, &mut self.picked, std::mem::take(&mut self.scroll_table));
+            if self.picked != before {
+                self.scroll_table = false;
+            }
+        });
+        egui::CentralPanel::default().show(ui, |ui| {
+            self.view_options_ui(ui);
+            if let Some(i) = self.view.ui(ui, &self.session, self.picked, self.target_format) {
+                self.picked = Some(i);
+                self.scroll_table = true;
+            }
+        });
+        self.timing.frame_ms = start.elapsed().as_secs_f64() * 1e3;
+    }
+}

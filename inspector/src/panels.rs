@@ -1,0 +1,178 @@
+//! The prior panel (five fields, grounded rules, λ/β, rule toggles) and the charts
+//! (per-reason counts, S histogram).
+
+use egui_plot::{Bar, BarChart, Legend, Plot};
+use gtpfa::prior::{GeometricRule, SelectionWeights};
+
+use crate::session::{Bucket, Session};
+use crate::view3d::colors;
+
+/// A rule in words, for its toggle: code and parameters.
+pub fn rule_label(rule: &GeometricRule) -> String {
+    match rule {
+        GeometricRule::ApproachCone { axis, max_angle_deg } => {
+            format!("approach_cone: within {max_angle_deg:.0}° of {axis:?}")
+        }
+        GeometricRule::NoApproachFromBelow { max_up } => format!("no_approach_from_below: up ≤ {max_up:.2}"),
+        GeometricRule::CentreInsideBody => "centre_inside_body".to_owned(),
+        GeometricRule::AwayFromEdges { min_distance } => {
+            format!("away_from_edges: ≥ {:.0} mm", min_distance * 1e3)
+        }
+        GeometricRule::ContactsNotOn { part } => format!("contacts_not_on: `{part}`"),
+        GeometricRule::MinCentreHeight { height } => format!("min_centre_height: ≥ {:.0} mm", height * 1e3),
+    }
+}
+
+/// The prior panel. Changes go straight into the session (which re-scores on the next update).
+pub fn prior_ui(ui: &mut egui::Ui, session: &mut Session) {
+    ui.heading("Task prior");
+    ui.label(egui::RichText::new(session.prior_name()).weak());
+    let text = session.prior().text.clone();
+    egui::Grid::new("gtpfa_prior_fields").num_columns(2).striped(true).show(ui, |ui| {
+        for (k, v) in [
+            ("preferred", &text.preferred_grasp_region),
+            ("forbidden", &text.forbidden_grasp_region),
+            ("buffer", &text.optional_buffer_region),
+            ("rule", &text.geometric_rule),
+            ("why", &text.explanation),
+        ] {
+            ui.strong(k);
+            ui.add(egui::Label::new(if v.trim().is_empty() { "—" } else { v.as_str() }).wrap());
+            ui.end_row();
+        }
+    });
+
+    ui.separator();
+    ui.strong("Grounded");
+    let g = session.prior().compiled.prior().clone();
+    let list = |ui: &mut egui::Ui, what: &str, regions: &[gtpfa::prior::Region]| {
+        let words: Vec<String> = regions.iter().map(gtpfa::prior::Region::describe).collect();
+        ui.add(
+            egui::Label::new(format!("{what}: {}", if words.is_empty() { "none".into() } else { words.join("; ") }))
+                .wrap(),
+        );
+    };
+    list(ui, "preferred", &g.preferred);
+    list(ui, "forbidden", &g.forbidden);
+    list(ui, "buffer", &g.buffer);
+    if g.buffer_margin > 0.0 {
+        ui.label(format!("buffer margin: {:.0} mm", g.buffer_margin * 1e3));
+    }
+    if g.require_preferred {
+        ui.label("contacts must be in a preferred region");
+    }
+    ui.label("rules (a violated rule drops the candidate):");
+    if g.rules.is_empty() {
+        ui.label(egui::RichText::new("none").weak());
+    }
+    let toggles: Vec<(String, bool)> = session.rules().map(|(r, on)| (rule_label(r), on)).collect();
+    for (i, (label, mut on)) in toggles.into_iter().enumerate() {
+        if ui.checkbox(&mut on, label).changed() {
+            session.set_rule_enabled(i, on);
+        }
+    }
+    for w in &session.prior().warnings.clone() {
+        ui.colored_label(ui.visuals().warn_fg_color, format!("⚠ {w}"));
+    }
+
+    ui.separator();
+    ui.strong("S = s_base + λ·s_prior − β·risk");
+    let mut w: SelectionWeights = session.weights();
+    ui.add(egui::Slider::new(&mut w.lambda, 0.0..=5.0).text("λ (prior)"));
+    ui.add(egui::Slider::new(&mut w.beta, 0.0..=5.0).text("β (risk)"));
+    session.set_weights(w);
+}
+
+/// Counts in words, with the bucket colours.
+pub fn counts_ui(ui: &mut egui::Ui, session: &Session) {
+    let c = session.counts();
+    ui.horizontal_wrapped(|ui| {
+        ui.label(format!("{} candidates:", c.total));
+        ui.colored_label(colors::KEEP, format!("kept {}", c.keep));
+        ui.colored_label(colors::BUFFER, format!("buffer {}", c.buffer));
+        ui.colored_label(colors::DROP, format!("dropped {}", c.drop));
+        ui.colored_label(colors::GEOMETRY_FAIL.gamma_multiply(1.6), format!("geometry fails {}", c.geometry_fail));
+        match session.selected() {
+            Some(i) => ui.colored_label(colors::BEST, format!("g* = #{i} (S = {:.3})", session.scored()[i].score)),
+            None => ui.label("no g*"),
+        };
+    });
+}
+
+/// Per-reason bar chart and S histogram.
+pub fn charts_ui(ui: &mut egui::Ui, session: &Session) {
+    ui.strong("Why candidates were not kept");
+    let mut bars = Vec::new();
+    let mut names = Vec::new();
+    for (code, n) in session.reasons() {
+        names.push(code.clone());
+        bars.push((code.clone(), *n, colors::DROP));
+    }
+    for (code, n) in session.geometry_reasons() {
+        names.push(format!("geometry: {code}"));
+        bars.push((format!("geometry: {code}"), n, colors::GEOMETRY_FAIL));
+    }
+    let chart_bars: Vec<Bar> = bars
+        .iter()
+        .enumerate()
+        .map(|(k, (name, n, color))| Bar::new(k as f64, *n as f64).name(format!("{name}: {n}")).fill(*color).width(0.7))
+        .collect();
+    Plot::new("gtpfa_reasons")
+        .height(160.0)
+        .allow_zoom(false)
+        .allow_drag(false)
+        .allow_scroll(false)
+        .show_x(false)
+        .x_axis_formatter(move |mark, _| {
+            let k = mark.value.round();
+            if (mark.value - k).abs() < 1e-6 && k >= 0.0 {
+                names.get(k as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .show(ui, |p| p.bar_chart(BarChart::new("reasons", chart_bars)));
+    for (name, n, color) in &bars {
+        ui.colored_label(*color, format!("{name}: {n}"));
+    }
+
+    ui.separator();
+    ui.strong("S distribution");
+    let scored = session.scored();
+    let values: Vec<(f32, Bucket)> =
+        scored.iter().filter(|s| s.geometry_pass).map(|s| (s.score, Bucket::of(s))).collect();
+    if values.is_empty() {
+        ui.label(egui::RichText::new("no geometry-passing candidates").weak());
+        return;
+    }
+    let (lo, hi) = values.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (v, _)| (lo.min(*v), hi.max(*v)));
+    let bins = 30usize;
+    let width = ((hi - lo) / bins as f32).max(1e-3);
+    let mut eligible = vec![0usize; bins];
+    let mut dropped = vec![0usize; bins];
+    for (v, b) in &values {
+        let k = (((v - lo) / width) as usize).min(bins - 1);
+        if *b == Bucket::Drop { dropped[k] += 1 } else { eligible[k] += 1 }
+    }
+    let centre = |k: usize| f64::from(lo + (k as f32 + 0.5) * width);
+    let kept_bars: Vec<Bar> = eligible
+        .iter()
+        .enumerate()
+        .map(|(k, n)| Bar::new(centre(k), *n as f64).width(f64::from(width) * 0.9))
+        .collect();
+    let drop_bars: Vec<Bar> = dropped
+        .iter()
+        .enumerate()
+        .map(|(k, n)| Bar::new(centre(k), *n as f64).width(f64::from(width) * 0.9).base_offset(eligible[k] as f64))
+        .collect();
+    Plot::new("gtpfa_s_histogram")
+        .height(160.0)
+        .allow_zoom(false)
+        .allow_drag(false)
+        .allow_scroll(false)
+        .legend(Legend::default())
+        .show(ui, |p| {
+            p.bar_chart(BarChart::new("kept + buffer", kept_bars).color(colors::KEEP));
+            p.bar_chart(BarChart::new("dropped", drop_bars).color(colors::DROP));
+        });
+}

@@ -1,0 +1,219 @@
+//! The candidate table: sortable, filterable by verdict and reason, one row per candidate.
+
+use egui_extras::{Column, TableBuilder};
+
+use crate::session::{Bucket, Session};
+use crate::view3d::{ColorMode, candidate_color};
+
+/// Column the table is sorted by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SortKey {
+    /// Candidate index.
+    Index,
+    /// Base score.
+    SBase,
+    /// Prior score.
+    SPrior,
+    /// Risk.
+    Risk,
+    /// Total score S.
+    Score,
+    /// Verdict bucket.
+    Verdict,
+}
+
+/// Which verdicts the table lists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VerdictFilter {
+    /// Every candidate.
+    All,
+    /// One bucket.
+    Only(Bucket),
+}
+
+/// The table's sort and filter settings and its cached row order.
+#[derive(Debug)]
+pub struct TableState {
+    /// Sort column.
+    pub sort: SortKey,
+    /// Descending order.
+    pub descending: bool,
+    /// Verdict filter.
+    pub verdict: VerdictFilter,
+    /// Reason code filter (`None`: all).
+    pub reason: Option<String>,
+    rows: Vec<usize>,
+    key: Option<(u64, SortKey, bool, VerdictFilter, Option<String>)>,
+}
+
+impl Default for TableState {
+    fn default() -> Self {
+        Self {
+            sort: SortKey::Score,
+            descending: true,
+            verdict: VerdictFilter::All,
+            reason: None,
+            rows: Vec::new(),
+            key: None,
+        }
+    }
+}
+
+impl TableState {
+    /// Candidate indices in display order (after [`TableState::refresh`]).
+    pub fn rows(&self) -> &[usize] {
+        &self.rows
+    }
+
+    /// Recomputes the row order when the results or settings changed.
+    pub fn refresh(&mut self, session: &Session) {
+        let key = (session.generation(), self.sort, self.descending, self.verdict, self.reason.clone());
+        if self.key.as_ref() == Some(&key) {
+            return;
+        }
+        let scored = session.scored();
+        let mut rows: Vec<usize> = (0..scored.len())
+            .filter(|&i| {
+                let s = &scored[i];
+                let verdict_ok = match self.verdict {
+                    VerdictFilter::All => true,
+                    VerdictFilter::Only(b) => Bucket::of(s) == b,
+                };
+                verdict_ok && self.reason.as_ref().is_none_or(|r| *r == s.code)
+            })
+            .collect();
+        let value = |i: usize| -> f32 {
+            let s = &scored[i];
+            match self.sort {
+                SortKey::Index => i as f32,
+                SortKey::SBase => s.s_base,
+                SortKey::SPrior => s.s_prior,
+                SortKey::Risk => s.risk,
+                SortKey::Score => s.score,
+                SortKey::Verdict => Bucket::of(s) as u8 as f32,
+            }
+        };
+        rows.sort_by(|&a, &b| {
+            let o = value(a).total_cmp(&value(b));
+            (if self.descending { o.reverse() } else { o }).then(a.cmp(&b))
+        });
+        self.rows = rows;
+        self.key = Some(key);
+    }
+
+    fn header_button(&mut self, ui: &mut egui::Ui, label: &str, key: SortKey) {
+        let arrow = if self.sort == key { if self.descending { " ⏷" } else { " ⏶" } } else { "" };
+        if ui.button(format!("{label}{arrow}")).clicked() {
+            if self.sort == key {
+                self.descending = !self.descending;
+            } else {
+                self.sort = key;
+                self.descending = key != SortKey::Index;
+            }
+        }
+    }
+
+    /// The filter bar.
+    fn filters_ui(&mut self, ui: &mut egui::Ui, session: &Session) {
+        ui.horizontal(|ui| {
+            ui.label("Show");
+            let name = |f: VerdictFilter| match f {
+                VerdictFilter::All => "all verdicts",
+                VerdictFilter::Only(b) => b.name(),
+            };
+            egui::ComboBox::from_id_salt("gtpfa_verdict_filter").selected_text(name(self.verdict)).show_ui(ui, |ui| {
+                for f in [
+                    VerdictFilter::All,
+                    VerdictFilter::Only(Bucket::Keep),
+                    VerdictFilter::Only(Bucket::Buffer),
+                    VerdictFilter::Only(Bucket::Drop),
+                    VerdictFilter::Only(Bucket::GeometryFail),
+                ] {
+                    ui.selectable_value(&mut self.verdict, f, name(f));
+                }
+            });
+            let mut codes: Vec<String> = session.reasons().keys().cloned().collect();
+            codes.extend(["preferred", "neutral", "geometry"].map(String::from));
+            codes.sort();
+            codes.dedup();
+            egui::ComboBox::from_id_salt("gtpfa_reason_filter")
+                .selected_text(self.reason.clone().unwrap_or_else(|| "all reasons".into()))
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut self.reason, None, "all reasons");
+                    for c in codes {
+                        ui.selectable_value(&mut self.reason, Some(c.clone()), c);
+                    }
+                });
+            ui.label(format!("{} of {} rows", self.rows.len(), session.scored().len()));
+        });
+    }
+
+    /// Draws the table; a clicked row becomes the picked candidate. `scroll_to` scrolls to a
+    /// candidate picked elsewhere.
+    pub fn ui(&mut self, ui: &mut egui::Ui, session: &Session, picked: &mut Option<usize>, scroll_to: bool) {
+        self.refresh(session);
+        self.filters_ui(ui, session);
+        self.refresh(session);
+        let mut builder = TableBuilder::new(ui)
+            .id_salt("gtpfa_candidates")
+            .striped(true)
+            .resizable(true)
+            .auto_shrink([false, false])
+            .cell_layout(egui::Layout::left_to_right(egui::Align::Center))
+            .column(Column::exact(64.0))
+            .column(Column::exact(70.0))
+            .columns(Column::exact(58.0), 4)
+            .column(Column::remainder().clip(true));
+        if scroll_to
+            && let Some(p) = *picked
+            && let Some(row) = self.rows.iter().position(|&i| i == p)
+        {
+            builder = builder.scroll_to_row(row, Some(egui::Align::Center));
+        }
+        let scored = session.scored();
+        let mut clicked = None;
+        builder
+            .header(22.0, |mut h| {
+                h.col(|ui| self.header_button(ui, "#", SortKey::Index));
+                h.col(|ui| self.header_button(ui, "verdict", SortKey::Verdict));
+                h.col(|ui| self.header_button(ui, "s_base", SortKey::SBase));
+                h.col(|ui| self.header_button(ui, "s_prior", SortKey::SPrior));
+                h.col(|ui| self.header_button(ui, "risk", SortKey::Risk));
+                h.col(|ui| self.header_button(ui, "S", SortKey::Score));
+                h.col(|ui| {
+                    ui.strong("reason");
+                });
+            })
+            .body(|body| {
+                body.rows(20.0, self.rows.len(), |mut row| {
+                    let i = self.rows[row.index()];
+                    let s = &scored[i];
+                    row.set_selected(*picked == Some(i));
+                    let color = candidate_color(session, i, ColorMode::Filtered, None).unwrap_or_default();
+                    row.col(|ui| {
+                        let label = if session.selected() == Some(i) { format!("#{i} g*") } else { format!("#{i}") };
+                        if ui.selectable_label(*picked == Some(i), label).clicked() {
+                            clicked = Some(i);
+                        }
+                    });
+                    row.col(|ui| {
+                        ui.colored_label(color, Bucket::of(s).name());
+                    });
+                    for v in [s.s_base, s.s_prior, s.risk, s.score] {
+                        row.col(|ui| {
+                            ui.monospace(format!("{v:.3}"));
+                        });
+                    }
+                    row.col(|ui| {
+                        ui.label(&s.reason);
+                    });
+                    if row.response().clicked() {
+                        clicked = Some(i);
+                    }
+                });
+            });
+        if let Some(i) = clicked {
+            *picked = Some(i);
+        }
+    }
+}

@@ -1,0 +1,510 @@
+//! The 3D view: orbit camera, scene geometry built from the session, picking.
+
+use std::sync::Arc;
+
+use egui::{Color32, Sense, Vec2};
+use glam::{Mat4, Vec3};
+use gtpfa::gripper::GripperBody;
+use gtpfa::math::Pose;
+
+use crate::render3d::{BoxInstance, MeshVertex, SceneGeometry, ViewCallback};
+use crate::session::{Bucket, Session};
+
+/// Candidate colours (sRGB): raw yellow, kept green, buffer orange, dropped red, geometry
+/// failures dark red, g* cyan, the picked candidate white.
+pub mod colors {
+    use egui::Color32;
+    /// A candidate before filtering.
+    pub const RAW: Color32 = Color32::from_rgb(235, 200, 40);
+    /// Kept by the prior.
+    pub const KEEP: Color32 = Color32::from_rgb(40, 200, 70);
+    /// In the buffer band.
+    pub const BUFFER: Color32 = Color32::from_rgb(240, 140, 30);
+    /// Dropped by the prior.
+    pub const DROP: Color32 = Color32::from_rgb(220, 40, 40);
+    /// Failed the geometry checks.
+    pub const GEOMETRY_FAIL: Color32 = Color32::from_rgb(130, 30, 30);
+    /// g*, the best eligible candidate.
+    pub const BEST: Color32 = Color32::from_rgb(40, 220, 255);
+    /// The candidate picked in the table or the view.
+    pub const PICKED: Color32 = Color32::from_rgb(255, 255, 255);
+}
+
+/// How the candidates are coloured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ColorMode {
+    /// All candidates yellow, as they came in.
+    Raw,
+    /// By verdict: green kept, orange buffer, red dropped.
+    Filtered,
+}
+
+/// Which candidates the view shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Visibility {
+    /// Kept ones.
+    pub keep: bool,
+    /// Buffer ones.
+    pub buffer: bool,
+    /// Prior-dropped ones.
+    pub drop: bool,
+    /// Geometry failures.
+    pub geometry_fail: bool,
+}
+
+impl Default for Visibility {
+    fn default() -> Self {
+        Self { keep: true, buffer: true, drop: true, geometry_fail: false }
+    }
+}
+
+impl Visibility {
+    /// Whether candidates in `bucket` are drawn.
+    pub fn shows(&self, bucket: Bucket) -> bool {
+        match bucket {
+            Bucket::Keep => self.keep,
+            Bucket::Buffer => self.buffer,
+            Bucket::Drop => self.drop,
+            Bucket::GeometryFail => self.geometry_fail,
+        }
+    }
+}
+
+/// An orbit camera around a target point (z up).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrbitCamera {
+    /// The point looked at.
+    pub target: Vec3,
+    /// Azimuth, radians.
+    pub yaw: f32,
+    /// Elevation, radians.
+    pub pitch: f32,
+    /// Distance from the target, metres.
+    pub distance: f32,
+    /// Vertical field of view, radians.
+    pub fov_y: f32,
+}
+
+impl OrbitCamera {
+    /// A camera framing a ball of `radius` around `centre`.
+    pub fn framing(centre: Vec3, radius: f32) -> Self {
+        let fov_y = 40f32.to_radians();
+        Self { target: centre, yaw: -0.9, pitch: 0.6, distance: (radius / (fov_y * 0.5).sin()).max(0.05), fov_y }
+    }
+
+    /// Camera position.
+    pub fn eye(&self) -> Vec3 {
+        let (sy, cy) = self.yaw.sin_cos();
+        let (sp, cp) = self.pitch.sin_cos();
+        self.target + self.distance * Vec3::new(cp * cy, cp * sy, sp)
+    }
+
+    /// `view_from_world`.
+    pub fn view_from_world(&self) -> Mat4 {
+        Mat4::look_at_rh(self.eye(), self.target, Vec3::Z)
+    }
+
+    /// `clip_from_view` for an aspect ratio (wgpu depth range 0..1).
+    pub fn clip_from_view(&self, aspect: f32) -> Mat4 {
+        let near = (self.distance * 0.01).max(1e-4);
+        Mat4::perspective_rh(self.fov_y, aspect.max(1e-3), near, self.distance * 20.0 + 1.0)
+    }
+
+    /// Orbit by a mouse drag in points.
+    pub fn orbit(&mut self, drag: Vec2) {
+        self.yaw -= drag.x * 0.01;
+        self.pitch = (self.pitch + drag.y * 0.01).clamp(-1.5, 1.5);
+    }
+
+    /// Pan by a mouse drag in points for a view `height` points tall.
+    pub fn pan(&mut self, drag: Vec2, height: f32) {
+        let view = self.view_from_world();
+        let right = Vec3::new(view.x_axis.x, view.y_axis.x, view.z_axis.x);
+        let up = Vec3::new(view.x_axis.y, view.y_axis.y, view.z_axis.y);
+        let metres_per_point = 2.0 * self.distance * (self.fov_y * 0.5).tan() / height.max(1.0);
+        self.target += (-drag.x * right + drag.y * up) * metres_per_point;
+    }
+
+    /// Zoom by a factor (> 1 moves closer).
+    pub fn zoom(&mut self, factor: f32) {
+        if factor.is_finite() && factor > 0.0 {
+            self.distance = (self.distance / factor).clamp(0.01, 50.0);
+        }
+    }
+}
+
+/// The 3D view's state: camera, display options and cached geometry.
+#[derive(Debug)]
+pub struct View3d {
+    /// The camera.
+    pub camera: OrbitCamera,
+    /// Colour mode.
+    pub color_mode: ColorMode,
+    /// Which candidates to draw.
+    pub visibility: Visibility,
+    geometry: Arc<SceneGeometry>,
+    key: Option<GeometryKey>,
+    framed_for: Option<String>,
+    last_rect: Option<egui::Rect>,
+    /// Centres of the parts in the world, with name and whether functional (for labels).
+    labels: Vec<(Vec3, String, bool, Color32)>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct GeometryKey {
+    generation: u64,
+    scene: String,
+    color_mode: ColorMode,
+    visibility: Visibility,
+    picked: Option<usize>,
+}
+
+impl Default for View3d {
+    fn default() -> Self {
+        Self {
+            camera: OrbitCamera::framing(Vec3::ZERO, 0.2),
+            color_mode: ColorMode::Filtered,
+            visibility: Visibility::default(),
+            geometry: Arc::default(),
+            key: None,
+            framed_for: None,
+            last_rect: None,
+            labels: Vec::new(),
+        }
+    }
+}
+
+/// A stable colour for a part name (sRGB); functional parts are brighter.
+pub fn part_color(name: &str, functional: bool) -> Color32 {
+    let hash = name.bytes().fold(0x811c_9dc5u32, |h, b| (h ^ u32::from(b)).wrapping_mul(0x0100_0193));
+    let hue = (hash % 360) as f32 / 360.0;
+    let (s, v) = if functional { (0.75, 0.95) } else { (0.3, 0.7) };
+    egui::ecolor::Hsva::new(hue, s, v, 1.0).into()
+}
+
+fn rgba(c: Color32) -> [f32; 4] {
+    [f32::from(c.r()) / 255.0, f32::from(c.g()) / 255.0, f32::from(c.b()) / 255.0, 1.0]
+}
+
+fn mat4(p: &Pose) -> Mat4 {
+    Mat4::from_rotation_translation(p.rotation, p.translation)
+}
+
+/// The candidate's colour in the view.
+pub fn candidate_color(session: &Session, index: usize, mode: ColorMode, picked: Option<usize>) -> Option<Color32> {
+    if picked == Some(index) {
+        return Some(colors::PICKED);
+    }
+    if mode == ColorMode::Raw {
+        return Some(colors::RAW);
+    }
+    if session.selected() == Some(index) {
+        return Some(colors::BEST);
+    }
+    let s = session.scored().get(index)?;
+    Some(match Bucket::of(s) {
+        Bucket::Keep => colors::KEEP,
+        Bucket::Buffer => colors::BUFFER,
+        Bucket::Drop => colors::DROP,
+        Bucket::GeometryFail => colors::GEOMETRY_FAIL,
+    })
+}
+
+/// `world_from_box` matrices of candidate `index`'s gripper bodies (unit cube → box).
+fn gripper_boxes(session: &Session, index: usize) -> Vec<Mat4> {
+    let g = &session.grasps()[index];
+    let world_from_grasp = mat4(&session.world_from_object()) * mat4(&g.pose);
+    session
+        .gripper()
+        .boxes(g.width, g.depth)
+        .iter()
+        .map(|b| world_from_grasp * mat4(&b.pose) * Mat4::from_scale(b.half_extents))
+        .collect()
+}
+
+impl View3d {
+    /// What the view draws (as of the last frame).
+    pub fn geometry(&self) -> &SceneGeometry {
+        &self.geometry
+    }
+
+    /// Where the centre of candidate `index`'s palm appears on screen (as of the last frame).
+    pub fn screen_point_of(&self, session: &Session, index: usize) -> Option<egui::Pos2> {
+        let rect = self.last_rect?;
+        let g = session.grasps().get(index)?;
+        let palm = session.gripper().boxes(g.width, g.depth).into_iter().find(|b| b.body == GripperBody::Palm)?;
+        let world = session.world_from_object().transform_point(g.pose.transform_point(palm.pose.translation));
+        let clip_from_world =
+            self.camera.clip_from_view(rect.width() / rect.height().max(1.0)) * self.camera.view_from_world();
+        let clip = clip_from_world * world.extend(1.0);
+        (clip.w > 0.0).then(|| {
+            let ndc = clip.truncate() / clip.w;
+            egui::pos2(
+                rect.left() + (ndc.x + 1.0) * 0.5 * rect.width(),
+                rect.top() + (1.0 - ndc.y) * 0.5 * rect.height(),
+            )
+        })
+    }
+
+    fn rebuild(&mut self, session: &Session, picked: Option<usize>) {
+        let key = GeometryKey {
+            generation: session.generation(),
+            scene: session.scene_name().to_owned(),
+            color_mode: self.color_mode,
+            visibility: self.visibility,
+            picked,
+        };
+        if self.key.as_ref() == Some(&key) {
+            return;
+        }
+        let mesh_changed = self.key.as_ref().is_none_or(|k| k.scene != key.scene || k.generation != key.generation);
+        let mut g = (*self.geometry).clone();
+        if mesh_changed {
+            g.mesh_version += 1;
+            g.triangles = scene_triangles(session);
+            self.labels = part_labels(session);
+        }
+        g.boxes_version += 1;
+        g.boxes.clear();
+        let vis = self.visibility;
+        let mut draw = |i: usize| {
+            let Some(color) = candidate_color(session, i, self.color_mode, picked) else { return };
+            for world_from_box in gripper_boxes(session, i) {
+                g.boxes.push(BoxInstance { world_from_box: world_from_box.to_cols_array_2d(), color: rgba(color) });
+            }
+        };
+        for (i, s) in session.scored().iter().enumerate() {
+            let special = picked == Some(i) || session.selected() == Some(i);
+            if !special && (self.color_mode == ColorMode::Filtered && !vis.shows(Bucket::of(s))) {
+                continue;
+            }
+            draw(i);
+        }
+        if session.scored().is_empty() {
+            (0..session.grasps().len()).for_each(&mut draw);
+        }
+        self.geometry = Arc::new(g);
+        self.key = Some(key);
+    }
+
+    /// Frames the camera on the object when the scene changed.
+    fn frame_scene(&mut self, session: &Session) {
+        if self.framed_for.as_deref() == Some(session.scene_name()) {
+            return;
+        }
+        let aabb = session.object().aabb;
+        let w = session.world_from_object();
+        let centre = w.transform_point((aabb.mins + aabb.maxs) * 0.5);
+        let radius = ((aabb.maxs - aabb.mins).length() * 0.5).max(0.03) + 0.08;
+        self.camera = OrbitCamera::framing(centre, radius);
+        self.framed_for = Some(session.scene_name().to_owned());
+    }
+
+    /// The candidate whose gripper is nearest along the ray through `pos` (in `rect`).
+    pub fn pick(&self, session: &Session, rect: egui::Rect, pos: egui::Pos2) -> Option<usize> {
+        let aspect = rect.width() / rect.height().max(1.0);
+        let clip_from_world = self.camera.clip_from_view(aspect) * self.camera.view_from_world();
+        let world_from_clip = clip_from_world.inverse();
+        let ndc_x = (pos.x - rect.left()) / rect.width() * 2.0 - 1.0;
+        let ndc_y = 1.0 - (pos.y - rect.top()) / rect.height() * 2.0;
+        let near = world_from_clip.project_point3(Vec3::new(ndc_x, ndc_y, 0.0));
+        let far = world_from_clip.project_point3(Vec3::new(ndc_x, ndc_y, 1.0));
+        let dir = (far - near).normalize_or_zero();
+        let mut best: Option<(f32, usize)> = None;
+        for (i, s) in session.scored().iter().enumerate() {
+            if self.color_mode == ColorMode::Filtered && !self.visibility.shows(Bucket::of(s)) {
+                continue;
+            }
+            for world_from_box in gripper_boxes(session, i) {
+                if let Some(t) = ray_unit_cube(world_from_box, near, dir)
+                    && best.is_none_or(|(bt, _)| t < bt)
+                {
+                    best = Some((t, i));
+                }
+            }
+        }
+        best.map(|(_, i)| i)
+    }
+
+    /// Draws the view and handles orbit (drag), pan (right/middle drag or shift-drag), zoom
+    /// (scroll/pinch) and picking (click). Returns the clicked candidate, if any.
+    pub fn ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        session: &Session,
+        picked: Option<usize>,
+        target_format: Option<egui_wgpu::wgpu::TextureFormat>,
+    ) -> Option<usize> {
+        self.frame_scene(session);
+        let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
+        self.last_rect = Some(rect);
+        let shift = ui.input(|i| i.modifiers.shift);
+        if response.dragged_by(egui::PointerButton::Primary) && !shift {
+            self.camera.orbit(response.drag_delta());
+        } else if response.dragged_by(egui::PointerButton::Secondary)
+            || response.dragged_by(egui::PointerButton::Middle)
+            || (response.dragged_by(egui::PointerButton::Primary) && shift)
+        {
+            self.camera.pan(response.drag_delta(), rect.height());
+        }
+        if response.hovered() {
+            let (scroll, pinch) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta()));
+            self.camera.zoom(pinch * (scroll * 0.003).exp());
+        }
+        let mut clicked = None;
+        if response.clicked()
+            && let Some(pos) = response.interact_pointer_pos()
+        {
+            clicked = self.pick(session, rect, pos);
+        }
+        self.rebuild(session, picked);
+
+        let bg = ui.visuals().extreme_bg_color;
+        let Some(format) = target_format else {
+            ui.painter().rect_filled(rect, 0.0, bg);
+            ui.painter().text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "3D view needs the wgpu renderer",
+                egui::FontId::proportional(14.0),
+                ui.visuals().weak_text_color(),
+            );
+            return clicked;
+        };
+        let ppp = ui.ctx().pixels_per_point();
+        let size_px = [(rect.width() * ppp).round() as u32, (rect.height() * ppp).round() as u32];
+        let aspect = rect.width() / rect.height().max(1.0);
+        let clip_from_world = self.camera.clip_from_view(aspect) * self.camera.view_from_world();
+        let light = (self.camera.eye() - self.camera.target).normalize_or(Vec3::Z) + Vec3::new(0.0, 0.0, 0.6);
+        let background = rgba(bg);
+        ui.painter().add(egui_wgpu::Callback::new_paint_callback(
+            rect,
+            ViewCallback {
+                target_format: format,
+                geometry: self.geometry.clone(),
+                clip_from_world,
+                light,
+                size_px,
+                background,
+            },
+        ));
+        // Part labels, functional parts starred.
+        for (p, name, functional, color) in &self.labels {
+            let clip = clip_from_world * p.extend(1.0);
+            if clip.w <= 0.0 {
+                continue;
+            }
+            let ndc = clip.truncate() / clip.w;
+            let pos = egui::pos2(
+                rect.left() + (ndc.x + 1.0) * 0.5 * rect.width(),
+                rect.top() + (1.0 - ndc.y) * 0.5 * rect.height(),
+            );
+            if rect.contains(pos) {
+                let text = if *functional { format!("★ {name} (functional)") } else { name.clone() };
+                ui.painter().text(pos, egui::Align2::CENTER_CENTER, text, egui::FontId::proportional(12.0), *color);
+            }
+        }
+        clicked
+    }
+}
+
+/// Object triangles (shaded by part) and the table, world frame.
+fn scene_triangles(session: &Session) -> Vec<MeshVertex> {
+    let object = session.object();
+    let world_from_object = session.world_from_object();
+    let mut out = Vec::new();
+    for (piece, mesh) in object.pieces.iter().zip(object.surfaces.iter()) {
+        let name = object.part_name(piece.part);
+        let functional = object.is_functional_index(piece.part);
+        let color = rgba(part_color(name, functional));
+        for t in &mesh.triangles {
+            let p = t.map(|k| world_from_object.transform_point(mesh.vertices[k as usize]));
+            let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or(Vec3::Z);
+            for v in p {
+                out.push(MeshVertex { position: v.into(), normal: n.into(), color });
+            }
+        }
+    }
+    if let Some(table) = session.scene().table {
+        let aabb = object.aabb;
+        let c = world_from_object.transform_point((aabb.mins + aabb.maxs) * 0.5);
+        let r = ((aabb.maxs - aabb.mins).length() * 2.0).max(0.3);
+        let z = table.height - 1e-4;
+        let corners = [
+            Vec3::new(c.x - r, c.y - r, z),
+            Vec3::new(c.x + r, c.y - r, z),
+            Vec3::new(c.x + r, c.y + r, z),
+            Vec3::new(c.x - r, c.y + r, z),
+        ];
+        let color = [0.55, 0.5, 0.45, 1.0];
+        for k in [0, 1, 2, 0, 2, 3] {
+            out.push(MeshVertex { position: corners[k].into(), normal: [0.0, 0.0, 1.0], color });
+        }
+    }
+    out
+}
+
+fn part_labels(session: &Session) -> Vec<(Vec3, String, bool, Color32)> {
+    let object = session.object();
+    let w = session.world_from_object();
+    object
+        .parts()
+        .iter()
+        .enumerate()
+        .filter_map(|(k, name)| {
+            let pieces: Vec<_> = object.pieces.iter().filter(|p| p.part == k).collect();
+            if pieces.is_empty() {
+                return None;
+            }
+            let centre = pieces.iter().map(|p| (p.aabb.mins + p.aabb.maxs) * 0.5).sum::<Vec3>() / pieces.len() as f32;
+            let functional = object.is_functional_index(k);
+            let color = if functional { Color32::from_rgb(255, 230, 120) } else { Color32::from_gray(230) };
+            Some((w.transform_point(centre), name.clone(), functional, color))
+        })
+        .collect()
+}
+
+/// Distance along `dir` at which the ray from `origin` enters the box `world_from_box` · [−1, 1]³.
+fn ray_unit_cube(world_from_box: Mat4, origin: Vec3, dir: Vec3) -> Option<f32> {
+    let box_from_world = world_from_box.inverse();
+    let o = box_from_world.transform_point3(origin);
+    let d = box_from_world.transform_vector3(dir);
+    let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
+    for k in 0..3 {
+        if d[k].abs() < 1e-12 {
+            if o[k].abs() > 1.0 {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((-1.0 - o[k]) / d[k], (1.0 - o[k]) / d[k]);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    // `t` is in box units along the transformed ray, which is proportional to world distance
+    // for the same direction, and the same for every box only up to scale: use world distance.
+    (t0 <= t1 && t1 >= 0.0).then(|| (world_from_box.transform_point3(o + d * t0.max(0.0)) - origin).length())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ray_through_a_box_hits_it_at_its_face() {
+        let world_from_box = Mat4::from_translation(Vec3::new(0.0, 0.0, 5.0)) * Mat4::from_scale(Vec3::splat(0.5));
+        let t = ray_unit_cube(world_from_box, Vec3::ZERO, Vec3::Z).unwrap();
+        assert!((t - 4.5).abs() < 1e-4, "entered at {t}, expected 4.5");
+        assert!(ray_unit_cube(world_from_box, Vec3::new(2.0, 0.0, 0.0), Vec3::Z).is_none(), "missed ray hit");
+    }
+
+    #[test]
+    fn orbit_keeps_the_distance() {
+        let mut c = OrbitCamera::framing(Vec3::new(0.1, 0.0, 0.0), 0.2);
+        let d = c.distance;
+        c.orbit(Vec2::new(40.0, -20.0));
+        assert!(((c.eye() - c.target).length() - d).abs() < 1e-4);
+        c.zoom(2.0);
+        assert!((c.distance - d / 2.0).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,131 @@
+//! The inspector's views driven natively with egui_kittest, rendered with wgpu on the software
+//! adapter (lavapipe) for the snapshots.
+
+use egui_kittest::kittest::Queryable as _;
+use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
+use egui_kittest::{Harness, SnapshotOptions};
+use gtpfa_inspector::Inspector;
+use gtpfa_inspector::view3d::colors;
+
+const SIZE: [f32; 2] = [1280.0, 800.0];
+
+/// A harness around an inspector on `task` with `n` sampled candidates, with the 3D view.
+fn harness(task: &str, n: usize) -> Harness<'static, Inspector> {
+    let render_state = create_render_state(default_wgpu_setup(), egui_wgpu::RendererOptions::PREDICTABLE);
+    let inspector = Inspector::new(task, n, Some(render_state.target_format)).unwrap();
+    let mut h = Harness::builder()
+        .with_size(SIZE)
+        .renderer(WgpuTestRenderer::from_render_state(render_state))
+        .build_ui_state(|ui, inspector: &mut Inspector| inspector.ui(ui), inspector);
+    h.run();
+    h
+}
+
+fn picked_boxes(inspector: &Inspector) -> usize {
+    let white = [1.0, 1.0, 1.0, 1.0];
+    inspector.view.geometry().boxes.iter().filter(|b| b.color == white).count()
+}
+
+#[test]
+fn selecting_a_row_selects_its_gripper() {
+    let mut h = harness("pull-cube-tool", 200);
+    let second = h.state().session.ranked()[1];
+    assert_eq!(h.state().picked, None);
+    assert_eq!(picked_boxes(h.state()), 0, "a gripper is drawn as picked before any pick");
+
+    h.get_by_label(&format!("#{second}")).click();
+    h.run();
+
+    assert_eq!(h.state().picked, Some(second), "clicking row #{second} did not pick candidate {second}");
+    let boxes = h.state().session.gripper().boxes(0.04, 0.02).len();
+    assert_eq!(
+        picked_boxes(h.state()),
+        boxes,
+        "the picked candidate's {boxes} gripper boxes are not all drawn in the picked colour"
+    );
+    let _ = colors::PICKED;
+    h.snapshot_options(
+        "inspector_row_picked",
+        &SnapshotOptions::new().threshold(2.0).failed_pixel_count_threshold(2000),
+    );
+}
+
+#[test]
+fn clicking_a_gripper_selects_its_row() {
+    let mut h = harness("pick-cube", 60);
+    let best = h.state().session.selected().unwrap();
+    let target = h.state().view.screen_point_of(&h.state().session, best).expect("g* is off screen");
+    h.hover_at(target);
+    h.run();
+    h.drag_at(target);
+    h.run();
+    h.event(egui::Event::PointerButton {
+        pos: target,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: egui::Modifiers::NONE,
+    });
+    h.run();
+    let picked = h.state().picked.expect("a click on a gripper picked nothing");
+    // Grippers overlap; the nearest one under the pointer wins, which is g* or one in front of it.
+    assert!(picked < h.state().session.grasps().len());
+    assert!(h.state().table.rows().contains(&picked), "the picked candidate {picked} is not a row of the table");
+}
+
+#[test]
+fn toggling_a_rule_changes_the_counts() {
+    let mut h = harness("pull-cube-tool", 400);
+    let before = h.state().session.counts();
+    let label = {
+        let (rule, on) = h.state().session.rules().next().expect("the built-in prior has a rule");
+        assert!(on, "rules start enabled");
+        gtpfa_inspector::panels::rule_label(rule)
+    };
+
+    h.get_by_label(&label).click();
+    h.run();
+
+    let after = h.state().session.counts();
+    assert_eq!(after.total, before.total);
+    assert!(
+        after.drop < before.drop && after.eligible() > before.eligible(),
+        "turning `{label}` off should keep candidates it dropped: before {before:?}, after {after:?}"
+    );
+    assert!(!h.state().session.rules().next().unwrap().1, "the toggle did not turn the rule off");
+
+    h.get_by_label(&label).click();
+    h.run();
+    assert_eq!(h.state().session.counts(), before, "turning `{label}` back on did not restore the counts");
+}
+
+#[test]
+fn moving_lambda_rescores_without_changing_counts() {
+    let mut h = harness("pull-cube-tool", 300);
+    let counts = h.state().session.counts();
+    let before: Vec<f32> = h.state().session.scored().iter().map(|s| s.score).collect();
+    h.state_mut().session.set_weights(gtpfa::prior::SelectionWeights { lambda: 3.0, beta: 1.0 });
+    h.run();
+    let after: Vec<f32> = h.state().session.scored().iter().map(|s| s.score).collect();
+    assert_eq!(h.state().session.counts(), counts, "λ changed which candidates are kept");
+    assert_ne!(before, after, "λ = 3 did not change any score");
+}
+
+#[test]
+fn a_bad_file_shows_a_message_and_keeps_the_candidates() {
+    let mut h = harness("pull-cube-tool", 100);
+    let before = h.state().session.counts();
+    let e = h.state_mut().open_file("grasps.npy", b"\x93NUMPY garbage").unwrap_err();
+    h.run();
+    assert!(e.to_string().contains("grasps.npy"), "{e}");
+    h.get_by_label_contains("grasps.npy: bad GraspNet .npy");
+    assert_eq!(h.state().session.counts(), before);
+}
+
+#[test]
+fn snapshot_of_the_filtered_view() {
+    let mut h = harness("pull-cube-tool", 300);
+    h.snapshot_options(
+        "inspector_pull_cube_tool",
+        &SnapshotOptions::new().threshold(2.0).failed_pixel_count_threshold(2000),
+    );
+}

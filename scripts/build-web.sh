@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Builds the inspector's static web page: wasm/web/index.html + wasm/web/pkg/ (the wasm module
+# and its JavaScript glue). `--serve` then serves it with `gtpfa serve` (http://127.0.0.1:8080/).
+#
+# The wasm-bindgen CLI must be the exact version of the wasm-bindgen crate in Cargo.lock (it is
+# pinned with `=` in the root Cargo.toml); this script checks that and installs the CLI with
+# `cargo install wasm-bindgen-cli --version X --locked` when it is missing or different.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+serve=0
+for arg in "$@"; do
+  case "$arg" in
+    --serve) serve=1 ;;
+    *) echo "usage: scripts/build-web.sh [--serve]" >&2; exit 2 ;;
+  esac
+done
+
+locked=$(awk '$0 == "name = \"wasm-bindgen\"" { getline; gsub(/version = |"/, ""); print; exit }' Cargo.lock)
+pinned=$(sed -n 's/^wasm-bindgen = "=\([0-9.]*\)"/\1/p' Cargo.toml)
+if [ -z "$locked" ] || [ "$locked" != "$pinned" ]; then
+  echo "wasm-bindgen: Cargo.lock has '$locked' but Cargo.toml pins '=$pinned'; run cargo update -p wasm-bindgen" >&2
+  exit 1
+fi
+if ! wasm-bindgen --version 2>/dev/null | grep -qx "wasm-bindgen $locked"; then
+  echo "installing wasm-bindgen-cli $locked"
+  # --locked reuses the CLI's own lock file; when a crate it locks has been yanked since, fall
+  # back to a fresh resolution of the same CLI version.
+  cargo install wasm-bindgen-cli --version "$locked" --locked ||
+    cargo install wasm-bindgen-cli --version "$locked"
+fi
+rustup target add wasm32-unknown-unknown >/dev/null 2>&1 || true
+
+target_dir=${CARGO_TARGET_DIR:-target}
+cargo build --lib --release --target wasm32-unknown-unknown -p gtpfa-wasm
+wasm-bindgen --target web --no-typescript --out-dir wasm/web/pkg \
+  "$target_dir/wasm32-unknown-unknown/release/gtpfa_wasm.wasm"
+echo "built wasm/web ($(du -h wasm/web/pkg/gtpfa_wasm_bg.wasm | cut -f1) wasm)"
+
+if [ "$serve" = 1 ]; then
+  exec cargo run --release -q -p gtpfa-desktop -- serve --dir wasm/web
+fi

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Browser end-to-end test of the inspector page: headless Debian chromium driven by
+# playwright-core (installed into tests/e2e/node_modules). Compares the page's and the
+# JavaScript API's counts with `gtpfa filter` on the same .npy, checks the screenshot.
+#
+#   scripts/e2e.sh            # the test (builds the page unless GTPFA_E2E_NO_BUILD=1)
+#   scripts/e2e.sh --bench    # plus 10k-candidate frame time and wasm/native pipeline ratio
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bench=0
+[ "${1:-}" = "--bench" ] && bench=1
+out=tests/e2e/out
+mkdir -p "$out"
+
+if ! command -v chromium >/dev/null; then
+  echo "installing Debian chromium"
+  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium >/dev/null ||
+    { apt-get update >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium >/dev/null; }
+fi
+if [ ! -d tests/e2e/node_modules/playwright-core ]; then
+  # No browser download: we drive Debian's chromium.
+  (cd tests/e2e && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm install --no-audit --no-fund --silent)
+fi
+[ "${GTPFA_E2E_NO_BUILD:-0}" = 1 ] || scripts/build-web.sh
+
+cargo build --release -q -p gtpfa-desktop
+gtpfa=${CARGO_TARGET_DIR:-target}/release/gtpfa
+lambda=2.5
+"$gtpfa" sample --task pull-cube-tool -n 1500 --seed 7 -o "$out/cands.npy" >/dev/null
+"$gtpfa" filter --task pull-cube-tool --candidates "$out/cands.npy" --lambda "$lambda" --beta 1 \
+  --report "$out/cli-report.json" | sed -n 1,2p
+
+bench_args=()
+if [ "$bench" = 1 ]; then
+  "$gtpfa" sample --task pull-cube-tool -n 10000 --seed 11 -o "$out/bench10k.npy" >/dev/null
+  bench_args=("$out/bench10k.npy")
+fi
+
+"$gtpfa" serve --dir wasm/web --port 0 >"$out/serve.log" 2>&1 &
+server=$!
+trap 'kill "$server" 2>/dev/null || true' EXIT
+for _ in $(seq 50); do grep -q '^serving' "$out/serve.log" && break; sleep 0.1; done
+url=$(sed -n 's/^serving .* at \(http[^ ]*\).*/\1/p' "$out/serve.log")
+[ -n "$url" ] || { cat "$out/serve.log"; exit 1; }
+
+node tests/e2e/inspector.mjs "$url" "$out/cands.npy" "$out/cli-report.json" "$lambda" "$out" "${bench_args[@]}"
+
+if [ "$bench" = 1 ]; then
+  native=$(cargo run --release -q -p gtpfa-inspector --example pipeline_time -- pull-cube-tool "$out/bench10k.npy")
+  wasm=$(node -e 'console.log(JSON.parse(require("fs").readFileSync(process.argv[1])).pipeline_wasm_ms_median)' "$out/bench.json")
+  node -e '
+    const [wasm, native] = process.argv.slice(1).map(Number);
+    const b = JSON.parse(require("fs").readFileSync("tests/e2e/out/bench.json"));
+    console.log(`10k candidates: frame after a λ change ${b.frame_ui_ms_median.toFixed(1)} ms in ui (goal < 16), two frames wall ${b.two_frames_wall_ms_median.toFixed(1)} ms`);
+    console.log(`filtering pipeline: wasm ${wasm.toFixed(0)} ms, native ${native.toFixed(0)} ms, ratio ${(wasm / native).toFixed(2)}x (goal < 1.5x)`);
+  ' "$wasm" "$native"
+fi

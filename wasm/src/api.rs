@@ -1,0 +1,149 @@
+//! The JavaScript API: a [`Pipeline`] object over one [`Session`].
+
+use gtpfa::prior::SelectionWeights;
+use gtpfa_inspector::Session;
+use serde::Serialize;
+use wasm_bindgen::prelude::*;
+
+/// Serialises `value` to JSON and parses it into a plain JavaScript object.
+pub(crate) fn to_js<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsError> {
+    let json = serde_json::to_string(value).map_err(|e| JsError::new(&format!("cannot serialise the result: {e}")))?;
+    js_sys::JSON::parse(&json).map_err(|_| JsError::new("cannot parse the serialised result"))
+}
+
+fn js_err(e: impl std::fmt::Display) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+/// One rule of the prior, as JavaScript sees it.
+#[derive(Serialize)]
+struct RuleInfo {
+    index: usize,
+    code: &'static str,
+    label: String,
+    enabled: bool,
+}
+
+/// The grasp-filtering pipeline of one scene: candidates, gripper, prior, results.
+///
+/// ```js
+/// const p = new Pipeline("pull-cube-tool");
+/// p.loadCandidates("cands.npy", bytes);    // throws Error("cands.npy: bad GraspNet .npy: …")
+/// p.setWeights(2.0, 1.0);
+/// const r = p.run();                      // { counts: { keep, buffer, drop, geometry_fail, total }, selected, … }
+/// ```
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct Pipeline {
+    session: Session,
+}
+
+#[wasm_bindgen]
+impl Pipeline {
+    /// A pipeline on a built-in task (its scene and built-in prior), the Panda gripper and no
+    /// candidates.
+    #[wasm_bindgen(constructor)]
+    pub fn new(task: &str) -> Result<Pipeline, JsError> {
+        Ok(Self { session: Session::builtin(task).map_err(js_err)? })
+    }
+
+    /// Names of the built-in tasks.
+    pub fn tasks() -> Vec<String> {
+        gtpfa::assets::task_names().map(String::from).collect()
+    }
+
+    /// Switches to another built-in task (drops the candidates).
+    #[wasm_bindgen(js_name = loadTask)]
+    pub fn load_task(&mut self, task: &str) -> Result<(), JsError> {
+        self.session.load_task(task).map_err(js_err)
+    }
+
+    /// Reads candidates (GraspNet `.npy` or JSON, chosen by the name); returns their number.
+    #[wasm_bindgen(js_name = loadCandidates)]
+    pub fn load_candidates(&mut self, name: &str, bytes: &[u8]) -> Result<usize, JsError> {
+        self.session.load_candidates(name, bytes).map_err(js_err)
+    }
+
+    /// Reads an object file (`.toml`/`.json` object, `.obj`/`.stl` mesh) as the target object.
+    #[wasm_bindgen(js_name = loadObject)]
+    pub fn load_object(&mut self, name: &str, bytes: &[u8]) -> Result<(), JsError> {
+        self.session.load_object(name, bytes).map_err(js_err)
+    }
+
+    /// Reads a prior file (`.toml`/`.json` prior file, or a bare reply `.txt`/`.md`/`.yaml`).
+    #[wasm_bindgen(js_name = loadPrior)]
+    pub fn load_prior(&mut self, name: &str, text: &str) -> Result<(), JsError> {
+        self.session.load_prior(name, text).map_err(js_err)
+    }
+
+    /// Samples `n` antipodal candidates on the target object.
+    pub fn sample(&mut self, n: usize, seed: u32) {
+        self.session.sample(n, u64::from(seed));
+    }
+
+    /// Selects a gripper preset (`panda`, `robotiq-2f85`, `graspnet`).
+    #[wasm_bindgen(js_name = setGripper)]
+    pub fn set_gripper(&mut self, name: &str) -> Result<(), JsError> {
+        self.session.set_gripper_preset(name).map_err(js_err)
+    }
+
+    /// Sets λ (prior weight) and β (risk weight).
+    #[wasm_bindgen(js_name = setWeights)]
+    pub fn set_weights(&mut self, lambda: f32, beta: f32) -> Result<(), JsError> {
+        if !(lambda.is_finite() && beta.is_finite()) {
+            return Err(JsError::new(&format!("weights must be finite numbers (got λ = {lambda}, β = {beta})")));
+        }
+        self.session.set_weights(SelectionWeights { lambda, beta });
+        Ok(())
+    }
+
+    /// Turns the prior's rules with this code (e.g. `approach_cone`) on or off.
+    #[wasm_bindgen(js_name = setRuleEnabled)]
+    pub fn set_rule_enabled(&mut self, code: &str, on: bool) -> Result<(), JsError> {
+        self.session.set_rule_enabled_by_code(code, on).map_err(js_err)
+    }
+
+    /// The prior's rules: `[{ index, code, label, enabled }]`.
+    pub fn rules(&self) -> Result<JsValue, JsError> {
+        let rules: Vec<RuleInfo> = self
+            .session
+            .rules()
+            .enumerate()
+            .map(|(index, (r, enabled))| RuleInfo {
+                index,
+                code: r.code(),
+                label: gtpfa_inspector::panels::rule_label(r),
+                enabled,
+            })
+            .collect();
+        to_js(&rules)
+    }
+
+    /// Runs what is stale (checks, prior, scoring) and returns the summary:
+    /// `{ scene, gripper, weights, counts, reasons, geometry_reasons, selected, ranked, warnings }`.
+    pub fn run(&mut self) -> Result<JsValue, JsError> {
+        self.session.update();
+        to_js(&self.session.summary())
+    }
+
+    /// Every candidate's terms after [`Pipeline::run`]:
+    /// `[{ index, geometry_pass, verdict, s_base, s_prior, risk, score, reason, code }]`.
+    pub fn candidates(&mut self) -> Result<JsValue, JsError> {
+        self.session.update();
+        to_js(self.session.scored())
+    }
+
+    /// The kept candidates, best first, as a GraspNet `.npy` file.
+    #[wasm_bindgen(js_name = keptNpy)]
+    pub fn kept_npy(&mut self, without_buffer: bool) -> Vec<u8> {
+        self.session.update();
+        self.session.kept_npy(without_buffer)
+    }
+
+    /// The full report (format `gtpfa.filter-report`, as `gtpfa filter --report` writes it).
+    #[wasm_bindgen(js_name = reportJson)]
+    pub fn report_json(&mut self) -> String {
+        self.session.update();
+        self.session.report_json()
+    }
+}
