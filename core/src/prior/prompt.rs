@@ -185,7 +185,8 @@ fn image_section(w: &mut String, object: &ObjectModel, marks: &MarkTable, option
     let _ = writeln!(
         w,
         "The image shows the object standing on the table (the beige plane), seen from above at an angle, with \
-         each part in its colour from the table above."
+         each part in the colour listed for it above (these colours are only for the picture, not the \
+         object's real colours)."
     );
     if object.parts().iter().enumerate().any(|(k, _)| object.is_functional_index(k)) {
         let _ = writeln!(w, "Functional parts are covered with dark diagonal stripes.");
@@ -338,7 +339,7 @@ fn field_hint(f: &str) -> &'static str {
 
 fn example_text() -> [&'static str; 5] {
     [
-        "middle-to-rear of `grip`; marks 2, 5",
+        "middle-to-rear of `grip`",
         "`blade`; front half of `grip` next to `blade`",
         "middle of `grip`",
         "approach from above; no approach from below",
@@ -349,7 +350,7 @@ fn example_text() -> [&'static str; 5] {
 /// The worked example as the JSON answer: the five fields and a valid [`GroundedPrior`].
 fn example_json() -> String {
     let grounded = GroundedPrior {
-        preferred: vec![Region::part_along("grip", Axis::X, 0.0, 0.6), Region::Mark { id: 2 }],
+        preferred: vec![Region::part_along("grip", Axis::X, 0.0, 0.6)],
         forbidden: vec![Region::part("blade")],
         buffer: vec![Region::part_along("grip", Axis::X, 0.6, 1.0)],
         buffer_margin: 0.01,
