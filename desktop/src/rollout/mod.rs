@@ -4,8 +4,9 @@
 //! Durability: each record is written with its newline in one `write` and synced before the
 //! next; `--resume` re-reads the file (ignoring a truncated last line, with a warning) and runs
 //! only the missing `(grasp, trial)` pairs. A worker that crashes or stops sending messages for
-//! `timeout` is killed and restarted; its condition's remaining trials are retried once, then
-//! recorded as `status: "error"` with the reason.
+//! `timeout` is killed and restarted; its condition's remaining trials are retried once; a
+//! trial that fails again is recorded as `status: "error"` with the reason, and the condition's
+//! later trials go on.
 
 pub mod worker;
 
@@ -292,18 +293,24 @@ fn worker_loop(id: usize, plan: &Plan, queue: &Mutex<VecDeque<Job>>, tx: &mpsc::
                         q.push_front(Job { trials: remaining, attempt: 1, ..job });
                     }
                 } else {
+                    // The trial in flight (trials run in order) failed twice: record it, and give
+                    // the condition's later trials a fresh start.
+                    let (failed, rest) = remaining.split_at(1);
+                    let t = failed[0];
                     let _ = tx.send(ToMain::Notice(format!(
-                        "worker {id}: {reason} again on grasp {}; recording its {} remaining trials as failed",
-                        job.grasp_index,
-                        remaining.len()
+                        "worker {id}: {reason} again on grasp {} trial {}; recording it as failed",
+                        job.grasp_index, t.trial
                     )));
-                    for t in remaining {
-                        let msg = format!("{reason} (twice: first attempt and retry)");
-                        let rec = EpisodeRecord {
-                            grasp: Some(job.grasp),
-                            ..EpisodeRecord::failed(&plan.task, &plan.env_id, job.grasp_index, t.trial, t.seed, msg)
-                        };
-                        let _ = tx.send(ToMain::Record(Box::new(rec)));
+                    let msg = format!("{reason} (twice: first attempt and retry)");
+                    let rec = EpisodeRecord {
+                        grasp: Some(job.grasp),
+                        ..EpisodeRecord::failed(&plan.task, &plan.env_id, job.grasp_index, t.trial, t.seed, msg)
+                    };
+                    let _ = tx.send(ToMain::Record(Box::new(rec)));
+                    if !rest.is_empty()
+                        && let Ok(mut q) = queue.lock()
+                    {
+                        q.push_front(Job { trials: rest.to_vec(), attempt: 0, ..job });
                     }
                 }
             }
