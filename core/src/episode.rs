@@ -258,7 +258,14 @@ pub struct EpisodeRecord {
 
 impl EpisodeRecord {
     /// A record of a trial that has no outcome, with the reason.
-    pub fn failed(task: &str, env_id: &str, grasp_index: usize, trial: u32, seed: u64, reason: impl Into<String>) -> Self {
+    pub fn failed(
+        task: &str,
+        env_id: &str,
+        grasp_index: usize,
+        trial: u32,
+        seed: u64,
+        reason: impl Into<String>,
+    ) -> Self {
         Self {
             schema: SCHEMA_VERSION,
             task: task.to_owned(),
@@ -310,7 +317,8 @@ impl EpisodeRecord {
             }
             None => return Err(Error::invalid(Location::field(row, "schema"), "missing schema version")),
         }
-        let rec: Self = serde_json::from_value(value).map_err(|e| Error::parse("JSON", format!("line {}: {e}", row + 1)))?;
+        let rec: Self =
+            serde_json::from_value(value).map_err(|e| Error::parse("JSON", format!("line {}: {e}", row + 1)))?;
         rec.validate(row)?;
         Ok(rec)
     }
@@ -411,7 +419,8 @@ pub fn parse_records(text: &str) -> Result<RecordsFile> {
                 out.missing_newline = true;
             }
             Err(e) if !complete => {
-                out.truncated_tail = Some(LineIssue { line: row + 1, message: format!("truncated last line ignored: {e}") });
+                out.truncated_tail =
+                    Some(LineIssue { line: row + 1, message: format!("truncated last line ignored: {e}") });
             }
             Err(e) => return Err(e),
         }

@@ -194,7 +194,10 @@ pub fn run(a: &Args) -> Result<()> {
         task: task.spec.name.clone(),
         env_id: task.spec.env_id.clone(),
         object: std::sync::Arc::clone(&task.target_object().model),
-        spec: worker::WorkerSpec { python: worker::find_python(a.python.as_deref()), package_dir: worker::package_dir() },
+        spec: worker::WorkerSpec {
+            python: worker::find_python(a.python.as_deref()),
+            package_dir: worker::package_dir(),
+        },
         workers,
         timeout: Duration::from_secs(a.timeout_s.max(1)),
         startup: Duration::from_secs(300.max(a.timeout_s)),
