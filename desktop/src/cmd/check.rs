@@ -5,7 +5,6 @@ use std::path::PathBuf;
 use anyhow::Result;
 use gtpfa::check::{BaseScore, CheckConfig, GraspReport, Reason, Summary, check_grasp};
 use gtpfa::grasp::Grasp;
-use gtpfa::sampler::AntipodalSampler;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -20,16 +19,8 @@ use crate::{inputs, progress};
 pub struct Args {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Candidates (.npy GraspNet GraspGroup or .json), in the target object's frame. Without it,
-    /// `-n` candidates are sampled with `--seed`.
-    #[arg(long, short = 'c')]
-    pub candidates: Option<PathBuf>,
-    /// Candidates to sample when --candidates is not given.
-    #[arg(short = 'n', long, default_value_t = 1000)]
-    pub count: usize,
-    /// Seed for sampling.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub cands: super::CandidateArgs,
     /// Approach corridor length behind the grasp, metres (0 disables the corridor check).
     #[arg(long, default_value_t = 0.05)]
     pub standoff: f32,
@@ -59,10 +50,7 @@ struct ReportFile<'a> {
 pub fn run(a: &Args) -> Result<()> {
     let (scene, target, name) = a.scene.load()?;
     let gripper = inputs::gripper(&a.scene.gripper)?;
-    let grasps: Vec<Grasp> = match &a.candidates {
-        Some(path) => inputs::candidates(path)?,
-        None => AntipodalSampler::new(&scene.objects[target].model, &gripper).sample(a.count, a.seed),
-    };
+    let grasps: Vec<Grasp> = a.cands.load(&scene.objects[target].model, &gripper)?;
     let config = CheckConfig {
         approach_standoff: a.standoff,
         check_approach: a.standoff > 0.0,

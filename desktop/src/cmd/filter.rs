@@ -10,7 +10,6 @@ use gtpfa::prior::{
     NoRisk, PriorScene, PriorVerdict, Region, ScoredCandidate, SelectionWeights, TaskPrior, Verdict, score_candidates,
     top_k,
 };
-use gtpfa::sampler::AntipodalSampler;
 use serde::Serialize;
 
 use super::SceneArgs;
@@ -24,15 +23,8 @@ use crate::inputs;
 pub struct Args {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Candidates (.npy or .json) in the target object's frame; without it `-n` are sampled.
-    #[arg(long, short = 'c')]
-    pub candidates: Option<PathBuf>,
-    /// Candidates to sample when --candidates is not given.
-    #[arg(short = 'n', long, default_value_t = 1000)]
-    pub count: usize,
-    /// Seed for sampling.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub cands: super::CandidateArgs,
     /// Prior file; default: the task's built-in prior.
     #[arg(long, short = 'p')]
     pub prior: Option<PathBuf>,
@@ -100,10 +92,7 @@ pub fn run(a: &Args) -> Result<()> {
     let gripper = inputs::gripper(&a.scene.gripper)?;
     let placed = &scene.objects[target];
     let object = &placed.model;
-    let grasps: Vec<Grasp> = match &a.candidates {
-        Some(path) => inputs::candidates(path)?,
-        None => AntipodalSampler::new(object, &gripper).sample(a.count, a.seed),
-    };
+    let grasps: Vec<Grasp> = a.cands.load(object, &gripper)?;
     let marks = match &a.marks {
         Some(p) => read_marks(p)?,
         None => BTreeMap::new(),

@@ -43,3 +43,32 @@ impl SceneArgs {
         }
     }
 }
+
+/// Where the candidates come from: a file, or the antipodal sampler.
+#[derive(Debug, clap::Args)]
+pub struct CandidateArgs {
+    /// Candidates (.npy GraspNet GraspGroup or .json) in the target object's frame. Without it,
+    /// `-n` candidates are sampled with `--seed`.
+    #[arg(long, short = 'c')]
+    pub candidates: Option<PathBuf>,
+    /// Candidates to sample when --candidates is not given.
+    #[arg(short = 'n', long, default_value_t = 1000)]
+    pub count: usize,
+    /// Seed for sampling (the same seed gives the same candidates).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+impl CandidateArgs {
+    /// Reads the candidates file, or samples on `object` with `gripper`.
+    pub fn load(
+        &self,
+        object: &gtpfa::object::ObjectModel,
+        gripper: &gtpfa::gripper::Gripper,
+    ) -> anyhow::Result<Vec<gtpfa::grasp::Grasp>> {
+        match &self.candidates {
+            Some(path) => crate::inputs::candidates(path),
+            None => Ok(gtpfa::sampler::AntipodalSampler::new(object, gripper).sample(self.count, self.seed)),
+        }
+    }
+}

@@ -7,7 +7,6 @@ use anyhow::Result;
 use gtpfa::check::{CheckConfig, GraspReport, check_grasp};
 use gtpfa::grasp::Grasp;
 use gtpfa::prior::{MarkFile, MarkOptions, PromptOptions, build_prompt, choose_marks};
-use gtpfa::sampler::AntipodalSampler;
 use gtpfa::som::{SomOptions, SomScene, View, render};
 use rayon::prelude::*;
 
@@ -22,16 +21,8 @@ pub struct PromptInputs {
     /// Task instruction; default: the built-in task's. Required with --alone.
     #[arg(long)]
     pub instruction: Option<String>,
-    /// Candidates (.npy GraspNet GraspGroup or .json) in the target object's frame. Without it,
-    /// `-n` candidates are sampled with `--seed`.
-    #[arg(long, short = 'c')]
-    pub candidates: Option<PathBuf>,
-    /// Candidates to sample when --candidates is not given.
-    #[arg(short = 'n', long, default_value_t = 1000)]
-    pub count: usize,
-    /// Seed for sampling and for the first mark.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub cands: super::CandidateArgs,
     /// Largest number of numbered marks (well-spread passing candidates); 0 for none.
     #[arg(long, default_value_t = 12)]
     pub marks: usize,
@@ -89,10 +80,7 @@ pub fn prepare(a: &PromptInputs) -> Result<Prepared> {
     }
     let gripper = inputs::gripper(&a.scene.gripper)?;
     let placed = &scene.objects[target];
-    let grasps: Vec<Grasp> = match &a.candidates {
-        Some(path) => inputs::candidates(path)?,
-        None => AntipodalSampler::new(&placed.model, &gripper).sample(a.count, a.seed),
-    };
+    let grasps: Vec<Grasp> = a.cands.load(&placed.model, &gripper)?;
     let config = CheckConfig::default();
     let reports: Vec<GraspReport> = grasps
         .par_iter()
@@ -101,7 +89,7 @@ pub fn prepare(a: &PromptInputs) -> Result<Prepared> {
         .collect();
     let passing = reports.iter().filter(|r| r.pass).count();
     let mark_options =
-        MarkOptions { count: a.marks, only_passing: !a.all_candidates, seed: a.seed, ..Default::default() };
+        MarkOptions { count: a.marks, only_passing: !a.all_candidates, seed: a.cands.seed, ..Default::default() };
     let table = choose_marks(&placed.model, &grasps, Some(&reports), &mark_options)?;
 
     let options = SomOptions {
