@@ -22,6 +22,7 @@
 #![warn(missing_docs)]
 
 pub mod assets;
+pub mod attribution;
 pub mod check;
 pub mod episode;
 pub mod error;
