@@ -93,10 +93,10 @@ impl CompiledPrior {
             if let GeometricRule::ContactsNotOn { part } = rule {
                 object.part_index(part)?;
             }
-            if let GeometricRule::ApproachCone { axis, max_angle_deg } = rule {
-                if Vec3::from(*axis).length() < 1e-6 || !max_angle_deg.is_finite() {
-                    return Err(Error::invalid(loc("rules"), "approach_cone needs a non-zero axis and a finite angle"));
-                }
+            if let GeometricRule::ApproachCone { axis, max_angle_deg } = rule
+                && (Vec3::from(*axis).length() < 1e-6 || !max_angle_deg.is_finite())
+            {
+                return Err(Error::invalid(loc("rules"), "approach_cone needs a non-zero axis and a finite angle"));
             }
         }
         if !(prior.buffer_margin.is_finite() && prior.buffer_margin >= 0.0) {
@@ -132,10 +132,8 @@ impl CompiledPrior {
             }
         }
         for (rule, on) in p.rules.iter().zip(&self.rule_enabled) {
-            if *on {
-                if let Some(why) = rule_violation(rule, scene, grasp, report) {
-                    return drop(rule.code(), why);
-                }
+            if *on && let Some(why) = rule_violation(rule, scene, grasp, report) {
+                return drop(rule.code(), why);
             }
         }
         let contacts: Vec<&Probe> = probes.iter().filter(|p| matches!(p.point, Some((_, Some(_))))).collect();
@@ -202,13 +200,13 @@ fn validate_region(r: &Region, object: &ObjectModel, prior: &GroundedPrior, fiel
     match r {
         Region::Part { part, along } => {
             object.part_index(part)?;
-            if let Some(a) = along {
-                if !(finite(&[a.from, a.to]) && 0.0 <= a.from && a.from <= a.to && a.to <= 1.0) {
-                    return Err(Error::invalid(
-                        loc(field),
-                        format!("part `{part}`: interval {}..{} must satisfy 0 <= from <= to <= 1", a.from, a.to),
-                    ));
-                }
+            if let Some(a) = along
+                && !(finite(&[a.from, a.to]) && 0.0 <= a.from && a.from <= a.to && a.to <= 1.0)
+            {
+                return Err(Error::invalid(
+                    loc(field),
+                    format!("part `{part}`: interval {}..{} must satisfy 0 <= from <= to <= 1", a.from, a.to),
+                ));
             }
         }
         Region::Mark { id } => match prior.marks.get(id) {

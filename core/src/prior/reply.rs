@@ -70,18 +70,18 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
     let mut values: [Option<String>; 5] = Default::default();
     let mut current: Option<usize> = None;
     for line in body.lines() {
-        if let Some((k, v)) = key_value(line) {
-            if let Some(i) = FIELDS.iter().position(|f| *f == k) {
-                if values[i].is_some() {
-                    return Err(Error::invalid(
-                        field_loc(FIELDS[i]),
-                        format!("`{}` appears twice in the reply", FIELDS[i]),
-                    ));
-                }
-                values[i] = Some(v.to_owned());
-                current = Some(i);
-                continue;
+        if let Some((k, v)) = key_value(line)
+            && let Some(i) = FIELDS.iter().position(|f| *f == k)
+        {
+            if values[i].is_some() {
+                return Err(Error::invalid(
+                    field_loc(FIELDS[i]),
+                    format!("`{}` appears twice in the reply", FIELDS[i]),
+                ));
             }
+            values[i] = Some(v.to_owned());
+            current = Some(i);
+            continue;
         }
         let t = line.trim();
         if t.is_empty() || t.starts_with("```") {
