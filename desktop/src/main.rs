@@ -45,6 +45,8 @@ enum Command {
     Filter(Box<cmd::filter::Args>),
     /// Run grasp-conditioned SAPIEN rollouts (ManiSkill3) and append episode records.
     Rollout(cmd::rollout::Args),
+    /// Attribute failures: weak labels, train D and E on episode records, print macro-F1.
+    Attribute(Box<cmd::attribute::Args>),
     /// Write the task-prior prompt, its Set-of-Mark image and the mark table for a VLM.
     Prompt(Box<cmd::prompt::Args>),
     /// Ask an OpenAI-compatible VLM for a task prior (prompt + Set-of-Mark image) and parse it.
@@ -64,6 +66,7 @@ fn main() -> ExitCode {
         #[cfg(feature = "vlm")]
         Command::Vlm(a) => cmd::vlm::run(&a),
         Command::Rollout(a) => cmd::rollout::run(&a),
+        Command::Attribute(a) => cmd::attribute::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

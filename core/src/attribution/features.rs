@@ -185,9 +185,11 @@ pub fn xg_features(r: &EpisodeRecord, functional_parts: &[String]) -> Vec<f32> {
             let mut on_functional = 0.0;
             let mut force = 0.0;
             for c in &x.contacts {
-                for k in 0..3 {
-                    point[k] += c.point_object[k] / nf;
-                    normal[k] += c.normal_object[k] / nf;
+                for (acc, v) in point.iter_mut().zip(c.point_object) {
+                    *acc += v / nf;
+                }
+                for (acc, v) in normal.iter_mut().zip(c.normal_object) {
+                    *acc += v / nf;
                 }
                 if c.part.as_ref().is_some_and(|p| functional_parts.contains(p)) {
                     on_functional += 1.0 / nf;
@@ -279,9 +281,9 @@ impl Normaliser {
         let mut sq = vec![0.0f64; dim];
         for (row, r) in rows.iter().enumerate() {
             check_row(r, dim, row)?;
-            for k in 0..dim {
-                sum[k] += f64::from(r[k]);
-                sq[k] += f64::from(r[k]) * f64::from(r[k]);
+            for ((s, q), x) in sum.iter_mut().zip(&mut sq).zip(r) {
+                *s += f64::from(*x);
+                *q += f64::from(*x) * f64::from(*x);
             }
         }
         #[allow(clippy::cast_precision_loss)]

@@ -142,9 +142,6 @@ pub fn fuse(p_d: ModeProbs, p_e: Option<ModeProbs>, cfg: &FusionConfig) -> Fused
         return Fused { p: p_d, alpha: 0.0, confidence: c, in_scope };
     };
     let a = alpha(p_d, cfg);
-    let mut p = [0.0; 3];
-    for m in 0..3 {
-        p[m] = (1.0 - a) * p_d[m] + a * p_e[m];
-    }
+    let p: ModeProbs = std::array::from_fn(|m| (1.0 - a) * p_d[m] + a * p_e[m]);
     Fused { p, alpha: a, confidence: c, in_scope }
 }

@@ -56,8 +56,8 @@ pub fn per_grasp_means(samples: &[(usize, ModeProbs)]) -> Vec<GraspRisk> {
     for &(g, p) in samples {
         let e = acc.entry(g).or_insert((0, [0.0; 3]));
         e.0 += 1;
-        for m in 0..3 {
-            e.1[m] += f64::from(p[m]);
+        for (acc_m, p_m) in e.1.iter_mut().zip(p) {
+            *acc_m += f64::from(p_m);
         }
     }
     acc.into_iter()

@@ -1,5 +1,6 @@
 //! The subcommands.
 
+pub mod attribute;
 pub mod check;
 pub mod filter;
 pub mod info;

@@ -1,0 +1,395 @@
+//! `gtpfa attribute`: weak labels, D and E trained on a records file, their macro-F1 on a random
+//! 0.8 split and on an unseen-grasp split, the risk head, and the routing export.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use gtpfa::attribution::features::{DFeatures, risk_features, xg_features};
+use gtpfa::attribution::fusion::{FusionConfig, FusionRule, FusionScope};
+use gtpfa::attribution::knn::KnnConfig;
+use gtpfa::attribution::labels::{LabelConfig, LabelSet, MiddleBand, THRESHOLD_SWEEP, threshold_sweep, weak_labels};
+use gtpfa::attribution::metrics::{ClassificationReport, Confusion, reliability};
+use gtpfa::attribution::nn::{Discriminator, Embedder, diagnose};
+use gtpfa::attribution::routing::{HardPConfig, routing_export};
+use gtpfa::attribution::train::{
+    EClass, EmbedderObjective, TrainConfig, risk_targets, split_indices, train_discriminator, train_embedder,
+    train_risk_head,
+};
+use gtpfa::attribution::{Mode, ModeProbs};
+use gtpfa::check::{CheckConfig, check_grasps};
+use gtpfa::episode::{EpisodeRecord, parse_records};
+use gtpfa::grasp::Grasp;
+use gtpfa::prior::{PriorScene, TaskPrior};
+use serde::Serialize;
+
+use crate::inputs;
+
+/// Arguments of `gtpfa attribute`.
+#[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Examples:\n  gtpfa attribute --records runs/pull.jsonl\n  gtpfa attribute --records runs/pull.jsonl --epochs-d 40 --epochs-e 60 --out models/ --sweep\n\nPrints label counts and macro-F1 of D alone, E's kNN prior alone and the fused diagnosis, on a random\nsplit of the labelled failures and on an unseen-grasp split (whole grasp conditions held out)."
+)]
+pub struct Args {
+    /// Episode records (JSON Lines, from `gtpfa rollout`).
+    #[arg(long, short = 'r')]
+    pub records: PathBuf,
+    /// θ_low of the weak labels.
+    #[arg(long, default_value_t = 0.2)]
+    pub theta_low: f32,
+    /// θ_high of the weak labels.
+    #[arg(long, default_value_t = 0.8)]
+    pub theta_high: f32,
+    /// Soft-label the middle band instead of discarding it.
+    #[arg(long)]
+    pub soft: bool,
+    /// Fraction of the data used for training in both splits.
+    #[arg(long, default_value_t = 0.8)]
+    pub split: f32,
+    /// Seed of splits, initialisation and sampling.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// D's epochs.
+    #[arg(long, default_value_t = 80)]
+    pub epochs_d: usize,
+    /// D's batch size.
+    #[arg(long, default_value_t = 1024)]
+    pub batch_d: usize,
+    /// E's epochs.
+    #[arg(long, default_value_t = 200)]
+    pub epochs_e: usize,
+    /// E's batch size.
+    #[arg(long, default_value_t = 256)]
+    pub batch_e: usize,
+    /// Learning rate of D and E.
+    #[arg(long, default_value_t = 3e-4)]
+    pub lr: f64,
+    /// Also run the eight-pair threshold sweep (unseen-grasp fused macro-F1 per pair).
+    #[arg(long)]
+    pub sweep: bool,
+    /// Write models (D, E with bank, risk head: safetensors + JSON), metrics.json and
+    /// routing.json (hard-P starts, start distribution, w_P weights) into this folder.
+    #[arg(long, short = 'o')]
+    pub out: Option<PathBuf>,
+}
+
+/// The rows of one labelled failure.
+struct Row {
+    record: usize,
+    grasp: usize,
+    target: ModeProbs,
+    d: DFeatures,
+    xg: Vec<f32>,
+}
+
+/// One split's metrics.
+#[derive(Debug, Serialize)]
+struct SplitMetrics {
+    split: String,
+    n_train: usize,
+    n_test: usize,
+    d_only: ClassificationReport,
+    e_only: ClassificationReport,
+    fused_switch_g2p_top2: ClassificationReport,
+    fused_linear_all: ClassificationReport,
+}
+
+fn report(probs: &[ModeProbs], targets: &[ModeProbs]) -> Result<ClassificationReport> {
+    let pred: Vec<Mode> = probs.iter().map(|p| Mode::argmax(*p)).collect();
+    let truth: Vec<Mode> = targets.iter().map(|t| Mode::argmax(*t)).collect();
+    Ok(Confusion::from_pairs(&truth, &pred)?.into())
+}
+
+struct Trained {
+    d: Discriminator,
+    e: Embedder,
+}
+
+fn train(
+    a: &Args,
+    recs: &[EpisodeRecord],
+    labels: &LabelSet,
+    rows: &[&Row],
+    vocab: &[String],
+    parts: &[String],
+    train_records: &BTreeSet<usize>,
+) -> Result<Trained> {
+    let dcfg = TrainConfig { epochs: a.epochs_d, batch_size: a.batch_d, lr: a.lr, val_fraction: 0.2, seed: a.seed };
+    let d_rows: Vec<DFeatures> = rows.iter().map(|r| r.d.clone()).collect();
+    let targets: Vec<ModeProbs> = rows.iter().map(|r| r.target).collect();
+    let (d, _) = train_discriminator(&d_rows, &targets, vocab.to_vec(), &dcfg).context("training D")?;
+    // E learns from successes and labelled failures of the training records.
+    let (mut xs, mut cs) = (Vec::new(), Vec::new());
+    for l in labels.labels.iter().filter(|l| train_records.contains(&l.record)) {
+        if let Some(c) = EClass::of(l.kind, l.target) {
+            xs.push(xg_features(&recs[l.record], parts));
+            cs.push(c);
+        }
+    }
+    let ecfg = TrainConfig { epochs: a.epochs_e, batch_size: a.batch_e, lr: a.lr, val_fraction: 0.0, seed: a.seed };
+    let (e, _) =
+        train_embedder(&xs, &cs, parts.to_vec(), &EmbedderObjective::default(), &ecfg).context("training E")?;
+    Ok(Trained { d, e })
+}
+
+fn evaluate(name: &str, m: &Trained, test: &[&Row], n_train: usize) -> Result<SplitMetrics> {
+    let d_rows: Vec<DFeatures> = test.iter().map(|r| r.d.clone()).collect();
+    let xg: Vec<Vec<f32>> = test.iter().map(|r| r.xg.clone()).collect();
+    let targets: Vec<ModeProbs> = test.iter().map(|r| r.target).collect();
+    let knn = KnnConfig::default();
+    let paper = diagnose(&m.d, &m.e, &d_rows, &xg, &knn, &FusionConfig::default())?;
+    let linear = FusionConfig { rule: FusionRule::Linear, scope: FusionScope::All, ..Default::default() };
+    let lin = diagnose(&m.d, &m.e, &d_rows, &xg, &knn, &linear)?;
+    let p_d: Vec<ModeProbs> = paper.iter().map(|x| x.p_d).collect();
+    let p_e: Vec<ModeProbs> = paper.iter().map(|x| x.p_e.unwrap_or([1.0 / 3.0; 3])).collect();
+    Ok(SplitMetrics {
+        split: name.into(),
+        n_train,
+        n_test: test.len(),
+        d_only: report(&p_d, &targets)?,
+        e_only: report(&p_e, &targets)?,
+        fused_switch_g2p_top2: report(&paper.iter().map(|x| x.fused.p).collect::<Vec<_>>(), &targets)?,
+        fused_linear_all: report(&lin.iter().map(|x| x.fused.p).collect::<Vec<_>>(), &targets)?,
+    })
+}
+
+fn rows_of(recs: &[EpisodeRecord], labels: &LabelSet, vocab: &[String], parts: &[String]) -> Vec<Row> {
+    labels
+        .labels
+        .iter()
+        .filter_map(|l| {
+            let target = l.target?;
+            let r = &recs[l.record];
+            Some(Row {
+                record: l.record,
+                grasp: r.grasp_index,
+                target,
+                d: DFeatures::of(r, vocab),
+                xg: xg_features(r, parts),
+            })
+        })
+        .collect()
+}
+
+/// Both splits of the labelled failures: random (by episode) and unseen-grasp (by condition).
+fn run_splits(
+    a: &Args,
+    recs: &[EpisodeRecord],
+    labels: &LabelSet,
+    vocab: &[String],
+    parts: &[String],
+) -> Result<Vec<SplitMetrics>> {
+    let rows = rows_of(recs, labels, vocab, parts);
+    if rows.len() < 10 {
+        return inputs::bad(format!(
+            "only {} labelled failures (counts {:?}); attribution needs more rollouts",
+            rows.len(),
+            labels.counts
+        ));
+    }
+    let mut out = Vec::new();
+    // Random 0.8 split of the labelled failures; E sees the training records (and all successes
+    // of the training conditions' records that are not test rows).
+    let (tr, te) = split_indices(rows.len(), 1.0 - a.split, a.seed);
+    let test_records: BTreeSet<usize> = te.iter().map(|&i| rows[i].record).collect();
+    let train_records: BTreeSet<usize> = (0..recs.len()).filter(|i| !test_records.contains(i)).collect();
+    let trained =
+        train(a, recs, labels, &tr.iter().map(|&i| &rows[i]).collect::<Vec<_>>(), vocab, parts, &train_records)?;
+    out.push(evaluate(
+        &format!("random {:.1} (seed {})", a.split, a.seed),
+        &trained,
+        &te.iter().map(|&i| &rows[i]).collect::<Vec<_>>(),
+        tr.len(),
+    )?);
+    // Unseen-grasp split: whole grasp conditions held out.
+    let grasps: Vec<usize> = rows.iter().map(|r| r.grasp).collect::<BTreeSet<_>>().into_iter().collect();
+    let (_, gte) = split_indices(grasps.len(), 1.0 - a.split, a.seed);
+    let held: BTreeSet<usize> = gte.iter().map(|&i| grasps[i]).collect();
+    let (tr, te): (Vec<&Row>, Vec<&Row>) = rows.iter().partition(|r| !held.contains(&r.grasp));
+    if tr.is_empty() || te.is_empty() {
+        return inputs::bad("too few grasp conditions with labelled failures for an unseen-grasp split");
+    }
+    let train_records: BTreeSet<usize> = (0..recs.len()).filter(|&i| !held.contains(&recs[i].grasp_index)).collect();
+    let trained = train(a, recs, labels, &tr, vocab, parts, &train_records)?;
+    out.push(evaluate(
+        &format!("unseen grasps ({} of {} held out)", held.len(), grasps.len()),
+        &trained,
+        &te,
+        tr.len(),
+    )?);
+    Ok(out)
+}
+
+fn print_metrics(m: &[SplitMetrics]) {
+    println!("\n| split | train | test | D only | E only | fused (switch, g2p_top2) | fused (linear, all) |");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for s in m {
+        println!(
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            s.split,
+            s.n_train,
+            s.n_test,
+            s.d_only.macro_f1,
+            s.e_only.macro_f1,
+            s.fused_switch_g2p_top2.macro_f1,
+            s.fused_linear_all.macro_f1
+        );
+    }
+    for s in m {
+        let f = &s.fused_switch_g2p_top2;
+        println!("\n{} — fused per-mode F1: G1 {:.3}, G2 {:.3}, P {:.3}", s.split, f.f1[0], f.f1[1], f.f1[2]);
+        print!("{}", f.confusion.to_markdown());
+    }
+}
+
+/// Runs `gtpfa attribute`.
+pub fn run(a: &Args) -> Result<()> {
+    let text = std::fs::read_to_string(&a.records)
+        .map_err(|e| inputs::BadInput(format!("{}: cannot read: {e}", a.records.display())))?;
+    let file = parse_records(&text).with_context(|| format!("{}: bad records", a.records.display()))?;
+    if let Some(t) = &file.truncated_tail {
+        eprintln!("warning: {}: line {}: {}", a.records.display(), t.line, t.message);
+    }
+    let recs = file.records;
+    if recs.is_empty() {
+        return inputs::bad(format!("{}: no records", a.records.display()));
+    }
+    let vocab: Vec<String> = recs.iter().map(|r| r.task.clone()).collect::<BTreeSet<_>>().into_iter().collect();
+    let mut tasks = BTreeMap::new();
+    for name in &vocab {
+        tasks.insert(
+            name.clone(),
+            inputs::task(name, None).with_context(|| format!("{}: task of the records", a.records.display()))?,
+        );
+    }
+    let parts: Vec<String> = tasks
+        .values()
+        .flat_map(|t| t.target_object().model.spec.functional_parts.clone())
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let cfg = LabelConfig {
+        middle: if a.soft { MiddleBand::Soft } else { MiddleBand::Discard },
+        ..LabelConfig::default().with_thresholds(a.theta_low, a.theta_high)
+    };
+    let labels = weak_labels(&recs, &parts, &cfg)?;
+    let c = labels.counts;
+    println!(
+        "{} records, {} grasp conditions; labels: G1 {}, G2 {}, P {}, soft {}, success {}; left out: ambiguous {}, no evidence {}, no outcome {} (coverage {:.2})",
+        recs.len(),
+        labels.stats.len(),
+        c.g1,
+        c.g2,
+        c.p,
+        c.soft,
+        c.success,
+        c.ambiguous,
+        c.no_evidence,
+        c.skipped,
+        c.coverage()
+    );
+    let metrics = run_splits(a, &recs, &labels, &vocab, &parts)?;
+    print_metrics(&metrics);
+
+    let mut sweep_rows = Vec::new();
+    if a.sweep {
+        println!(
+            "\n| θ_low | θ_high | G1 | G2 | P | coverage | unseen-grasp fused macro-F1 |\n|---:|---:|---:|---:|---:|---:|---:|"
+        );
+        let rows = threshold_sweep(&recs, &parts, &cfg, &THRESHOLD_SWEEP, |set| {
+            run_splits(a, &recs, set, &vocab, &parts).ok().map(|m| m[1].fused_switch_g2p_top2.macro_f1)
+        })?;
+        for r in &rows {
+            let f1 = r.value.map_or("—".to_string(), |v| format!("{v:.3}"));
+            println!(
+                "| {} | {} | {} | {} | {} | {:.2} | {f1} |",
+                r.theta_low,
+                r.theta_high,
+                r.counts.g1,
+                r.counts.g2,
+                r.counts.p,
+                r.counts.coverage()
+            );
+        }
+        sweep_rows = rows;
+    }
+
+    let Some(out) = &a.out else { return Ok(()) };
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    // Final models on all labelled data.
+    let rows = rows_of(&recs, &labels, &vocab, &parts);
+    let all: BTreeSet<usize> = (0..recs.len()).collect();
+    let m = train(a, &recs, &labels, &rows.iter().collect::<Vec<_>>(), &vocab, &parts, &all)?;
+    let failed: Vec<usize> = (0..recs.len()).filter(|&i| recs[i].is_ok() && !recs[i].success_at_end).collect();
+    let diag = diagnose(
+        &m.d,
+        &m.e,
+        &failed.iter().map(|&i| DFeatures::of(&recs[i], &vocab)).collect::<Vec<_>>(),
+        &failed.iter().map(|&i| xg_features(&recs[i], &parts)).collect::<Vec<_>>(),
+        &KnnConfig::default(),
+        &FusionConfig::default(),
+    )?;
+    let samples: Vec<(usize, usize, u32, ModeProbs)> =
+        failed.iter().zip(&diag).map(|(&i, x)| (i, recs[i].grasp_index, recs[i].trial, x.fused.p)).collect();
+    let pool: Vec<usize> = labels.stats.iter().map(|s| s.grasp_index).collect();
+    let routing = routing_export(&samples, &pool, &HardPConfig::default(), 0.2)?;
+    println!("\nhard-P starts: {} of {} conditions", routing.hard_p.len(), pool.len());
+
+    // Risk head on pre-execution features of each episode's grasp (single-task files).
+    let mut risk_summary = None;
+    if let [name] = vocab.as_slice() {
+        let task = &tasks[name];
+        let gripper = gtpfa::gripper::Gripper::panda();
+        let placed = &task.scene.objects[task.target];
+        let prior = TaskPrior::builtin(name, &placed.model).with_context(|| format!("built-in prior of `{name}`"))?;
+        let pscene =
+            PriorScene { object: &placed.model, world_from_object: placed.world_from_object, table: task.scene.table };
+        let fused: BTreeMap<usize, ModeProbs> = failed.iter().zip(&diag).map(|(&i, x)| (i, x.fused.p)).collect();
+        let mut z_of: BTreeMap<usize, Vec<f32>> = BTreeMap::new();
+        let (mut z, mut y) = (Vec::new(), Vec::new());
+        for (i, r) in recs.iter().enumerate().filter(|(_, r)| r.is_ok()) {
+            let Some(gc) = &r.grasp else { continue };
+            let zi = z_of.entry(r.grasp_index).or_insert_with(|| {
+                let mut g = Grasp::new(gc.object_from_grasp.to_pose(), gc.width);
+                g.depth = gc.depth;
+                let rep =
+                    check_grasps(&task.scene, task.target, &gripper, std::slice::from_ref(&g), &CheckConfig::default());
+                let v = prior.compiled.evaluate(&pscene, &gripper, &g, &rep[0]);
+                risk_features(&g, &rep[0], &v, &parts)
+            });
+            z.push(zi.clone());
+            y.push(risk_targets(&[(r.success_at_end, fused.get(&i).copied())])[0]);
+        }
+        if !z.is_empty() {
+            let (head, _) = train_risk_head(
+                &z,
+                &y,
+                parts.clone(),
+                200_000,
+                &TrainConfig { seed: a.seed, ..TrainConfig::risk_head() },
+            )?;
+            let pred = head.predict(&z)?;
+            let rel = reliability(&pred, &y, 10)?;
+            println!("risk head: {} samples, ECE {:.3}", z.len(), rel.ece);
+            inputs::write_atomic(&out.join("risk.safetensors"), &head.to_safetensors()?)?;
+            inputs::write_atomic(&out.join("risk.json"), head.config_json().as_bytes())?;
+            risk_summary = Some(rel);
+        }
+    }
+    inputs::write_atomic(&out.join("d.safetensors"), &m.d.to_safetensors()?)?;
+    inputs::write_atomic(&out.join("d.json"), m.d.config_json().as_bytes())?;
+    inputs::write_atomic(&out.join("e.safetensors"), &m.e.to_safetensors()?)?;
+    inputs::write_atomic(&out.join("e.json"), m.e.config_json().as_bytes())?;
+    inputs::write_atomic(&out.join("routing.json"), serde_json::to_string_pretty(&routing)?.as_bytes())?;
+    let metrics_json = serde_json::json!({
+        "format": "gtpfa.attribution_metrics",
+        "labels": labels.counts,
+        "label_config": cfg,
+        "splits": metrics,
+        "sweep": sweep_rows,
+        "risk_reliability": risk_summary,
+    });
+    inputs::write_atomic(&out.join("metrics.json"), serde_json::to_string_pretty(&metrics_json)?.as_bytes())?;
+    println!("wrote models, metrics.json and routing.json to {}", out.display());
+    Ok(())
+}
