@@ -249,8 +249,7 @@ fn start_error(e: StartError) -> anyhow::Error {
 fn worker_loop(id: usize, plan: &Plan, queue: &Mutex<VecDeque<Job>>, tx: &mpsc::Sender<ToMain>) {
     let mut proc: Option<Worker> = None;
     let mut start_failures = 0;
-    loop {
-        let Some(job) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
+    while let Some(job) = queue.lock().ok().and_then(|mut q| q.pop_front()) {
         if proc.is_none() {
             match Worker::start(&plan.spec, plan.startup) {
                 Ok(w) => {
