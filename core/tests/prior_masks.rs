@@ -109,33 +109,44 @@ fn pour_water_keeps_only_handle_grasps() {
 }
 
 #[test]
-fn weak_cube_prior_drops_bottom_and_edge_contacts_only() {
+fn weak_cube_prior_drops_bottom_corner_and_edge_grasps_only() {
+    let t = gtpfa::assets::task("pick-cube").unwrap();
+    let grasps = AntipodalSampler::new(&t.target_object().model, &Gripper::panda()).sample(2000, 1);
     let r = run("pick-cube", 2000);
-    for (rep, v) in r.reports.iter().zip(&r.verdicts) {
+    let mut kept = 0;
+    for ((rep, v), g) in r.reports.iter().zip(&r.verdicts).zip(&grasps) {
         if !rep.pass {
             continue;
         }
-        let near_edge = rep.contacts.iter().any(|c| {
-            let mut a = c.point.abs().to_array();
-            a.sort_by(f32::total_cmp);
-            // On a face of the 2 cm half-size cube: distance to the nearest edge is 0.02 − the
-            // second largest |coordinate|.
-            0.02 - a[1] < 0.005 - 1e-4
+        // Where the closing line through the centre meets the 2 cm half-size cube: solve
+        // |c + s·a|∞ = 0.02 on each side (slab method), then the distance to the nearest edge
+        // of that face is 0.02 − the second largest |coordinate|.
+        let (c, a) = (g.centre(), g.closing_axis());
+        let near_edge = [1.0_f32, -1.0].iter().any(|&sgn| {
+            let d = a * sgn;
+            let s = (0..3)
+                .filter(|&k| d[k].abs() > 1e-6)
+                .map(|k| (0.02 * d[k].signum() - c[k]) / d[k])
+                .fold(f32::INFINITY, f32::min);
+            let p = c + d * s;
+            let mut q = p.abs().to_array();
+            q.sort_by(f32::total_cmp);
+            0.02 - q[1] < 0.005 - 1e-4
         });
         let bottom = rep.contacts.iter().any(|c| c.point.z <= -0.018);
         if near_edge || bottom {
-            assert_eq!(
-                v.verdict,
-                Verdict::Drop,
-                "candidate {} ({:?}) near an edge or on the bottom: {}",
-                rep.index,
-                rep.contacts.iter().map(|c| c.point).collect::<Vec<_>>(),
-                v.reason
-            );
+            assert_eq!(v.verdict, Verdict::Drop, "candidate {} near an edge or on the bottom: {}", rep.index, v.reason);
+        } else if v.verdict == Verdict::Keep {
+            kept += 1;
         }
     }
-    let kept = r.verdicts.iter().zip(&r.reports).filter(|(v, rep)| rep.pass && v.verdict == Verdict::Keep).count();
-    assert!(kept > 30, "the weak prior must keep most centred side/top grasps (kept {kept})");
+    let passing = r.reports.iter().filter(|rep| rep.pass).count();
+    // Surface points are sampled uniformly, and 1 − (30/40)² = 44 % of a 4 cm face lies within
+    // 5 mm of an edge, so about half of the passing grasps are edge grasps; the rest are kept.
+    assert!(
+        kept * 100 >= passing * 35,
+        "the weak prior must keep the centred side/top grasps (kept {kept} of {passing})"
+    );
 }
 
 #[test]

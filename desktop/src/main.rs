@@ -2,6 +2,7 @@
 
 mod cmd;
 mod inputs;
+mod mask_file;
 mod progress;
 mod rollout;
 #[cfg(feature = "vlm")]

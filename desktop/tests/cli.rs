@@ -282,3 +282,59 @@ fn filter_grounds_mark_ids_from_the_prompt_mark_file() {
         }
     }
 }
+
+fn write_mask(dir: &std::path::Path, label: u8, png_size: (u32, u32)) -> std::path::PathBuf {
+    let png_path = dir.join("labels.png");
+    let file = std::fs::File::create(&png_path).unwrap();
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), png_size.0, png_size.1);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().unwrap();
+    w.write_image_data(&vec![label; (png_size.0 * png_size.1) as usize]).unwrap();
+    w.finish().unwrap();
+    // A camera 1 m above the cube looking straight down (OpenCV: x right, y down, z forward):
+    // rotation by π about x.
+    let json = serde_json::json!({
+        "format": "gtpfa.image-mask", "version": 1, "labels": "labels.png",
+        "camera": { "fx": 600.0, "fy": 600.0, "cx": 320.0, "cy": 240.0, "width": 640, "height": 480 },
+        "world_from_camera": { "translation": [0.0, 0.0, 1.0], "rotation": { "quat_xyzw": [1.0, 0.0, 0.0, 0.0] } },
+        "roles": { "1": "preferred", "2": "forbidden" }
+    });
+    let path = dir.join("mask.json");
+    std::fs::write(&path, json.to_string()).unwrap();
+    path
+}
+
+#[test]
+fn image_mask_labels_decide_the_verdicts() {
+    let dir = tempfile::tempdir().unwrap();
+    let count = |mask: Option<&std::path::Path>| {
+        let report = dir.path().join("r.json");
+        let mut cmd = gtpfa();
+        cmd.args(["filter", "--task", "pick-cube", "-n", "400", "--report"]).arg(&report);
+        if let Some(m) = mask {
+            cmd.arg("--mask").arg(m);
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", stderr(&out));
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        let c = |k: &str| json["counts"][k].as_u64().unwrap_or(0);
+        (c("keep"), c("buffer"), c("drop"))
+    };
+    let (keep0, buffer0, drop0) = count(None);
+    assert!(keep0 > 0);
+    // Everything the camera sees is forbidden: every geometry-passing candidate is dropped.
+    let forbidden = write_mask(dir.path(), 2, (640, 480));
+    let (keep, buffer, drop) = count(Some(&forbidden));
+    assert_eq!((keep, buffer), (0, 0));
+    assert_eq!(drop, keep0 + buffer0 + drop0);
+    // Everything preferred: the same candidates as without the mask survive.
+    let preferred = write_mask(dir.path(), 1, (640, 480));
+    let (keep, buffer, _) = count(Some(&preferred));
+    assert_eq!(keep + buffer, keep0 + buffer0);
+    // A label image of the wrong size is refused.
+    let wrong = write_mask(dir.path(), 1, (320, 240));
+    let out = gtpfa().args(["filter", "--task", "pick-cube", "-n", "10", "--mask"]).arg(&wrong).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("320×240"), "{}", stderr(&out));
+}

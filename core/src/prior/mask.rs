@@ -474,17 +474,18 @@ fn rule_violation(rule: &GeometricRule, scene: &PriorScene<'_>, grasp: &Grasp, r
         }
         GeometricRule::CentreInsideBody => (!scene.object.contains_point(centre_obj))
             .then(|| format!("grasp centre {centre_obj:.3?} lies outside the object's body")),
-        GeometricRule::AwayFromEdges { min_distance } => report.contacts.iter().find_map(|c| {
-            let d = edge_distance(scene.object, c.point)?;
-            (d < *min_distance).then(|| {
-                format!(
-                    "{} contact is {:.1} mm from an edge (min {:.1} mm)",
-                    side(c.finger),
-                    d * 1e3,
-                    min_distance * 1e3
-                )
+        GeometricRule::AwayFromEdges { min_distance } => {
+            closing_line_points(scene.object, grasp).into_iter().find_map(|(name, p)| {
+                let d = edge_distance(scene.object, p)?;
+                (d < *min_distance).then(|| {
+                    format!(
+                        "the closing line meets the surface {:.1} mm from an edge on the {name} side (min {:.1} mm)",
+                        d * 1e3,
+                        min_distance * 1e3
+                    )
+                })
             })
-        }),
+        }
         GeometricRule::ContactsNotOn { part } => report
             .contacts
             .iter()
@@ -504,6 +505,29 @@ fn side(f: GripperBody) -> &'static str {
         GripperBody::RightFinger => "right",
         _ => "a",
     }
+}
+
+/// Where the closing line (through the grasp centre along the closing axis) first meets the
+/// object from each side, within the opening. A flat pad on a slightly tilted axis touches a box
+/// at an edge even for a centred grasp; the closing line says where on the face the grasp is.
+fn closing_line_points(object: &ObjectModel, grasp: &Grasp) -> Vec<(&'static str, Vec3)> {
+    let axis = grasp.closing_axis();
+    let half = grasp.width * 0.5;
+    let mut out = Vec::new();
+    for (name, dir) in [("left", axis), ("right", -axis)] {
+        let origin = grasp.centre() - dir * half;
+        let ray = parry3d::query::Ray::new(origin, dir);
+        let mut best: Option<f32> = None;
+        for piece in &object.pieces {
+            if let Some(t) = parry3d::query::RayCast::cast_ray(&*piece.shape, &piece.pose, &ray, half, true) {
+                best = Some(best.map_or(t, |b| b.min(t)));
+            }
+        }
+        if let Some(t) = best {
+            out.push((name, ray.point_at(t)));
+        }
+    }
+    out
 }
 
 /// Distance from a surface point to the nearest edge of the box piece it lies on (`None` when

@@ -136,7 +136,8 @@ pub enum GeometricRule {
     },
     /// The grasp centre (midpoint of the contacts) lies inside the object's main body.
     CentreInsideBody,
-    /// Contacts keep at least `min_distance` from the edges and corners of box pieces.
+    /// Where the closing line meets the surface keeps at least `min_distance` from the edges
+    /// and corners of box pieces (no corner or edge grasps).
     AwayFromEdges {
         /// Metres.
         min_distance: f32,

@@ -31,6 +31,11 @@ pub struct Args {
     /// Set-of-Mark table (JSON, from `gtpfa prompt`) to ground mark ids in the prior.
     #[arg(long)]
     pub marks: Option<PathBuf>,
+    /// Image mask (JSON: label PNG + camera, see the docs of `gtpfa filter --help`): contacts are
+    /// projected into the label image; its verdict is combined with the prior's (the worse
+    /// verdict and the lower s_prior win).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
     /// λ: weight of the prior score.
     #[arg(long, default_value_t = 1.0)]
     pub lambda: f32,
@@ -125,8 +130,20 @@ pub fn run(a: &Args) -> Result<()> {
 
     let reports: Vec<GraspReport> = check_grasps(&scene, target, &gripper, &grasps, &CheckConfig::default());
     let pscene = PriorScene { object, world_from_object: placed.world_from_object, table: scene.table };
-    let verdicts: Vec<PriorVerdict> =
+    let mut verdicts: Vec<PriorVerdict> =
         grasps.iter().zip(&reports).map(|(g, r)| prior.compiled.evaluate(&pscene, &gripper, g, r)).collect();
+    if let Some(path) = &a.mask {
+        let mask = crate::mask_file::read(path)?;
+        for (v, r) in verdicts.iter_mut().zip(&reports) {
+            let world: Vec<_> = r.contacts.iter().map(|c| placed.world_from_object.transform_point(c.point)).collect();
+            let m = mask.evaluate(&world);
+            if m.verdict > v.verdict {
+                *v = PriorVerdict { s_prior: m.s_prior.min(v.s_prior), ..m };
+            } else {
+                v.s_prior = v.s_prior.min(m.s_prior);
+            }
+        }
+    }
     let weights = SelectionWeights { lambda: a.lambda, beta: a.beta };
     let scored = score_candidates(&grasps, &reports, &verdicts, weights, &NoRisk);
 
