@@ -378,7 +378,10 @@ fn lift_peg_rotation_is_maniskills() {
     assert_vec("peg y axis", q * Vec3::Y, [0.0, 0.0, 1.0], 1e-6);
     for other in ["pick-cube", "push-cube", "pull-cube", "poke-cube", "place-sphere", "pull-cube-tool", "stack-cube"] {
         for o in &task(other).scene.objects {
-            assert!(o.world_from_object.rotation.angle_between(gtpfa::math::Quat::IDENTITY) < 1e-6, "{other}: identity");
+            assert!(
+                o.world_from_object.rotation.angle_between(gtpfa::math::Quat::IDENTITY) < 1e-6,
+                "{other}: identity"
+            );
         }
     }
 }
@@ -390,7 +393,12 @@ fn every_object_rests_on_the_table_without_overlaps() {
         let table = t.scene.table.expect("table").height;
         let boxes: Vec<Aabb> = t.scene.objects.iter().map(|o| world_aabb(&o.model, &o.world_from_object)).collect();
         for (o, b) in t.scene.objects.iter().zip(&boxes) {
-            assert!(close(b.mins.z, table, 1e-5), "{name}/{}: min z {} is not the table height", o.model.name, b.mins.z);
+            assert!(
+                close(b.mins.z, table, 1e-5),
+                "{name}/{}: min z {} is not the table height",
+                o.model.name,
+                b.mins.z
+            );
         }
         let tb = &boxes[t.target];
         assert!(close(tb.mins.z, table, 1e-5), "{name}: target does not rest on the table");
@@ -454,7 +462,10 @@ fn cup_dimensions_and_handle_contact() {
         let r = v.truncate().length();
         assert!(r >= RI + 5e-4, "handle vertex {v:?} in the cavity");
         if r < R - 5e-4 {
-            assert!(piece(body).shape.contains_point(&piece(body).pose, *v), "handle end vertex {v:?} outside the body");
+            assert!(
+                piece(body).shape.contains_point(&piece(body).pose, *v),
+                "handle end vertex {v:?} outside the body"
+            );
             in_wall += 1;
         }
     }

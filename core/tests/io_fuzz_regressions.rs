@@ -34,8 +34,8 @@ fn object_seeds_parse() {
     for (name, format) in
         [("tetra.obj", MeshFormat::Obj), ("tetra_ascii.stl", MeshFormat::Stl), ("tetra_binary.stl", MeshFormat::Stl)]
     {
-        let mesh = Mesh::parse(&std::fs::read(dir.join(name)).unwrap(), format)
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mesh =
+            Mesh::parse(&std::fs::read(dir.join(name)).unwrap(), format).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(mesh.triangles.len(), 4, "{name}");
     }
 }

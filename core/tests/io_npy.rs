@@ -539,8 +539,8 @@ fn fuzz_seeds_are_current_and_valid() {
         if update {
             std::fs::write(&path, &bytes).unwrap();
         }
-        let on_disk = std::fs::read(&path)
-            .unwrap_or_else(|e| panic!("{}: {e}; run with GTPFA_UPDATE_SEEDS=1", path.display()));
+        let on_disk =
+            std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}; run with GTPFA_UPDATE_SEEDS=1", path.display()));
         assert_eq!(on_disk, bytes, "{name} is stale; run with GTPFA_UPDATE_SEEDS=1");
     }
 }
