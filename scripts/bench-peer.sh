@@ -54,6 +54,13 @@ if ((setup_only)); then
     exit 0
 fi
 
-cargo build --release -q -p gtpfa-core --example pointcloud_check
+# The agreement check (--quick, in CI) reuses the test build; timings need the release build.
+profile=release
+for a in "${args[@]+"${args[@]}"}"; do [[ $a == --quick ]] && profile=debug; done
+if [[ $profile == release ]]; then
+    cargo build --release -q -p gtpfa-core --example pointcloud_check
+else
+    cargo build -q -p gtpfa-core --example pointcloud_check
+fi
 exec "$venv/bin/python" "$root/scripts/peer_graspnet.py" \
-    --ours "$root/target/release/examples/pointcloud_check" "${args[@]+"${args[@]}"}"
+    --ours "$root/target/$profile/examples/pointcloud_check" "${args[@]+"${args[@]}"}"

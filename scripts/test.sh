@@ -35,6 +35,6 @@ if [ -x scripts/bench-peer.sh ]; then
 fi
 
 step "main job (README)"
-cargo run --release -q -p gtpfa-desktop -- check --task pull-cube-tool -n 300
+cargo run -q -p gtpfa-desktop -- check --task pull-cube-tool -n 300
 echo
 echo "all checks passed"
