@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds the inspector's static web page: wasm/web/index.html + wasm/web/pkg/ (the wasm module
-# and its JavaScript glue). `--serve` then serves it with `gtpfa serve` (http://127.0.0.1:8080/).
+# and its JavaScript glue). `--serve` then serves it with `gtpfa serve` (http://127.0.0.1:8080/);
+# `--dev` builds the wasm with the dev profile (quicker to build, slower to run; for tests).
 #
 # The wasm-bindgen CLI must be the exact version of the wasm-bindgen crate in Cargo.lock (it is
 # pinned with `=` in the root Cargo.toml); this script checks that and installs the CLI with
@@ -8,10 +9,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 serve=0
+profile=release
 for arg in "$@"; do
   case "$arg" in
     --serve) serve=1 ;;
-    *) echo "usage: scripts/build-web.sh [--serve]" >&2; exit 2 ;;
+    --dev) profile=debug ;;
+    *) echo "usage: scripts/build-web.sh [--serve] [--dev]" >&2; exit 2 ;;
   esac
 done
 
@@ -31,9 +34,13 @@ fi
 rustup target add wasm32-unknown-unknown >/dev/null 2>&1 || true
 
 target_dir=${CARGO_TARGET_DIR:-target}
-cargo build --lib --release --target wasm32-unknown-unknown -p gtpfa-wasm
+if [ "$profile" = release ]; then
+  cargo build --lib --release --target wasm32-unknown-unknown -p gtpfa-wasm
+else
+  cargo build --lib --target wasm32-unknown-unknown -p gtpfa-wasm
+fi
 wasm-bindgen --target web --no-typescript --out-dir wasm/web/pkg \
-  "$target_dir/wasm32-unknown-unknown/release/gtpfa_wasm.wasm"
+  "$target_dir/wasm32-unknown-unknown/$profile/gtpfa_wasm.wasm"
 echo "built wasm/web ($(du -h wasm/web/pkg/gtpfa_wasm_bg.wasm | cut -f1) wasm)"
 
 if [ "$serve" = 1 ]; then

@@ -3,8 +3,10 @@
 # playwright-core (installed into tests/e2e/node_modules). Compares the page's and the
 # JavaScript API's counts with `gtpfa filter` on the same .npy, checks the screenshot.
 #
-#   scripts/e2e.sh            # the test (builds the page unless GTPFA_E2E_NO_BUILD=1)
-#   scripts/e2e.sh --bench    # plus 10k-candidate frame time and wasm/native pipeline ratio
+#   scripts/e2e.sh            # the test, on dev builds (page and CLI; builds the page unless
+#                             # GTPFA_E2E_NO_BUILD=1)
+#   scripts/e2e.sh --bench    # release builds, plus 10k-candidate frame time and the wasm/native
+#                             # pipeline ratio
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bench=0
@@ -21,10 +23,12 @@ if [ ! -d tests/e2e/node_modules/playwright-core ]; then
   # No browser download: we drive Debian's chromium.
   (cd tests/e2e && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm install --no-audit --no-fund --silent)
 fi
-[ "${GTPFA_E2E_NO_BUILD:-0}" = 1 ] || scripts/build-web.sh
+# The plain test reuses the dev builds of the test suite; timings need release builds.
+if [ "$bench" = 1 ]; then profile=release; web_args=(); else profile=debug; web_args=(--dev); fi
+[ "${GTPFA_E2E_NO_BUILD:-0}" = 1 ] || scripts/build-web.sh "${web_args[@]}"
 
-cargo build --release -q -p gtpfa-desktop
-gtpfa=${CARGO_TARGET_DIR:-target}/release/gtpfa
+if [ "$profile" = release ]; then cargo build --release -q -p gtpfa-desktop; else cargo build -q -p gtpfa-desktop; fi
+gtpfa=${CARGO_TARGET_DIR:-target}/$profile/gtpfa
 lambda=2.5
 "$gtpfa" sample --task pull-cube-tool -n 1500 --seed 7 -o "$out/cands.npy" >/dev/null
 "$gtpfa" filter --task pull-cube-tool --candidates "$out/cands.npy" --lambda "$lambda" --beta 1 \

@@ -24,6 +24,11 @@ cargo test --workspace
 step "portable core builds for wasm32"
 cargo build -p gtpfa-core --target wasm32-unknown-unknown
 
+step "inspector web page (wasm32 + wasm-bindgen) in headless chromium against the CLI"
+# Installs chromium (apt), playwright-core (npm, repo-local) and wasm-bindgen-cli when missing;
+# the inspector's egui_kittest view tests ran with the tests above.
+scripts/e2e.sh
+
 if [ -x scripts/fuzz.sh ]; then
   step "fuzz the parsers for a bounded time"
   scripts/fuzz.sh "${GTPFA_FUZZ_SECONDS:-15}"

@@ -53,6 +53,8 @@ enum Command {
     /// Ask an OpenAI-compatible VLM for a task prior (prompt + Set-of-Mark image) and parse it.
     #[cfg(feature = "vlm")]
     Vlm(Box<cmd::vlm::Args>),
+    /// Serve the inspector's web page (wasm/web, built by scripts/build-web.sh) on localhost.
+    Serve(cmd::serve::Args),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +69,7 @@ fn main() -> ExitCode {
         #[cfg(feature = "vlm")]
         Command::Vlm(a) => cmd::vlm::run(&a),
         Command::Rollout(a) => cmd::rollout::run(&a),
+        Command::Serve(a) => cmd::serve::run(&a),
         Command::Attribute(a) => cmd::attribute::run(&a),
     };
     match result {

@@ -244,7 +244,7 @@ impl Inspector {
             ui.strong("gtpfa inspector");
             let current = self.session.task().unwrap_or("custom").to_owned();
             let mut chosen = current.clone();
-            egui::ComboBox::from_id_salt("gtpfa_task").selected_text(&chosen).show_ui(ui, |ui| {
+            egui::ComboBox::from_label("task").selected_text(&chosen).show_ui(ui, |ui| {
                 for t in gtpfa::assets::task_names() {
                     ui.selectable_value(&mut chosen, t.to_owned(), t);
                 }
@@ -254,7 +254,7 @@ impl Inspector {
             }
             let gripper = self.session.gripper().name.clone();
             let mut g = gripper.clone();
-            egui::ComboBox::from_id_salt("gtpfa_gripper").selected_text(&g).show_ui(ui, |ui| {
+            egui::ComboBox::from_label("gripper").selected_text(&g).show_ui(ui, |ui| {
                 for p in gtpfa::gripper::PRESETS {
                     ui.selectable_value(&mut g, p.to_owned(), p);
                 }

@@ -11,15 +11,15 @@ use crate::view3d::colors;
 pub fn rule_label(rule: &GeometricRule) -> String {
     match rule {
         GeometricRule::ApproachCone { axis, max_angle_deg } => {
-            format!("approach_cone: within {max_angle_deg:.0}° of {axis:?}")
+            format!("approach_cone: within {max_angle_deg:.0} deg of {axis:?}")
         }
-        GeometricRule::NoApproachFromBelow { max_up } => format!("no_approach_from_below: up ≤ {max_up:.2}"),
+        GeometricRule::NoApproachFromBelow { max_up } => format!("no_approach_from_below: up <= {max_up:.2}"),
         GeometricRule::CentreInsideBody => "centre_inside_body".to_owned(),
         GeometricRule::AwayFromEdges { min_distance } => {
-            format!("away_from_edges: ≥ {:.0} mm", min_distance * 1e3)
+            format!("away_from_edges: >= {:.0} mm", min_distance * 1e3)
         }
         GeometricRule::ContactsNotOn { part } => format!("contacts_not_on: `{part}`"),
-        GeometricRule::MinCentreHeight { height } => format!("min_centre_height: ≥ {:.0} mm", height * 1e3),
+        GeometricRule::MinCentreHeight { height } => format!("min_centre_height: >= {:.0} mm", height * 1e3),
     }
 }
 
@@ -72,7 +72,7 @@ pub fn prior_ui(ui: &mut egui::Ui, session: &mut Session) {
         }
     }
     for w in &session.prior().warnings.clone() {
-        ui.colored_label(ui.visuals().warn_fg_color, format!("⚠ {w}"));
+        ui.colored_label(ui.visuals().warn_fg_color, format!("warning: {w}"));
     }
 
     ui.separator();

@@ -57,6 +57,7 @@ struct Uniforms {
 }
 
 /// The paint callback of one frame of the 3D view.
+#[derive(Debug)]
 pub struct ViewCallback {
     /// The host's render target format (egui-wgpu's `RenderState::target_format`).
     pub target_format: wgpu::TextureFormat,
@@ -179,7 +180,7 @@ impl Resources {
         let cube_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
         let instance_attrs =
             wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4];
-        let scene_pipeline = |label: &str, entry: &str, buffers: &[wgpu::VertexBufferLayout<'_>]| {
+        let scene_pipeline = |label: &str, entry: &str, buffers: &[Option<wgpu::VertexBufferLayout<'_>>]| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&scene_layout),
@@ -205,26 +206,26 @@ impl Resources {
         let mesh_pipeline = scene_pipeline(
             "gtpfa 3d meshes",
             "vs_mesh",
-            &[wgpu::VertexBufferLayout {
+            &[Some(wgpu::VertexBufferLayout {
                 array_stride: std::mem::size_of::<MeshVertex>() as u64,
                 step_mode: wgpu::VertexStepMode::Vertex,
                 attributes: &mesh_attrs,
-            }],
+            })],
         );
         let box_pipeline = scene_pipeline(
             "gtpfa 3d boxes",
             "vs_box",
             &[
-                wgpu::VertexBufferLayout {
+                Some(wgpu::VertexBufferLayout {
                     array_stride: std::mem::size_of::<[f32; 6]>() as u64,
                     step_mode: wgpu::VertexStepMode::Vertex,
                     attributes: &cube_attrs,
-                },
-                wgpu::VertexBufferLayout {
+                }),
+                Some(wgpu::VertexBufferLayout {
                     array_stride: std::mem::size_of::<BoxInstance>() as u64,
                     step_mode: wgpu::VertexStepMode::Instance,
                     attributes: &instance_attrs,
-                },
+                }),
             ],
         );
         let blit_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {

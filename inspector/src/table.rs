@@ -94,7 +94,9 @@ impl TableState {
             }
         };
         rows.sort_by(|&a, &b| {
-            let o = value(a).total_cmp(&value(b));
+            // By S, eligible candidates come before the rest whatever their S (as in the ranking).
+            let eligible = |i: usize| self.sort == SortKey::Score && scored[i].eligible();
+            let o = eligible(a).cmp(&eligible(b)).then(value(a).total_cmp(&value(b)));
             (if self.descending { o.reverse() } else { o }).then(a.cmp(&b))
         });
         self.rows = rows;
@@ -102,7 +104,7 @@ impl TableState {
     }
 
     fn header_button(&mut self, ui: &mut egui::Ui, label: &str, key: SortKey) {
-        let arrow = if self.sort == key { if self.descending { " ⏷" } else { " ⏶" } } else { "" };
+        let arrow = if self.sort == key { if self.descending { " v" } else { " ^" } } else { "" };
         if ui.button(format!("{label}{arrow}")).clicked() {
             if self.sort == key {
                 self.descending = !self.descending;
@@ -121,7 +123,7 @@ impl TableState {
                 VerdictFilter::All => "all verdicts",
                 VerdictFilter::Only(b) => b.name(),
             };
-            egui::ComboBox::from_id_salt("gtpfa_verdict_filter").selected_text(name(self.verdict)).show_ui(ui, |ui| {
+            egui::ComboBox::from_label("verdict").selected_text(name(self.verdict)).show_ui(ui, |ui| {
                 for f in [
                     VerdictFilter::All,
                     VerdictFilter::Only(Bucket::Keep),
@@ -136,7 +138,7 @@ impl TableState {
             codes.extend(["preferred", "neutral", "geometry"].map(String::from));
             codes.sort();
             codes.dedup();
-            egui::ComboBox::from_id_salt("gtpfa_reason_filter")
+            egui::ComboBox::from_label("reason")
                 .selected_text(self.reason.clone().unwrap_or_else(|| "all reasons".into()))
                 .show_ui(ui, |ui| {
                     ui.selectable_value(&mut self.reason, None, "all reasons");

@@ -101,13 +101,13 @@ impl OrbitCamera {
 
     /// `view_from_world`.
     pub fn view_from_world(&self) -> Mat4 {
-        Mat4::look_at_rh(self.eye(), self.target, Vec3::Z)
+        glam::camera::rh::view::look_at_mat4(self.eye(), self.target, Vec3::Z)
     }
 
     /// `clip_from_view` for an aspect ratio (wgpu depth range 0..1).
     pub fn clip_from_view(&self, aspect: f32) -> Mat4 {
         let near = (self.distance * 0.01).max(1e-4);
-        Mat4::perspective_rh(self.fov_y, aspect.max(1e-3), near, self.distance * 20.0 + 1.0)
+        glam::camera::rh::proj::directx::perspective(self.fov_y, aspect.max(1e-3), near, self.distance * 20.0 + 1.0)
     }
 
     /// Orbit by a mouse drag in points.
@@ -388,7 +388,7 @@ impl View3d {
                 background,
             },
         ));
-        // Part labels, functional parts starred.
+        // Part labels, functional parts marked with *.
         for (p, name, functional, color) in &self.labels {
             let clip = clip_from_world * p.extend(1.0);
             if clip.w <= 0.0 {
@@ -400,7 +400,7 @@ impl View3d {
                 rect.top() + (1.0 - ndc.y) * 0.5 * rect.height(),
             );
             if rect.contains(pos) {
-                let text = if *functional { format!("★ {name} (functional)") } else { name.clone() };
+                let text = if *functional { format!("* {name} (functional)") } else { name.clone() };
                 ui.painter().text(pos, egui::Align2::CENTER_CENTER, text, egui::FontId::proportional(12.0), *color);
             }
         }

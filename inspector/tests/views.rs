@@ -12,7 +12,7 @@ const SIZE: [f32; 2] = [1280.0, 800.0];
 /// A harness around an inspector on `task` with `n` sampled candidates, with the 3D view.
 fn harness(task: &str, n: usize) -> Harness<'static, Inspector> {
     let render_state = create_render_state(default_wgpu_setup(), egui_wgpu::RendererOptions::PREDICTABLE);
-    let inspector = Inspector::new(task, n, Some(render_state.target_format)).unwrap();
+    let inspector = Inspector::new(task, n, Some(render_state.target_format)).expect("the built-in task loads");
     let mut h = Harness::builder()
         .with_size(SIZE)
         .renderer(WgpuTestRenderer::from_render_state(render_state))
@@ -28,8 +28,10 @@ fn picked_boxes(inspector: &Inspector) -> usize {
 
 #[test]
 fn selecting_a_row_selects_its_gripper() {
-    let mut h = harness("pull-cube-tool", 200);
-    let second = h.state().session.ranked()[1];
+    let mut h = harness("pick-cube", 200);
+    let ranked = h.state().session.ranked();
+    assert!(ranked.len() > 2, "too few eligible candidates to pick from: {}", ranked.len());
+    let second = ranked[1];
     assert_eq!(h.state().picked, None);
     assert_eq!(picked_boxes(h.state()), 0, "a gripper is drawn as picked before any pick");
 
@@ -44,10 +46,7 @@ fn selecting_a_row_selects_its_gripper() {
         "the picked candidate's {boxes} gripper boxes are not all drawn in the picked colour"
     );
     let _ = colors::PICKED;
-    h.snapshot_options(
-        "inspector_row_picked",
-        &SnapshotOptions::new().threshold(2.0).failed_pixel_count_threshold(2000),
-    );
+    h.snapshot_options("inspector_row_picked", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000));
 }
 
 #[test]
@@ -74,12 +73,18 @@ fn clicking_a_gripper_selects_its_row() {
 
 #[test]
 fn toggling_a_rule_changes_the_counts() {
-    let mut h = harness("pull-cube-tool", 400);
+    let mut h = harness("pick-cube", 300);
     let before = h.state().session.counts();
-    let label = {
-        let (rule, on) = h.state().session.rules().next().expect("the built-in prior has a rule");
+    // The first rule that dropped something.
+    let (index, label) = {
+        let s = &h.state().session;
+        let (index, (rule, on)) = s
+            .rules()
+            .enumerate()
+            .find(|(_, (r, _))| s.reasons().contains_key(r.code()))
+            .expect("no rule of the built-in prior dropped a candidate");
         assert!(on, "rules start enabled");
-        gtpfa_inspector::panels::rule_label(rule)
+        (index, gtpfa_inspector::panels::rule_label(rule))
     };
 
     h.get_by_label(&label).click();
@@ -91,7 +96,7 @@ fn toggling_a_rule_changes_the_counts() {
         after.drop < before.drop && after.eligible() > before.eligible(),
         "turning `{label}` off should keep candidates it dropped: before {before:?}, after {after:?}"
     );
-    assert!(!h.state().session.rules().next().unwrap().1, "the toggle did not turn the rule off");
+    assert!(!h.state().session.rules().nth(index).unwrap().1, "the toggle did not turn the rule off");
 
     h.get_by_label(&label).click();
     h.run();
@@ -124,8 +129,5 @@ fn a_bad_file_shows_a_message_and_keeps_the_candidates() {
 #[test]
 fn snapshot_of_the_filtered_view() {
     let mut h = harness("pull-cube-tool", 300);
-    h.snapshot_options(
-        "inspector_pull_cube_tool",
-        &SnapshotOptions::new().threshold(2.0).failed_pixel_count_threshold(2000),
-    );
+    h.snapshot_options("inspector_pull_cube_tool", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000));
 }

@@ -7,6 +7,7 @@ pub mod info;
 pub mod prompt;
 pub mod rollout;
 pub mod sample;
+pub mod serve;
 #[cfg(feature = "vlm")]
 pub mod vlm;
 
