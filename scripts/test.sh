@@ -3,7 +3,7 @@
 # (Rust components and targets; the peer checks install their own Python venv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-step() { printf '\n== %s\n' "$*"; }
+step() { printf '\n== [%dm%02ds] %s\n' $((SECONDS / 60)) $((SECONDS % 60)) "$*"; }
 
 step "toolchain: rustfmt, clippy, wasm32 target"
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
@@ -42,4 +42,4 @@ fi
 step "main job (README)"
 cargo run -q -p gtpfa-desktop -- check --task pull-cube-tool -n 300
 echo
-echo "all checks passed"
+echo "all checks passed in $((SECONDS / 60))m$((SECONDS % 60))s"
