@@ -63,19 +63,7 @@ class Runner:
 
     def env_for(self, task):
         if task.env_id not in self.envs:
-            import gymnasium as gym
-            import mani_skill.envs  # noqa: F401
-
-            env = gym.make(
-                task.env_id,
-                obs_mode="state",
-                control_mode="pd_joint_pos",
-                sim_backend="physx_cpu",
-                render_mode=None,
-                max_episode_steps=100_000,
-            )
-            env.reset(seed=0)
-            self.envs[task.env_id] = (env, None)
+            self.envs[task.env_id] = (make_env(task.env_id), None)
         return self.envs[task.env_id]
 
     def heartbeat(self, grasp_index, trial, step, phase):
@@ -115,48 +103,11 @@ class Runner:
         self.chan.send({"type": "done", "grasp_index": gi})
 
     def run_episode(self, task, cfg, gi, trial, seed, object_from_grasp, width) -> dict:
-        import numpy as np
-        import sapien
-        from mani_skill.examples.motionplanning.panda.motionplanner import PandaArmMotionPlanningSolver
-
-        from .episode import (
-            Abort,
-            Monitor,
-            PlannerFailed,
-            Skills,
-            StepBudget,
-            flip_to_match,
-            perturbation_pose,
-            rot_z,
-        )
+        from .episode import Abort, PlannerFailed, StepBudget
 
         env, _ = self.env_for(task)
-        rng = np.random.default_rng(seed)
-        env.reset(seed=seed)
-        u = env.unwrapped
-        mon = Monitor(env, task, cfg, rng, self.heartbeat)
+        u, mon, skills, world_from_grasp, (dxy, dyaw, dp, dr) = begin_episode(env, task, cfg, seed, object_from_grasp, self.heartbeat)
         mon.grasp_index, mon.trial = gi, trial
-
-        # Perturb the target's initial pose (in the table plane), then let it settle.
-        target = task.target(u)
-        dxy = np.clip(rng.normal(0.0, cfg.object_xy_sigma, 2), -2 * cfg.object_xy_sigma, 2 * cfg.object_xy_sigma) if cfg.object_xy_sigma > 0 else np.zeros(2)
-        dyaw = float(np.clip(rng.normal(0.0, cfg.object_yaw_sigma), -2 * cfg.object_yaw_sigma, 2 * cfg.object_yaw_sigma)) if cfg.object_yaw_sigma > 0 else 0.0
-        p0 = target.pose.sp
-        target.set_pose(sapien.Pose(p0.p + np.array([dxy[0], dxy[1], 0.0]), (sapien.Pose(q=rot_z(dyaw)) * sapien.Pose(q=p0.q)).q))
-        solver = PandaArmMotionPlanningSolver(
-            mon,
-            debug=False,
-            vis=False,
-            base_pose=u.agent.robot.pose,
-            visualize_target_grasp_pose=False,
-            print_env_info=False,
-            joint_vel_limits=0.75,
-            joint_acc_limits=0.75,
-        )
-        skills = Skills(mon, solver, cfg)
-        dpose, dp, dr = perturbation_pose(rng, cfg.grasp_pos_sigma, cfg.grasp_rot_sigma)
-        world_from_grasp = target.pose.sp * object_from_grasp * dpose
-        world_from_grasp = flip_to_match(world_from_grasp, mon.tcp())
 
         planner_failed, failed_phase, abort = False, None, None
         try:
@@ -222,6 +173,65 @@ class Runner:
             "xi": xi,
             "x_g": skills.x_g,
         }
+
+
+def make_env(env_id: str):
+    """The environment episodes run in: state observations, joint-position control (what the
+    motion planner drives), CPU physics, no step limit of its own; reset once."""
+    import gymnasium as gym
+    import mani_skill.envs  # noqa: F401
+
+    env = gym.make(
+        env_id,
+        obs_mode="state",
+        control_mode="pd_joint_pos",
+        sim_backend="physx_cpu",
+        render_mode=None,
+        max_episode_steps=100_000,
+    )
+    env.reset(seed=0)
+    return env
+
+
+def begin_episode(env, task, cfg, seed, object_from_grasp, heartbeat):
+    """The start of a trial, up to (not including) the grasp: resets ``env`` with ``seed``,
+    perturbs the target's initial pose in the table plane with draws from
+    ``numpy.random.default_rng(seed)``, builds the monitor, the motion planner and the skills,
+    and the (perturbed) world grasp pose. Returns ``(u, monitor, skills, world_from_grasp,
+    (dxy, dyaw, dp, dr))``; :meth:`Skills.execute_grasp` with it executes the grasp phase.
+    The same seed gives the same start (the rollouts and :mod:`gtpfa_sapien.hardp` share it)."""
+    import numpy as np
+    import sapien
+    from mani_skill.examples.motionplanning.panda.motionplanner import PandaArmMotionPlanningSolver
+
+    from .episode import Monitor, Skills, flip_to_match, perturbation_pose, rot_z
+
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    u = env.unwrapped
+    mon = Monitor(env, task, cfg, rng, heartbeat)
+
+    # Perturb the target's initial pose (in the table plane), then let it settle.
+    target = task.target(u)
+    dxy = np.clip(rng.normal(0.0, cfg.object_xy_sigma, 2), -2 * cfg.object_xy_sigma, 2 * cfg.object_xy_sigma) if cfg.object_xy_sigma > 0 else np.zeros(2)
+    dyaw = float(np.clip(rng.normal(0.0, cfg.object_yaw_sigma), -2 * cfg.object_yaw_sigma, 2 * cfg.object_yaw_sigma)) if cfg.object_yaw_sigma > 0 else 0.0
+    p0 = target.pose.sp
+    target.set_pose(sapien.Pose(p0.p + np.array([dxy[0], dxy[1], 0.0]), (sapien.Pose(q=rot_z(dyaw)) * sapien.Pose(q=p0.q)).q))
+    solver = PandaArmMotionPlanningSolver(
+        mon,
+        debug=False,
+        vis=False,
+        base_pose=u.agent.robot.pose,
+        visualize_target_grasp_pose=False,
+        print_env_info=False,
+        joint_vel_limits=0.75,
+        joint_acc_limits=0.75,
+    )
+    skills = Skills(mon, solver, cfg)
+    dpose, dp, dr = perturbation_pose(rng, cfg.grasp_pos_sigma, cfg.grasp_rot_sigma)
+    world_from_grasp = target.pose.sp * object_from_grasp * dpose
+    world_from_grasp = flip_to_match(world_from_grasp, mon.tcp())
+    return u, mon, skills, world_from_grasp, (dxy, dyaw, dp, dr)
 
 
 def main() -> int:
