@@ -2,14 +2,16 @@
 //! 0.8 split and on an unseen-grasp split, the risk head, and the routing export.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use gtpfa::attribution::features::{DFeatures, risk_features, xg_features};
 use gtpfa::attribution::fusion::{FusionConfig, FusionRule, FusionScope};
 use gtpfa::attribution::knn::KnnConfig;
-use gtpfa::attribution::labels::{LabelConfig, LabelSet, MiddleBand, THRESHOLD_SWEEP, threshold_sweep, weak_labels};
-use gtpfa::attribution::metrics::{ClassificationReport, Confusion, reliability};
+use gtpfa::attribution::labels::{
+    LabelConfig, LabelCounts, LabelSet, MiddleBand, SweepRow, THRESHOLD_SWEEP, threshold_sweep, weak_labels,
+};
+use gtpfa::attribution::metrics::{ClassificationReport, Confusion, Reliability, reliability};
 use gtpfa::attribution::nn::{Discriminator, Embedder, diagnose};
 use gtpfa::attribution::routing::{HardPConfig, routing_export};
 use gtpfa::attribution::train::{
@@ -21,7 +23,7 @@ use gtpfa::check::{CheckConfig, check_grasps};
 use gtpfa::episode::{EpisodeRecord, parse_records};
 use gtpfa::grasp::Grasp;
 use gtpfa::prior::{PriorScene, TaskPrior};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::inputs;
 
@@ -34,6 +36,20 @@ pub struct Args {
     /// Episode records (JSON Lines, from `gtpfa rollout`).
     #[arg(long, short = 'r')]
     pub records: PathBuf,
+    #[command(flatten)]
+    pub settings: Settings,
+    /// Also run the eight-pair threshold sweep (unseen-grasp fused macro-F1 per pair).
+    #[arg(long)]
+    pub sweep: bool,
+    /// Write models (D, E with bank, risk head: safetensors + JSON), metrics.json and
+    /// routing.json (hard-P starts, start distribution, w_P weights) into this folder.
+    #[arg(long, short = 'o')]
+    pub out: Option<PathBuf>,
+}
+
+/// Labelling and training settings (shared by `gtpfa attribute` and `gtpfa loop`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct Settings {
     /// θ_low of the weak labels.
     #[arg(long, default_value_t = 0.2)]
     pub theta_low: f32,
@@ -64,13 +80,6 @@ pub struct Args {
     /// Learning rate of D and E.
     #[arg(long, default_value_t = 3e-4)]
     pub lr: f64,
-    /// Also run the eight-pair threshold sweep (unseen-grasp fused macro-F1 per pair).
-    #[arg(long)]
-    pub sweep: bool,
-    /// Write models (D, E with bank, risk head: safetensors + JSON), metrics.json and
-    /// routing.json (hard-P starts, start distribution, w_P weights) into this folder.
-    #[arg(long, short = 'o')]
-    pub out: Option<PathBuf>,
 }
 
 /// The rows of one labelled failure.
@@ -83,15 +92,45 @@ struct Row {
 }
 
 /// One split's metrics.
-#[derive(Debug, Serialize)]
-struct SplitMetrics {
-    split: String,
-    n_train: usize,
-    n_test: usize,
-    d_only: ClassificationReport,
-    e_only: ClassificationReport,
-    fused_switch_g2p_top2: ClassificationReport,
-    fused_linear_all: ClassificationReport,
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SplitMetrics {
+    /// What was held out.
+    pub split: String,
+    /// Labelled failures trained on.
+    pub n_train: usize,
+    /// Labelled failures tested on.
+    pub n_test: usize,
+    /// D alone.
+    pub d_only: ClassificationReport,
+    /// E's kNN prior alone.
+    pub e_only: ClassificationReport,
+    /// The paper's fusion (switch rule, g2p_top2 scope).
+    pub fused_switch_g2p_top2: ClassificationReport,
+    /// Linear fusion everywhere.
+    pub fused_linear_all: ClassificationReport,
+}
+
+/// `metrics.json` (format `gtpfa.attribution_metrics`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MetricsFile {
+    /// `gtpfa.attribution_metrics`.
+    pub format: String,
+    /// Records analysed.
+    pub records: usize,
+    /// Grasp conditions among them.
+    pub conditions: usize,
+    /// Label counts.
+    pub labels: LabelCounts,
+    /// The labelling rule's settings.
+    pub label_config: LabelConfig,
+    /// Random split first, unseen-grasp split second.
+    pub splits: Vec<SplitMetrics>,
+    /// The threshold sweep (empty unless asked for): unseen-grasp fused macro-F1 per pair.
+    pub sweep: Vec<SweepRow<Option<f32>>>,
+    /// The risk head's reliability on its training samples (`None` without a risk head).
+    pub risk_reliability: Option<Reliability>,
+    /// Hard-P starts found.
+    pub hard_p: usize,
 }
 
 fn report(probs: &[ModeProbs], targets: &[ModeProbs]) -> Result<ClassificationReport> {
@@ -106,7 +145,7 @@ struct Trained {
 }
 
 fn train(
-    a: &Args,
+    a: &Settings,
     recs: &[EpisodeRecord],
     labels: &LabelSet,
     rows: &[&Row],
@@ -173,7 +212,7 @@ fn rows_of(recs: &[EpisodeRecord], labels: &LabelSet, vocab: &[String], parts: &
 
 /// Both splits of the labelled failures: random (by episode) and unseen-grasp (by condition).
 fn run_splits(
-    a: &Args,
+    a: &Settings,
     recs: &[EpisodeRecord],
     labels: &LabelSet,
     vocab: &[String],
@@ -220,12 +259,14 @@ fn run_splits(
     Ok(out)
 }
 
-fn print_metrics(m: &[SplitMetrics]) {
-    println!("\n| split | train | test | D only | E only | fused (switch, g2p_top2) | fused (linear, all) |");
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+/// The macro-F1 table of the splits (Markdown).
+pub fn splits_markdown(m: &[SplitMetrics]) -> String {
+    let mut t = String::from(
+        "| split | train | test | D only | E only | fused (switch, g2p_top2) | fused (linear, all) |\n|---|---:|---:|---:|---:|---:|---:|\n",
+    );
     for s in m {
-        println!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+        t.push_str(&format!(
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
             s.split,
             s.n_train,
             s.n_test,
@@ -233,8 +274,33 @@ fn print_metrics(m: &[SplitMetrics]) {
             s.e_only.macro_f1,
             s.fused_switch_g2p_top2.macro_f1,
             s.fused_linear_all.macro_f1
-        );
+        ));
     }
+    t
+}
+
+/// The threshold sweep's table (Markdown).
+pub fn sweep_markdown(rows: &[SweepRow<Option<f32>>]) -> String {
+    let mut t = String::from(
+        "| θ_low | θ_high | G1 | G2 | P | coverage | unseen-grasp fused macro-F1 |\n|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        let f1 = r.value.map_or("—".to_string(), |v| format!("{v:.3}"));
+        t.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {:.2} | {f1} |\n",
+            r.theta_low,
+            r.theta_high,
+            r.counts.g1,
+            r.counts.g2,
+            r.counts.p,
+            r.counts.coverage()
+        ));
+    }
+    t
+}
+
+fn print_metrics(m: &[SplitMetrics]) {
+    print!("\n{}", splits_markdown(m));
     for s in m {
         let f = &s.fused_switch_g2p_top2;
         println!("\n{} — fused per-mode F1: G1 {:.3}, G2 {:.3}, P {:.3}", s.split, f.f1[0], f.f1[1], f.f1[2]);
@@ -254,13 +320,46 @@ pub fn run(a: &Args) -> Result<()> {
     if recs.is_empty() {
         return inputs::bad(format!("{}: no records", a.records.display()));
     }
+    let m = analyse(&a.settings, &recs, a.sweep, a.out.as_deref())
+        .with_context(|| format!("{}: attribution", a.records.display()))?;
+    let c = m.labels;
+    println!(
+        "{} records, {} grasp conditions; labels: G1 {}, G2 {}, P {}, soft {}, success {}; left out: ambiguous {}, no evidence {}, no outcome {} (coverage {:.2})",
+        m.records,
+        m.conditions,
+        c.g1,
+        c.g2,
+        c.p,
+        c.soft,
+        c.success,
+        c.ambiguous,
+        c.no_evidence,
+        c.skipped,
+        c.coverage()
+    );
+    print_metrics(&m.splits);
+    if a.sweep {
+        print!("\n{}", sweep_markdown(&m.sweep));
+    }
+    if let Some(out) = &a.out {
+        println!("\nhard-P starts: {} of {} conditions", m.hard_p, m.conditions);
+        if let Some(rel) = &m.risk_reliability {
+            println!("risk head: ECE {:.3}", rel.ece);
+        }
+        println!("wrote models, metrics.json and routing.json to {}", out.display());
+    }
+    Ok(())
+}
+
+/// Labels `recs`, trains and evaluates D and E on both splits (and the threshold sweep with
+/// `sweep`); with `out`, trains the final models and the risk head on everything and writes
+/// them (the risk head as `risk.json` + `risk.safetensors`), `routing.json` and `metrics.json` there. Errors: records of an unknown task, too few
+/// labelled failures for the splits (bad input).
+pub fn analyse(a: &Settings, recs: &[EpisodeRecord], sweep: bool, out: Option<&Path>) -> Result<MetricsFile> {
     let vocab: Vec<String> = recs.iter().map(|r| r.task.clone()).collect::<BTreeSet<_>>().into_iter().collect();
     let mut tasks = BTreeMap::new();
     for name in &vocab {
-        tasks.insert(
-            name.clone(),
-            inputs::task(name, None).with_context(|| format!("{}: task of the records", a.records.display()))?,
-        );
+        tasks.insert(name.clone(), inputs::task(name, None).context("task of the records")?);
     }
     let parts: Vec<String> = tasks
         .values()
@@ -272,54 +371,30 @@ pub fn run(a: &Args) -> Result<()> {
         middle: if a.soft { MiddleBand::Soft } else { MiddleBand::Discard },
         ..LabelConfig::default().with_thresholds(a.theta_low, a.theta_high)
     };
-    let labels = weak_labels(&recs, &parts, &cfg)?;
-    let c = labels.counts;
-    println!(
-        "{} records, {} grasp conditions; labels: G1 {}, G2 {}, P {}, soft {}, success {}; left out: ambiguous {}, no evidence {}, no outcome {} (coverage {:.2})",
-        recs.len(),
-        labels.stats.len(),
-        c.g1,
-        c.g2,
-        c.p,
-        c.soft,
-        c.success,
-        c.ambiguous,
-        c.no_evidence,
-        c.skipped,
-        c.coverage()
-    );
-    let metrics = run_splits(a, &recs, &labels, &vocab, &parts)?;
-    print_metrics(&metrics);
-
-    let mut sweep_rows = Vec::new();
-    if a.sweep {
-        println!(
-            "\n| θ_low | θ_high | G1 | G2 | P | coverage | unseen-grasp fused macro-F1 |\n|---:|---:|---:|---:|---:|---:|---:|"
-        );
-        let rows = threshold_sweep(&recs, &parts, &cfg, &THRESHOLD_SWEEP, |set| {
-            run_splits(a, &recs, set, &vocab, &parts).ok().map(|m| m[1].fused_switch_g2p_top2.macro_f1)
+    let labels = weak_labels(recs, &parts, &cfg)?;
+    let metrics = run_splits(a, recs, &labels, &vocab, &parts)?;
+    let mut metrics = MetricsFile {
+        format: "gtpfa.attribution_metrics".into(),
+        records: recs.len(),
+        conditions: labels.stats.len(),
+        labels: labels.counts,
+        label_config: cfg,
+        splits: metrics,
+        sweep: Vec::new(),
+        risk_reliability: None,
+        hard_p: 0,
+    };
+    if sweep {
+        metrics.sweep = threshold_sweep(recs, &parts, &cfg, &THRESHOLD_SWEEP, |set| {
+            run_splits(a, recs, set, &vocab, &parts).ok().map(|m| m[1].fused_switch_g2p_top2.macro_f1)
         })?;
-        for r in &rows {
-            let f1 = r.value.map_or("—".to_string(), |v| format!("{v:.3}"));
-            println!(
-                "| {} | {} | {} | {} | {} | {:.2} | {f1} |",
-                r.theta_low,
-                r.theta_high,
-                r.counts.g1,
-                r.counts.g2,
-                r.counts.p,
-                r.counts.coverage()
-            );
-        }
-        sweep_rows = rows;
     }
-
-    let Some(out) = &a.out else { return Ok(()) };
+    let Some(out) = out else { return Ok(metrics) };
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     // Final models on all labelled data.
-    let rows = rows_of(&recs, &labels, &vocab, &parts);
+    let rows = rows_of(recs, &labels, &vocab, &parts);
     let all: BTreeSet<usize> = (0..recs.len()).collect();
-    let m = train(a, &recs, &labels, &rows.iter().collect::<Vec<_>>(), &vocab, &parts, &all)?;
+    let m = train(a, recs, &labels, &rows.iter().collect::<Vec<_>>(), &vocab, &parts, &all)?;
     let failed: Vec<usize> = (0..recs.len()).filter(|&i| recs[i].is_ok() && !recs[i].success_at_end).collect();
     let diag = diagnose(
         &m.d,
@@ -333,10 +408,9 @@ pub fn run(a: &Args) -> Result<()> {
         failed.iter().zip(&diag).map(|(&i, x)| (i, recs[i].grasp_index, recs[i].trial, x.fused.p)).collect();
     let pool: Vec<usize> = labels.stats.iter().map(|s| s.grasp_index).collect();
     let routing = routing_export(&samples, &pool, &HardPConfig::default(), 0.2)?;
-    println!("\nhard-P starts: {} of {} conditions", routing.hard_p.len(), pool.len());
+    metrics.hard_p = routing.hard_p.len();
 
     // Risk head on pre-execution features of each episode's grasp (single-task files).
-    let mut risk_summary = None;
     if let [name] = vocab.as_slice() {
         let task = &tasks[name];
         let gripper = gtpfa::gripper::Gripper::panda();
@@ -369,11 +443,9 @@ pub fn run(a: &Args) -> Result<()> {
                 &TrainConfig { seed: a.seed, ..TrainConfig::risk_head() },
             )?;
             let pred = head.predict(&z)?;
-            let rel = reliability(&pred, &y, 10)?;
-            println!("risk head: {} samples, ECE {:.3}", z.len(), rel.ece);
+            metrics.risk_reliability = Some(reliability(&pred, &y, 10)?);
             inputs::write_atomic(&out.join("risk.safetensors"), &head.to_safetensors()?)?;
             inputs::write_atomic(&out.join("risk.json"), head.config_json().as_bytes())?;
-            risk_summary = Some(rel);
         }
     }
     inputs::write_atomic(&out.join("d.safetensors"), &m.d.to_safetensors()?)?;
@@ -381,15 +453,7 @@ pub fn run(a: &Args) -> Result<()> {
     inputs::write_atomic(&out.join("e.safetensors"), &m.e.to_safetensors()?)?;
     inputs::write_atomic(&out.join("e.json"), m.e.config_json().as_bytes())?;
     inputs::write_atomic(&out.join("routing.json"), serde_json::to_string_pretty(&routing)?.as_bytes())?;
-    let metrics_json = serde_json::json!({
-        "format": "gtpfa.attribution_metrics",
-        "labels": labels.counts,
-        "label_config": cfg,
-        "splits": metrics,
-        "sweep": sweep_rows,
-        "risk_reliability": risk_summary,
-    });
-    inputs::write_atomic(&out.join("metrics.json"), serde_json::to_string_pretty(&metrics_json)?.as_bytes())?;
-    println!("wrote models, metrics.json and routing.json to {}", out.display());
-    Ok(())
+    // metrics.json last: its presence means the folder is complete.
+    inputs::write_atomic(&out.join("metrics.json"), serde_json::to_string_pretty(&metrics)?.as_bytes())?;
+    Ok(metrics)
 }

@@ -1,10 +1,12 @@
 //! `gtpfa rollout`: grasp-conditioned SAPIEN rollouts through ManiSkill3.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use gtpfa::episode::{EpisodeRecord, GraspCondition, grasp_stats};
+use gtpfa::episode::{EpisodeRecord, GraspCondition, grasp_stats, trial_seed};
+use gtpfa::grasp::Grasp;
+use gtpfa::task::Task;
 
 use crate::inputs::{self, BadInput, bad};
 use crate::progress;
@@ -33,9 +35,6 @@ pub struct Args {
     /// Trials per grasp condition (K).
     #[arg(short = 'k', long = "trials", default_value_t = 20)]
     pub k: u32,
-    /// Worker processes (default: one per core).
-    #[arg(long, short = 'w')]
-    pub workers: Option<usize>,
     /// Output JSON Lines file (appended record by record).
     #[arg(long, short = 'o')]
     pub out: PathBuf,
@@ -48,6 +47,17 @@ pub struct Args {
     /// Base seed; each trial's seed is derived from it, the row and the trial number.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub sim: SimArgs,
+}
+
+/// How episodes are simulated: workers, perturbations, worker settings (shared by `gtpfa
+/// rollout` and `gtpfa loop`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct SimArgs {
+    /// Worker processes (default: one per core).
+    #[arg(long, short = 'w')]
+    pub workers: Option<usize>,
     /// Std of the target object's initial position shift, metres.
     #[arg(long, default_value_t = 0.005)]
     pub object_xy_sigma: f64,
@@ -99,52 +109,107 @@ fn parse_rows(spec: &str, n: usize) -> Result<Vec<usize>> {
     Ok(rows)
 }
 
-fn config(a: &Args) -> Result<serde_json::Map<String, serde_json::Value>> {
-    let mut m = serde_json::Map::new();
-    let s = if a.no_perturb { 0.0 } else { 1.0 };
-    for (k, v) in [
-        ("object_xy_sigma", a.object_xy_sigma),
-        ("object_yaw_sigma", a.object_yaw_sigma),
-        ("grasp_pos_sigma", a.grasp_pos_sigma),
-        ("grasp_rot_sigma", a.grasp_rot_sigma),
-        ("action_noise", a.action_noise),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return bad(format!("--{}: must be a finite number >= 0, got {v}", k.replace('_', "-")));
+impl SimArgs {
+    /// The worker config: perturbation standard deviations (zero with --no-perturb) and the
+    /// `--set` pairs.
+    pub fn config(&self) -> Result<serde_json::Map<String, serde_json::Value>> {
+        let a = self;
+        let mut m = serde_json::Map::new();
+        let s = if a.no_perturb { 0.0 } else { 1.0 };
+        for (k, v) in [
+            ("object_xy_sigma", a.object_xy_sigma),
+            ("object_yaw_sigma", a.object_yaw_sigma),
+            ("grasp_pos_sigma", a.grasp_pos_sigma),
+            ("grasp_rot_sigma", a.grasp_rot_sigma),
+            ("action_noise", a.action_noise),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("--{}: must be a finite number >= 0, got {v}", k.replace('_', "-")));
+            }
+            m.insert(k.into(), serde_json::json!(v * s));
         }
-        m.insert(k.into(), serde_json::json!(v * s));
+        for kv in &a.set {
+            let Some((k, v)) = kv.split_once('=') else {
+                return bad(format!("--set `{kv}`: expected KEY=VALUE"));
+            };
+            let value = serde_json::from_str(v.trim()).unwrap_or_else(|_| serde_json::Value::String(v.trim().into()));
+            m.insert(k.trim().into(), value);
+        }
+        Ok(m)
     }
-    for kv in &a.set {
-        let Some((k, v)) = kv.split_once('=') else {
-            return bad(format!("--set `{kv}`: expected KEY=VALUE"));
-        };
-        let value = serde_json::from_str(v.trim()).unwrap_or_else(|_| serde_json::Value::String(v.trim().into()));
-        m.insert(k.trim().into(), value);
-    }
-    Ok(m)
 }
 
-/// Runs `gtpfa rollout`.
-pub fn run(a: &Args) -> Result<()> {
-    let task = inputs::task(&a.task, None)?;
+/// How each trial's seed is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Seeds {
+    /// From the base seed, the candidate row and the trial (`gtpfa rollout`): every condition
+    /// gets its own trials.
+    PerCondition(u64),
+    /// From the base seed and the trial only: trial t starts from the same seed whatever the
+    /// grasp, so conditions (and methods that select them) are compared on paired trials.
+    Shared(u64),
+}
+
+impl Seeds {
+    /// The seed of `trial` of the condition in candidate row `row`.
+    pub fn of(self, row: usize, trial: u32) -> u64 {
+        match self {
+            Self::PerCondition(base) => trial_seed(base, row, trial),
+            Self::Shared(base) => trial_seed(base, 0, trial),
+        }
+    }
+}
+
+/// One batch of rollouts: candidate rows of one candidates list, K trials each, appended to
+/// one records file.
+#[derive(Debug)]
+pub struct Batch<'a> {
+    /// The task (built-in, with a simulator environment).
+    pub task: &'a Task,
+    /// All candidates; records name their row in this list.
+    pub grasps: &'a [Grasp],
+    /// What the candidates are called in messages (their file).
+    pub source: String,
+    /// Rows to run.
+    pub rows: Vec<usize>,
+    /// Trials per row.
+    pub k: u32,
+    /// Trial seeds.
+    pub seeds: Seeds,
+    /// Records file.
+    pub out: &'a Path,
+    /// Keep what is in `out` and run only the missing (row, trial) pairs.
+    pub resume: bool,
+    /// Simulation settings.
+    pub sim: &'a SimArgs,
+}
+
+/// What a batch did.
+#[derive(Debug)]
+pub struct BatchOutcome {
+    /// Every record in the file afterwards (old and new).
+    pub records: Vec<EpisodeRecord>,
+    /// Records on disk before the run.
+    pub existing: usize,
+    /// Counts of the new records.
+    pub tally: Tally,
+    /// Wall time of the simulation, seconds.
+    pub seconds: f64,
+}
+
+/// Runs a batch: checks the records already in `out` against the task and candidates, runs
+/// the missing trials on worker processes with a progress bar, and returns all records.
+pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
+    let task = b.task;
     if task.spec.env_id.ends_with("-real") {
         return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));
     }
-    if a.k == 0 {
+    if b.k == 0 {
         return bad("-k: need at least one trial per grasp");
     }
-    let grasps = inputs::candidates(&a.candidates)?;
-    if grasps.is_empty() {
-        return bad(format!("{}: no candidates", a.candidates.display()));
-    }
-    let rows = match &a.rows {
-        Some(spec) => parse_rows(spec, grasps.len())?,
-        None => (0..grasps.len()).collect(),
-    };
     let conditions: Vec<(usize, GraspCondition)> =
-        rows.iter().map(|&i| (i, GraspCondition::from_grasp(&grasps[i]))).collect();
-
-    let (mut writer, existing) = RecordWriter::open(&a.out, a.resume)?;
+        b.rows.iter().map(|&i| (i, GraspCondition::from_grasp(&b.grasps[i]))).collect();
+    let (mut writer, existing) = RecordWriter::open(b.out, b.resume)?;
     if let Some(w) = &existing.warning {
         eprintln!("warning: {w}");
     }
@@ -153,31 +218,32 @@ pub fn run(a: &Args) -> Result<()> {
         if r.task != task.spec.name {
             return Err(BadInput(format!(
                 "{}: record {} is for task `{}`, not `{}`; use another --out",
-                a.out.display(),
+                b.out.display(),
                 line + 1,
                 r.task,
                 task.spec.name
             ))
             .into());
         }
-        if let (Some(g), Some(c)) = (&r.grasp, grasps.get(r.grasp_index))
+        if let (Some(g), Some(c)) = (&r.grasp, b.grasps.get(r.grasp_index))
             && !g.same_as(&GraspCondition::from_grasp(c))
         {
             return Err(BadInput(format!(
                 "{}: record {} (grasp {}) was made with a different candidate than row {} of {}; use another --out",
-                a.out.display(),
+                b.out.display(),
                 line + 1,
                 r.grasp_index,
                 r.grasp_index,
-                a.candidates.display()
+                b.source
             ))
             .into());
         }
         done.insert(r.key());
     }
-    let jobs = rollout::pending_jobs(&conditions, a.k, a.seed, &done);
+    let jobs = rollout::pending_jobs(&conditions, b.k, &|row, t| b.seeds.of(row, t), &done);
     let todo: usize = jobs.iter().map(|j| j.trials.len()).sum();
-    let workers = a.workers.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get));
+    let workers =
+        b.sim.workers.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get));
     if workers == 0 {
         return bad("--workers: need at least one");
     }
@@ -185,7 +251,7 @@ pub fn run(a: &Args) -> Result<()> {
         "{}: {} grasp conditions x {} trials; {} on disk, {} to run on {} worker(s)",
         task.spec.env_id,
         conditions.len(),
-        a.k,
+        b.k,
         done.len(),
         todo,
         workers.min(jobs.len().max(1))
@@ -195,18 +261,19 @@ pub fn run(a: &Args) -> Result<()> {
         env_id: task.spec.env_id.clone(),
         object: std::sync::Arc::clone(&task.target_object().model),
         spec: worker::WorkerSpec {
-            python: worker::find_python(a.python.as_deref()),
+            python: worker::find_python(b.sim.python.as_deref()),
             package_dir: worker::package_dir(),
         },
         workers,
-        timeout: Duration::from_secs(a.timeout_s.max(1)),
-        startup: Duration::from_secs(300.max(a.timeout_s)),
-        config: config(a)?,
+        timeout: Duration::from_secs(b.sim.timeout_s.max(1)),
+        startup: Duration::from_secs(300.max(b.sim.timeout_s)),
+        config: b.sim.config()?,
     };
     let pb = progress::bar(todo, 1, "episodes");
     pb.enable_steady_tick(Duration::from_millis(500));
     let start = Instant::now();
     let mut tally = Tally::default();
+    let n_existing = existing.records.len();
     let mut all: Vec<EpisodeRecord> = existing.records;
     let result = rollout::run(&plan, jobs, &mut writer, &mut |rec, fresh| {
         if fresh {
@@ -217,7 +284,32 @@ pub fn run(a: &Args) -> Result<()> {
     });
     pb.finish_and_clear();
     result?;
-    let secs = start.elapsed().as_secs_f64();
+    Ok(BatchOutcome { records: all, existing: n_existing, tally, seconds: start.elapsed().as_secs_f64() })
+}
+
+/// Runs `gtpfa rollout`.
+pub fn run(a: &Args) -> Result<()> {
+    let task = inputs::task(&a.task, None)?;
+    let grasps = inputs::candidates(&a.candidates)?;
+    if grasps.is_empty() {
+        return bad(format!("{}: no candidates", a.candidates.display()));
+    }
+    let rows = match &a.rows {
+        Some(spec) => parse_rows(spec, grasps.len())?,
+        None => (0..grasps.len()).collect(),
+    };
+    let done = run_batch(&Batch {
+        task: &task,
+        grasps: &grasps,
+        source: a.candidates.display().to_string(),
+        rows: rows.clone(),
+        k: a.k,
+        seeds: Seeds::PerCondition(a.seed),
+        out: &a.out,
+        resume: a.resume,
+        sim: &a.sim,
+    })?;
+    let (tally, secs) = (&done.tally, done.seconds);
     #[allow(clippy::cast_precision_loss)]
     let rate = if secs > 0.0 { tally.written as f64 / secs } else { 0.0 };
     eprintln!(
@@ -228,7 +320,7 @@ pub fn run(a: &Args) -> Result<()> {
     );
     let wanted: std::collections::BTreeSet<usize> = rows.into_iter().collect();
     println!("grasp      n   q_end  q_once  unstable  grasped  drop  slip  planfail  blocked  goal_err");
-    for s in grasp_stats(&all).iter().filter(|s| wanted.contains(&s.grasp_index)) {
+    for s in grasp_stats(&done.records).iter().filter(|s| wanted.contains(&s.grasp_index)) {
         println!(
             "{:>5} {:>6} {:>7.2} {:>7.2} {:>9.2} {:>8.2} {:>5.2} {:>5.2} {:>9.2} {:>8.2} {:>9.3}",
             s.grasp_index,

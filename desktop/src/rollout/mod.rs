@@ -19,7 +19,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use gtpfa::episode::{EpisodeRecord, EpisodeStatus, GraspCondition, parse_records, trial_seed};
+use gtpfa::episode::{EpisodeRecord, EpisodeStatus, GraspCondition, parse_records};
 use gtpfa::object::ObjectModel;
 
 use self::worker::{Event, Message, RunRequest, StartError, TrialSpec, Worker, WorkerSpec};
@@ -59,11 +59,12 @@ pub struct Plan {
     pub config: serde_json::Map<String, serde_json::Value>,
 }
 
-/// The trials of `rows × 0..k` not yet in `done`, grouped by condition, with their seeds.
+/// The trials of `rows × 0..k` not yet in `done`, grouped by condition, each with the seed
+/// `seed(row, trial)`.
 pub fn pending_jobs(
     grasps: &[(usize, GraspCondition)],
     k: u32,
-    base_seed: u64,
+    seed: &dyn Fn(usize, u32) -> u64,
     done: &BTreeSet<(usize, u32)>,
 ) -> Vec<Job> {
     grasps
@@ -71,7 +72,7 @@ pub fn pending_jobs(
         .filter_map(|&(grasp_index, grasp)| {
             let trials: Vec<TrialSpec> = (0..k)
                 .filter(|t| !done.contains(&(grasp_index, *t)))
-                .map(|trial| TrialSpec { trial, seed: trial_seed(base_seed, grasp_index, trial) })
+                .map(|trial| TrialSpec { trial, seed: seed(grasp_index, trial) })
                 .collect();
             (!trials.is_empty()).then_some(Job { grasp_index, grasp, trials, attempt: 0 })
         })

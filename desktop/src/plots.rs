@@ -1,0 +1,283 @@
+//! PNG plots of the loop report (plotters' bitmap backend into a buffer, encoded with `png`):
+//! grouped bars, a reliability diagram and a line plot over labelled x positions. Text uses a
+//! font that ships inside a crate (Ubuntu Light from `epaint_default_fonts`), so the plots look
+//! the same on every machine and need no system fonts.
+
+use anyhow::{Result, anyhow};
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+/// Width and height of every plot, pixels.
+const SIZE: (u32, u32) = (800, 500);
+const FONT: &str = "sans-serif";
+
+/// Series colours, in order.
+const COLOURS: [RGBColor; 4] =
+    [RGBColor(70, 110, 180), RGBColor(225, 130, 45), RGBColor(60, 160, 90), RGBColor(170, 60, 60)];
+
+fn font_ready() -> Result<()> {
+    static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *ONCE.get_or_init(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_ok()
+    });
+    if ok { Ok(()) } else { Err(anyhow!("plot font could not be loaded")) }
+}
+
+fn err(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow!("drawing a plot: {e}")
+}
+
+/// Renders with `draw` into an RGB buffer and encodes it as PNG.
+fn render(draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<()>) -> Result<Vec<u8>> {
+    font_ready()?;
+    let (w, h) = SIZE;
+    let mut rgb = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut writer = enc.write_header().map_err(err)?;
+    writer.write_image_data(&rgb).map_err(err)?;
+    writer.finish().map_err(err)?;
+    Ok(out)
+}
+
+/// Grouped bars in [0, 1]: one group per `groups` entry, one bar per series (name, one value
+/// per group), values written above the bars; a missing value is written `n/a`.
+pub fn bars(title: &str, y_label: &str, groups: &[String], series: &[(String, Vec<Option<f64>>)]) -> Result<Vec<u8>> {
+    let n = groups.len().max(1);
+    let per = series.len().max(1);
+    render(|root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, 24))
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..n as f64, 0.0..1.05f64)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .light_line_style(WHITE)
+            .x_labels(n * 2 + 1)
+            .x_label_formatter(&|x| {
+                let i = x.floor();
+                if (x - i - 0.5).abs() < 1e-6 && i >= 0.0 {
+                    groups.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc(y_label)
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(err)?;
+        let width = 0.8 / per as f64;
+        for (s, (name, values)) in series.iter().enumerate() {
+            let colour = COLOURS[s % COLOURS.len()];
+            let rects = values.iter().enumerate().filter_map(|(g, &v)| {
+                let x0 = g as f64 + 0.1 + s as f64 * width;
+                v.map(|v| Rectangle::new([(x0, 0.0), (x0 + width * 0.92, v.clamp(0.0, 1.0))], colour.filled()))
+            });
+            chart
+                .draw_series(rects)
+                .map_err(err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], colour.filled()));
+            let texts = values.iter().enumerate().map(|(g, &v)| {
+                let x = g as f64 + 0.1 + (s as f64 + 0.2) * width;
+                let (text, y) = v.map_or(("n/a".to_string(), 0.01), |v| (format!("{v:.2}"), v.clamp(0.0, 1.0) + 0.01));
+                Text::new(text, (x, y), (FONT, 14).into_font())
+            });
+            chart.draw_series(texts).map_err(err)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 15))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    })
+}
+
+/// A reliability diagram: mean observed against mean predicted per non-empty bin, the
+/// diagonal, and the fraction of samples per bin as light bars.
+pub fn reliability(title: &str, bins: &[gtpfa::attribution::metrics::ReliabilityBin]) -> Result<Vec<u8>> {
+    let total: usize = bins.iter().map(|b| b.count).sum();
+    render(|root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, 22))
+            .margin(16)
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..1.0f64, 0.0..1.0f64)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .light_line_style(WHITE)
+            .x_desc("predicted risk (mean per bin)")
+            .y_desc("observed target (mean per bin)")
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(err)?;
+        let grey = RGBColor(200, 200, 200);
+        chart
+            .draw_series(bins.iter().filter(|b| b.count > 0).map(|b| {
+                let frac = b.count as f64 / total.max(1) as f64;
+                Rectangle::new([(f64::from(b.lo), 0.0), (f64::from(b.hi), frac)], grey.mix(0.6).filled())
+            }))
+            .map_err(err)?
+            .label("fraction of samples")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], grey.filled()));
+        chart
+            .draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], BLACK.mix(0.5).stroke_width(1)))
+            .map_err(err)?
+            .label("perfect calibration")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], BLACK.mix(0.5)));
+        let pts: Vec<(f64, f64)> = bins
+            .iter()
+            .filter(|b| b.count > 0)
+            .map(|b| (f64::from(b.mean_predicted), f64::from(b.mean_observed)))
+            .collect();
+        let c = COLOURS[0];
+        chart
+            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+            .map_err(err)?
+            .label("risk head")
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], c.stroke_width(2)));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled()))).map_err(err)?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 15))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    })
+}
+
+/// Lines over labelled x positions (`x_names`), values in [0, 1]; `None` values are gaps.
+pub fn lines(title: &str, y_label: &str, x_names: &[String], series: &[(String, Vec<Option<f64>>)]) -> Result<Vec<u8>> {
+    let n = x_names.len().max(1);
+    render(|root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, 22))
+            .margin(16)
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..1.05f64)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .light_line_style(WHITE)
+            .x_labels(n)
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 {
+                    x_names.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc("θ_low / θ_high")
+            .y_desc(y_label)
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(err)?;
+        for (s, (name, values)) in series.iter().enumerate() {
+            let c = COLOURS[s % COLOURS.len()];
+            // One line per run of present values.
+            let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+            for (i, v) in values.iter().enumerate() {
+                match v {
+                    Some(v) => runs.last_mut().map_or((), |r| r.push((i as f64, *v))),
+                    None => runs.push(Vec::new()),
+                }
+            }
+            for run in runs.iter().filter(|r| !r.is_empty()) {
+                chart.draw_series(LineSeries::new(run.clone(), c.stroke_width(2))).map_err(err)?;
+            }
+            let pts: Vec<(f64, f64)> = runs.concat();
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                .map_err(err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], c.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 15))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
+        let dec = png::Decoder::new(std::io::Cursor::new(bytes));
+        let mut r = dec.read_info().expect("png header");
+        let mut buf = vec![0; r.output_buffer_size().expect("size")];
+        let info = r.next_frame(&mut buf).expect("png frame");
+        buf.truncate(info.buffer_size());
+        (info.width, info.height, buf)
+    }
+
+    fn coloured(px: &[u8]) -> usize {
+        px.chunks(3).filter(|p| !(p[0] == p[1] && p[1] == p[2])).count()
+    }
+
+    #[test]
+    fn plots_decode_and_have_colour() {
+        let b = bars(
+            "success",
+            "rate",
+            &["a".into(), "b".into()],
+            &[("once".into(), vec![Some(0.5), Some(1.0)]), ("end".into(), vec![Some(0.25), None])],
+        )
+        .expect("bars");
+        let (w, h, px) = decode(&b);
+        assert_eq!((w, h), SIZE);
+        assert!(coloured(&px) > 1000, "bars are drawn");
+        let bins: Vec<_> = (0..4)
+            .map(|i| gtpfa::attribution::metrics::ReliabilityBin {
+                lo: i as f32 / 4.0,
+                hi: (i + 1) as f32 / 4.0,
+                count: i + 1,
+                mean_predicted: (i as f32 + 0.5) / 4.0,
+                mean_observed: i as f32 / 4.0,
+            })
+            .collect();
+        let (_, _, px) = decode(&reliability("rel", &bins).expect("reliability"));
+        assert!(coloured(&px) > 200);
+        let l = lines(
+            "sweep",
+            "F1",
+            &["x".into(), "y".into(), "z".into()],
+            &[("f".into(), vec![Some(0.2), None, Some(0.9)])],
+        )
+        .expect("lines");
+        let (_, _, px) = decode(&l);
+        assert!(coloured(&px) > 50);
+    }
+}
