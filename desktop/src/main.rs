@@ -2,7 +2,9 @@
 
 mod cmd;
 mod inputs;
+mod loop_report;
 mod mask_file;
+mod plots;
 mod progress;
 mod rollout;
 #[cfg(feature = "vlm")]
@@ -53,6 +55,9 @@ enum Command {
     /// Ask an OpenAI-compatible VLM for a task prior (prompt + Set-of-Mark image) and parse it.
     #[cfg(feature = "vlm")]
     Vlm(Box<cmd::vlm::Args>),
+    /// The closed loop: sample, check, prior, rollouts, attribution, risk head, re-score, paired
+    /// evaluation against s_base and s_base + prior, and a report with plots.
+    Loop(Box<cmd::closed_loop::Args>),
     /// Serve the inspector's web page (wasm/web, built by scripts/build-web.sh) on localhost.
     Serve(cmd::serve::Args),
 }
@@ -71,6 +76,7 @@ fn main() -> ExitCode {
         Command::Rollout(a) => cmd::rollout::run(&a),
         Command::Serve(a) => cmd::serve::run(&a),
         Command::Attribute(a) => cmd::attribute::run(&a),
+        Command::Loop(a) => cmd::closed_loop::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -2,6 +2,7 @@
 
 pub mod attribute;
 pub mod check;
+pub mod closed_loop;
 pub mod filter;
 pub mod info;
 pub mod prompt;
