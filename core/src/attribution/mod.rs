@@ -26,6 +26,7 @@ pub mod knn;
 pub mod labels;
 pub mod metrics;
 pub mod routing;
+pub mod synthetic;
 
 #[cfg(feature = "nn")]
 pub mod nn;

@@ -356,6 +356,12 @@ pub fn run(a: &Args) -> Result<()> {
 /// them (the risk head as `risk.json` + `risk.safetensors`), `routing.json` and `metrics.json` there. Errors: records of an unknown task, too few
 /// labelled failures for the splits (bad input).
 pub fn analyse(a: &Settings, recs: &[EpisodeRecord], sweep: bool, out: Option<&Path>) -> Result<MetricsFile> {
+    // Work in (grasp, trial) order, so that the splits and the training do not depend on the
+    // order in which the workers happened to finish; `order` maps back to the caller's indices.
+    let mut order: Vec<usize> = (0..recs.len()).collect();
+    order.sort_by_key(|&i| recs[i].key());
+    let sorted: Vec<EpisodeRecord> = order.iter().map(|&i| recs[i].clone()).collect();
+    let recs = &sorted[..];
     let vocab: Vec<String> = recs.iter().map(|r| r.task.clone()).collect::<BTreeSet<_>>().into_iter().collect();
     let mut tasks = BTreeMap::new();
     for name in &vocab {
@@ -405,7 +411,7 @@ pub fn analyse(a: &Settings, recs: &[EpisodeRecord], sweep: bool, out: Option<&P
         &FusionConfig::default(),
     )?;
     let samples: Vec<(usize, usize, u32, ModeProbs)> =
-        failed.iter().zip(&diag).map(|(&i, x)| (i, recs[i].grasp_index, recs[i].trial, x.fused.p)).collect();
+        failed.iter().zip(&diag).map(|(&i, x)| (order[i], recs[i].grasp_index, recs[i].trial, x.fused.p)).collect();
     let pool: Vec<usize> = labels.stats.iter().map(|s| s.grasp_index).collect();
     let routing = routing_export(&samples, &pool, &HardPConfig::default(), 0.2)?;
     metrics.hard_p = routing.hard_p.len();
