@@ -3,13 +3,19 @@
 # motion-planning solution loop on the same seeds (1 and 2 processes). Prints episodes/s and our
 # overhead ratio (ManiSkill's episodes/s divided by ours; 1.0 = no overhead).
 #   scripts/bench-rollout.sh [K]     # K trials per condition, 2 conditions per task (default 6)
+#   GTPFA_BIN=target/debug/gtpfa scripts/bench-rollout.sh 3   # reuse a built binary
 # Both sides are timed from process start (imports, env construction) to the last episode.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 K="${1:-6}"
 py="$(desktop/sapien/install.sh | tail -n1)"
-cargo build --release -q -p gtpfa-desktop
-gtpfa=target/release/gtpfa
+# GTPFA_BIN: an already built gtpfa (the driver only pipes JSON; the time is the simulator's).
+if [ -n "${GTPFA_BIN:-}" ]; then
+  gtpfa="$GTPFA_BIN"
+else
+  cargo build --release -q -p gtpfa-desktop
+  gtpfa=target/release/gtpfa
+fi
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 

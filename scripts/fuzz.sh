@@ -40,7 +40,9 @@ cd "$root/fuzz"
 
 if ! cargo fuzz --version >/dev/null 2>&1; then
     echo "== installing cargo-fuzz"
-    cargo install cargo-fuzz --locked
+    # --locked reuses cargo-fuzz's own lock file; if a crate it locks was yanked since, resolve
+    # the same cargo-fuzz afresh.
+    cargo install cargo-fuzz --locked || cargo install cargo-fuzz
 fi
 
 toolchain=()
