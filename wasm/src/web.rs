@@ -1,26 +1,48 @@
 //! The web entry point: the inspector in a canvas through eframe's `WebRunner`.
 
+use std::cell::RefCell;
+use std::rc::Rc;
+
 use gtpfa::prior::SelectionWeights;
 use gtpfa_inspector::{Download, Inspector, Level};
 use wasm_bindgen::prelude::*;
 
 use crate::api::to_js;
 
+/// Files the browser has finished reading: name and contents (or why it could not).
+type Loaded = Rc<RefCell<Vec<(String, Result<Vec<u8>, String>)>>>;
+
 /// The eframe app: the inspector plus the browser side of files (drops in, downloads out).
 struct WebApp {
     inspector: Inspector,
     ctx: egui::Context,
+    /// Dropped files arrive asynchronously (the browser reads them); they are opened on the
+    /// next frame.
+    loaded: Loaded,
 }
 
 impl eframe::App for WebApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         let dropped = ui.ctx().input(|i| i.raw.dropped_files.clone());
         for file in dropped {
-            match file.bytes {
-                Some(bytes) => {
-                    let _ = self.inspector.open_file(&file.name, &bytes);
+            let path = file.path();
+            let name =
+                path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+            let (loaded, ctx) = (Rc::clone(&self.loaded), self.ctx.clone());
+            wasm_bindgen_futures::spawn_local(async move {
+                let bytes = file.bytes_async().await;
+                loaded.borrow_mut().push((name, bytes));
+                ctx.request_repaint();
+            });
+        }
+        let ready = std::mem::take(&mut *self.loaded.borrow_mut());
+        for (name, bytes) in ready {
+            match bytes {
+                Ok(bytes) => {
+                    // A bad file is reported in the page by the inspector itself.
+                    let _ = self.inspector.open_file(&name, &bytes);
                 }
-                None => self.inspector.message(Level::Error, format!("{}: the browser gave no contents", file.name)),
+                Err(e) => self.inspector.message(Level::Error, format!("{name}: the browser could not read it: {e}")),
             }
         }
         self.inspector.ui(ui);
@@ -83,7 +105,7 @@ impl WebHandle {
                 Box::new(move |cc| {
                     let format = cc.wgpu_render_state.as_ref().map(|rs| rs.target_format);
                     let inspector = Inspector::new(&task, n, format)?;
-                    Ok(Box::new(WebApp { inspector, ctx: cc.egui_ctx.clone() }))
+                    Ok(Box::new(WebApp { inspector, ctx: cc.egui_ctx.clone(), loaded: Loaded::default() }))
                 }),
             )
             .await
