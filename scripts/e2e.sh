@@ -27,7 +27,9 @@ fi
 if [ "$bench" = 1 ]; then profile=release; web_args=(); else profile=debug; web_args=(--dev); fi
 [ "${GTPFA_E2E_NO_BUILD:-0}" = 1 ] || scripts/build-web.sh "${web_args[@]}"
 
-if [ "$profile" = release ]; then cargo build --release -q -p gtpfa-desktop; else cargo build -q -p gtpfa-desktop; fi
+# The dev CLI is the one the test suite builds (`cargo build -p gtpfa-desktop` alone would
+# resolve other dependency features and compile much of the tree a second time).
+if [ "$profile" = release ]; then cargo build --release -q -p gtpfa-desktop; else cargo test --workspace --no-run -q; fi
 gtpfa=${CARGO_TARGET_DIR:-target}/$profile/gtpfa
 lambda=2.5
 "$gtpfa" sample --task pull-cube-tool -n 1500 --seed 7 -o "$out/cands.npy" >/dev/null

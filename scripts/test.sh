@@ -43,6 +43,7 @@ if [ -x scripts/bench-peer.sh ]; then
 fi
 
 step "main job (README)"
-cargo run -q -p gtpfa-desktop -- check --task pull-cube-tool -n 300
+# (the dev build of the tests above; the README's command is the same with --release)
+"${CARGO_TARGET_DIR:-target}/debug/gtpfa" check --task pull-cube-tool -n 300
 echo
 echo "all checks passed in $((SECONDS / 60))m$((SECONDS % 60))s"
