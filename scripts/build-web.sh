@@ -35,7 +35,10 @@ rustup target add wasm32-unknown-unknown >/dev/null 2>&1 || true
 
 target_dir=${CARGO_TARGET_DIR:-target}
 if [ "$profile" = release ]; then
-  cargo build --lib --release --target wasm32-unknown-unknown -p gtpfa-wasm
+  # wasm SIMD (every current browser has it): the geometry checks run ~1.4x native instead of
+  # ~2x. RUSTFLAGS replaces .cargo/config.toml's flags, so its getrandom cfg is repeated here.
+  RUSTFLAGS='--cfg getrandom_backend="wasm_js" -C target-feature=+simd128' \
+    cargo build --lib --release --target wasm32-unknown-unknown -p gtpfa-wasm
 else
   cargo build --lib --target wasm32-unknown-unknown -p gtpfa-wasm
 fi
