@@ -15,8 +15,8 @@ use gtpfa::gripper::Gripper;
 use gtpfa::io::json::GraspFrame;
 use gtpfa::object::ObjectModel;
 use gtpfa::prior::{
-    GroundedPrior, NoRisk, PriorScene, PriorVerdict, ScoredCandidate, SelectionWeights, TaskPrior, Verdict,
-    score_candidates, top_k,
+    FilterReport, GroundedPrior, NoRisk, PriorScene, PriorVerdict, ScoredCandidate, SelectionWeights, TaskPrior,
+    Verdict, score_candidates, top_k,
 };
 use gtpfa::sampler::AntipodalSampler;
 use gtpfa::scene::Scene;
@@ -101,30 +101,6 @@ impl Bucket {
 }
 
 /// One row of the JSON report: the score terms and the parts touched.
-#[derive(Serialize)]
-struct ReportRow<'a> {
-    #[serde(flatten)]
-    scored: &'a ScoredCandidate,
-    contacts: Vec<&'a str>,
-}
-
-/// The JSON report, in the `gtpfa.filter-report` format that `gtpfa filter --report` writes.
-#[derive(Serialize)]
-struct ReportFile<'a> {
-    format: &'static str,
-    version: u32,
-    scene: &'a str,
-    gripper: &'a str,
-    weights: SelectionWeights,
-    prior: &'a gtpfa::prior::PriorText,
-    grounded: &'a GroundedPrior,
-    warnings: &'a [String],
-    counts: BTreeMap<&'static str, usize>,
-    reasons: &'a BTreeMap<String, usize>,
-    selected: Option<usize>,
-    candidates: Vec<ReportRow<'a>>,
-}
-
 /// A compact summary of the current results (counts, reasons, g*), for the JavaScript API.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ResultSummary {
@@ -561,7 +537,7 @@ impl Session {
     /// The full report (every candidate's terms, verdict and reason) as JSON, in the format of
     /// `gtpfa filter --report`.
     pub fn report_json(&self) -> String {
-        let counts = [
+        let counts: BTreeMap<String, usize> = [
             (Bucket::GeometryFail, self.counts.geometry_fail),
             (Bucket::Keep, self.counts.keep),
             (Bucket::Buffer, self.counts.buffer),
@@ -569,31 +545,20 @@ impl Session {
         ]
         .into_iter()
         .filter(|(_, n)| *n > 0)
-        .map(|(b, n)| (b.name(), n))
+        .map(|(b, n)| (b.name().to_owned(), n))
         .collect();
-        let candidates = self
-            .scored
-            .iter()
-            .map(|s| ReportRow {
-                scored: s,
-                contacts: self.reports[s.index].contacts.iter().map(|c| c.part.as_str()).collect(),
-            })
-            .collect();
-        let file = ReportFile {
-            format: "gtpfa.filter-report",
-            version: 1,
+        let file = FilterReport {
             scene: &self.scene_name,
             gripper: &self.gripper.name,
             weights: self.weights,
-            prior: &self.prior.text,
-            grounded: self.prior.compiled.prior(),
-            warnings: &self.prior.warnings,
-            counts,
+            prior: &self.prior,
+            counts: &counts,
             reasons: &self.reasons,
             selected: self.selected(),
-            candidates,
+            scored: &self.scored,
+            reports: &self.reports,
         };
-        serde_json::to_string_pretty(&file).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+        file.to_json().unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }
 }
 

@@ -7,10 +7,9 @@ use anyhow::{Context, Result};
 use gtpfa::check::{CheckConfig, GraspReport, check_grasps};
 use gtpfa::grasp::Grasp;
 use gtpfa::prior::{
-    NoRisk, PriorScene, PriorVerdict, Region, ScoredCandidate, SelectionWeights, TaskPrior, Verdict, score_candidates,
-    top_k,
+    FilterReport, NoRisk, PriorScene, PriorVerdict, Region, ScoredCandidate, SelectionWeights, TaskPrior, Verdict,
+    score_candidates, top_k,
 };
-use serde::Serialize;
 
 use super::SceneArgs;
 use crate::inputs;
@@ -57,29 +56,6 @@ pub struct Args {
     /// Full JSON report: every candidate's terms, verdict and reason.
     #[arg(long)]
     pub report: Option<PathBuf>,
-}
-
-#[derive(Serialize)]
-struct Row<'a> {
-    #[serde(flatten)]
-    scored: &'a ScoredCandidate,
-    contacts: Vec<&'a str>,
-}
-
-#[derive(Serialize)]
-struct ReportFile<'a> {
-    format: &'static str,
-    version: u32,
-    scene: &'a str,
-    gripper: &'a str,
-    weights: SelectionWeights,
-    prior: &'a gtpfa::prior::PriorText,
-    grounded: &'a gtpfa::prior::GroundedPrior,
-    warnings: &'a [String],
-    counts: BTreeMap<String, usize>,
-    reasons: BTreeMap<String, usize>,
-    selected: Option<usize>,
-    candidates: Vec<Row<'a>>,
 }
 
 /// Reads a mark table written by `gtpfa prompt` (`marks.json`, format `gtpfa.marks`).
@@ -209,25 +185,18 @@ pub fn run(a: &Args) -> Result<()> {
         println!("kept {} candidates → {}", kept_grasps.len(), path.display());
     }
     if let Some(path) = &a.report {
-        let rows = scored
-            .iter()
-            .map(|s| Row { scored: s, contacts: reports[s.index].contacts.iter().map(|c| c.part.as_str()).collect() })
-            .collect();
-        let file = ReportFile {
-            format: "gtpfa.filter-report",
-            version: 1,
+        let file = FilterReport {
             scene: &name,
             gripper: &gripper.name,
             weights,
-            prior: &prior.text,
-            grounded: prior.compiled.prior(),
-            warnings: &prior.warnings,
-            counts,
-            reasons,
+            prior: &prior,
+            counts: &counts,
+            reasons: &reasons,
             selected: ranked.first().map(|s| s.index),
-            candidates: rows,
+            scored: &scored,
+            reports: &reports,
         };
-        inputs::write_atomic(path, serde_json::to_string_pretty(&file)?.as_bytes())?;
+        inputs::write_atomic(path, file.to_json()?.as_bytes())?;
         println!("report → {}", path.display());
     }
     Ok(())
