@@ -563,10 +563,11 @@ pub fn write(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn cand(index: usize, pass: bool, verdict: Verdict, s_base: f32, score: f32) -> ScoredCandidate {
+    /// A scored candidate with the given index, geometry result, verdict, s_base and S.
+    pub(crate) fn cand(index: usize, pass: bool, verdict: Verdict, s_base: f32, score: f32) -> ScoredCandidate {
         ScoredCandidate {
             index,
             geometry_pass: pass,

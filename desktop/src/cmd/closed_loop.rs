@@ -646,19 +646,7 @@ mod tests {
     use super::*;
     use gtpfa::prior::Verdict;
 
-    fn cand(index: usize, pass: bool, verdict: Verdict, s_base: f32, score: f32) -> ScoredCandidate {
-        ScoredCandidate {
-            index,
-            geometry_pass: pass,
-            verdict,
-            s_base,
-            s_prior: 0.0,
-            risk: 0.0,
-            score,
-            reason: String::new(),
-            code: String::new(),
-        }
-    }
+    use crate::loop_report::tests::cand;
 
     #[test]
     fn pool_takes_top_s_then_top_base_then_random_never_twice() {
