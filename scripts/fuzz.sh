@@ -14,7 +14,7 @@
 # what libFuzzer finds is kept in fuzz/corpus/<target>/ (git-ignored) and crashes go to
 # fuzz/artifacts/<target>/. Reproduce a crash with
 #   cargo +nightly fuzz run <target> fuzz/artifacts/<target>/crash-…   (from fuzz/)
-# and turn it into a regression test in core/tests/io_fuzz_regressions.rs.
+# and turn it into a regression test in core/tests/it/io_fuzz_regressions.rs.
 #
 # Toolchain: cargo-fuzz needs nightly-only compiler flags. A rustup `nightly` toolchain is used if
 # one is installed; otherwise stable is used with RUSTC_BOOTSTRAP=1, which unlocks those flags.

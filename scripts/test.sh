@@ -3,7 +3,14 @@
 # (Rust components and targets; the peer checks install their own Python venv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-step() { printf '\n== [%dm%02ds] %s\n' $((SECONDS / 60)) $((SECONDS % 60)) "$*"; }
+# Each step prints the elapsed time and the free disk space: the build is large, and a full disk
+# shows up as an odd linker crash ("Bus error") rather than as a clear message.
+step() {
+  printf '\n== [%dm%02ds, %s free] %s\n' $((SECONDS / 60)) $((SECONDS % 60)) \
+    "$(df -h --output=avail . | tail -1 | tr -d ' ')" "$*"
+}
+# A one-off build gains nothing from incremental caches, which take gigabytes.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
 
 step "toolchain: rustfmt, clippy, wasm32 target"
 rustup component add rustfmt clippy >/dev/null 2>&1 || true

@@ -1,0 +1,19 @@
+//! The core's integration tests, one binary (one link instead of one per file).
+
+mod assets;
+mod attribution_formulas;
+mod attribution_training;
+mod check_geometry;
+mod grasp_frames;
+mod gripper_files;
+mod io_fuzz_regressions;
+mod io_json;
+mod io_npy;
+mod nms_graspnet;
+mod pointcloud_reference;
+mod pointcloud_rules;
+mod prior_masks;
+mod prior_reply;
+mod prompt_marks;
+mod sampler;
+mod som_render;
