@@ -25,6 +25,10 @@ pub enum Method {
     SBasePrior,
     /// `S = s_base + λ·s_prior − β·r` with the trained risk head.
     GtpFa,
+    /// ManiSkill's own scripted grasp (the OBB grasp of its motion-planning solution), run
+    /// through gtpfa's planner like the others.
+    #[serde(rename = "maniskill_obb")]
+    ManiSkillObb,
 }
 
 impl Method {
@@ -34,6 +38,7 @@ impl Method {
             Self::SBase => "s_base",
             Self::SBasePrior => "s_base + prior",
             Self::GtpFa => "GTP-FA",
+            Self::ManiSkillObb => "ManiSkill OBB",
         }
     }
 }
@@ -223,6 +228,18 @@ pub struct Summary {
     pub eval_seeds: Vec<u64>,
     /// Per method.
     pub methods: Vec<MethodResult>,
+    /// The ManiSkill OBB baseline: where its grasp came from, or why there is none.
+    #[serde(default)]
+    pub maniskill_obb: ObbNote,
+}
+
+/// What the report says about the ManiSkill OBB baseline.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ObbNote {
+    /// The grasp's row in the evaluation (one past the last candidate) and its source.
+    pub row: Option<usize>,
+    /// Where the grasp came from, or why the baseline is missing.
+    pub text: String,
 }
 
 /// One selected grasp's terms and evaluation.
@@ -270,7 +287,8 @@ pub fn selection_detail(
             let score = match m.method {
                 Method::SBase => p.s_base,
                 Method::SBasePrior => p.score,
-                Method::GtpFa => f.score,
+                // ManiSkill's grasp has no score of its own: GTP-FA's S shows how it would rank.
+                Method::GtpFa | Method::ManiSkillObb => f.score,
             };
             out.push(SelectedGrasp {
                 method: m.method,
@@ -372,6 +390,20 @@ pub fn markdown(
     if s.methods.iter().any(|m| m.errors > 0) {
         let e: usize = s.methods.iter().map(|m| m.errors).sum();
         let _ = writeln!(w, "\n{e} evaluation episodes had no outcome (worker errors) and are left out of the rates.");
+    }
+    let obb = &s.maniskill_obb;
+    match obb.row {
+        Some(row) => {
+            let _ = writeln!(
+                w,
+                "\nManiSkill OBB: {} — evaluated as row {row} (after the candidates) through gtpfa's planner on the same seeds; its S below is GTP-FA's score of it.",
+                obb.text
+            );
+        }
+        None if !obb.text.is_empty() => {
+            let _ = writeln!(w, "\nNo ManiSkill OBB baseline: {}", obb.text);
+        }
+        None => {}
     }
     if let Some((_, p)) = plots.iter().find(|(k, _)| *k == "success") {
         let _ = writeln!(w, "\n![success per method]({p})\n");

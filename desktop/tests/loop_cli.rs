@@ -105,7 +105,19 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
     // Success per method recomputed from the evaluation records and the selection.
     let eval = records(&out.join("eval/eval.jsonl"));
     let methods = selection["methods"].as_array().unwrap();
-    assert_eq!(methods.len(), 3);
+    assert_eq!(methods.len(), 4, "s_base, s_base + prior, GTP-FA and ManiSkill's OBB grasp");
+
+    // ManiSkill's grasp of the L-tool: one extra evaluation row after the candidates, in the
+    // tool's frame 2 cm from its origin along the handle, approaching straight down.
+    let n_candidates = json(&out.join("check.json")).as_array().unwrap().len();
+    let obb = &methods[3];
+    assert_eq!(obb["method"], "maniskill_obb");
+    assert_eq!(obb["rows"], serde_json::json!([n_candidates]));
+    let g = &json(&out.join("eval/obb_grasp.json"))["grasp"]["grasp"];
+    let grasp: gtpfa::grasp::Grasp = serde_json::from_value(g.clone()).unwrap();
+    assert!((grasp.pose.translation.length() - 0.02).abs() < 1e-4, "{g}");
+    assert!((grasp.approach() - gtpfa::math::Vec3::NEG_Z).length() < 1e-4, "{g}");
+    assert!(report.contains("ManiSkill OBB: ManiSkill PullCubeToolEnv motion-planning solution"), "{report}");
     let mut seeds_per_method = Vec::new();
     for (m, s) in methods.iter().zip(summary["methods"].as_array().unwrap()) {
         assert_eq!(m["method"], s["method"]);
@@ -121,6 +133,7 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
         let name = match m["method"].as_str().unwrap() {
             "s_base" => "s_base",
             "s_base_prior" => "s_base + prior",
+            "maniskill_obb" => "ManiSkill OBB",
             _ => "GTP-FA",
         };
         let rows_txt: Vec<String> = m["rows"].as_array().unwrap().iter().map(ToString::to_string).collect();
@@ -134,7 +147,7 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
         assert!(by_trial.values().all(|s| s.len() == 1), "one seed per trial: {by_trial:?}");
         seeds_per_method.push(by_trial);
     }
-    assert!(seeds_per_method.windows(2).all(|w| w[0] == w[1]), "the three methods used the same seeds");
+    assert!(seeds_per_method.windows(2).all(|w| w[0] == w[1]), "the four methods used the same seeds");
     let eval_seeds: Vec<u64> = summary["eval_seeds"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
     assert_eq!(seeds_per_method[0].values().map(|s| *s.iter().next().unwrap()).collect::<Vec<_>>(), eval_seeds);
 

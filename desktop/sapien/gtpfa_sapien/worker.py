@@ -25,6 +25,11 @@ Driver → worker:
   "grasp":{"object_from_grasp":{"p":[..],"q":[w,x,y,z]},"width":..,"depth":..},
   "trials":[{"trial":0,"seed":123},..],"config":{..}}`` (``config`` fields: see
   :class:`gtpfa_sapien.episode.Config`).
+- ``obb_grasp``: ``{"v":1,"type":"obb_grasp","task":"pull-cube-tool","seed":0}`` → one
+  ``{"type":"obb_grasp","task":..,"seed":..,"object_from_tcp":{"p","q"},"world_from_tcp":..,
+  "width":..,"source":..}``: ManiSkill's own scripted grasp at that reset
+  (:mod:`gtpfa_sapien.obb`), or an ``error`` with ``"code":"no_obb_grasp"`` for a task that
+  has none.
 - ``shutdown``: exit 0 (end of input does the same).
 """
 
@@ -68,6 +73,15 @@ class Runner:
 
     def heartbeat(self, grasp_index, trial, step, phase):
         self.chan.send({"type": "heartbeat", "grasp_index": grasp_index, "trial": trial, "step": step, "phase": phase})
+
+    def obb_grasp(self, req: dict):
+        from . import tasks
+        from .obb import maniskill_obb_grasp
+
+        task = tasks.get(req["task"])
+        env, _ = self.env_for(task)
+        g = maniskill_obb_grasp(env, task.name, int(req.get("seed", 0)))
+        self.chan.send({"type": "obb_grasp", "task": task.name, "seed": int(req.get("seed", 0)), **g})
 
     def run_request(self, req: dict):
         from . import tasks
@@ -235,6 +249,8 @@ def begin_episode(env, task, cfg, seed, object_from_grasp, heartbeat):
 
 
 def main() -> int:
+    from .obb import NoObbGrasp
+
     chan = Channel()
     from .probe import probe
 
@@ -260,11 +276,16 @@ def main() -> int:
         kind = req.get("type")
         if kind == "shutdown":
             break
-        if kind != "run":
+        if kind not in ("run", "obb_grasp"):
             chan.send({"type": "error", "message": f"unknown request type {kind!r}"})
             continue
         try:
-            runner.run_request(req)
+            if kind == "obb_grasp":
+                runner.obb_grasp(req)
+            else:
+                runner.run_request(req)
+        except NoObbGrasp as e:
+            chan.send({"type": "error", "code": "no_obb_grasp", "message": str(e)})
         except (KeyError, ValueError, TypeError) as e:
             chan.send({"type": "error", "grasp_index": req.get("grasp_index"), "message": f"bad request: {type(e).__name__}: {e}"})
     return 0

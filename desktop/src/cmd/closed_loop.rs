@@ -25,7 +25,8 @@ use serde::{Deserialize, Serialize};
 use super::attribute::{self, MetricsFile};
 use super::rollout::{self, Batch, Seeds, SimArgs};
 use crate::inputs::{self, bad};
-use crate::loop_report::{self, IterationSummary, Selection};
+use crate::loop_report::{self, IterationSummary, Method, Selection};
+use crate::rollout::obb::{ObbGrasp, maniskill_obb_grasp};
 
 /// Arguments of `gtpfa loop`.
 #[derive(Debug, clap::Args)]
@@ -112,6 +113,10 @@ pub struct Args {
     /// Skip the threshold sweep of the last iteration (eight relabel-and-train runs).
     #[arg(long)]
     pub no_sweep: bool,
+    /// Leave out the ManiSkill OBB-grasp baseline (ManiSkill's own scripted grasp, evaluated
+    /// through gtpfa's planner on the same seeds; only tasks whose ManiSkill solution grasps).
+    #[arg(long)]
+    pub no_maniskill_obb: bool,
     #[command(flatten)]
     pub sim: SimArgs,
 }
@@ -554,11 +559,38 @@ pub fn run(a: &Args) -> Result<()> {
     let edir = dir.join("eval");
     std::fs::create_dir_all(&edir).with_context(|| format!("creating {}", edir.display()))?;
     let full = current;
+    // ManiSkill's own grasp, appended after the candidates as one more evaluation row.
+    let obb = maniskill_obb(a, &task, &edir)?;
+    let mut eval_grasps = grasps.clone();
+    let (mut prior_ext, mut full_ext, mut reports_ext) = (prior_scores.clone(), full.clone(), reports.clone());
+    let obb_note = match &obb {
+        Ok(o) => {
+            let row = grasps.len();
+            let rep = check_grasps(&task.scene, task.target, &gripper, &[o.grasp], &CheckConfig::default());
+            let one = Scoring::new(&task, &gripper, &prior, std::slice::from_ref(&o.grasp), &rep, weights);
+            let mut p = one.scores(&NoRisk).remove(0);
+            let mut f = match &risk {
+                Some((_, head)) => one.scores(head),
+                None => one.scores(&NoRisk),
+            }
+            .remove(0);
+            (p.index, f.index) = (row, row);
+            prior_ext.push(p);
+            full_ext.push(f);
+            reports_ext.extend(rep);
+            eval_grasps.push(o.grasp);
+            loop_report::ObbNote { row: Some(row), text: o.source.clone() }
+        }
+        Err(why) => loop_report::ObbNote { row: None, text: why.clone() },
+    };
     let sel_path = edir.join("selection.json");
     let (selection, note) = match read_json::<Selection>(&sel_path)? {
         Some(s) => (s, "on disk"),
         None => {
-            let s = loop_report::select_all(&prior_scores, &full, a.top_k, risk.as_ref().map(|(i, _)| *i));
+            let mut s = loop_report::select_all(&prior_scores, &full, a.top_k, risk.as_ref().map(|(i, _)| *i));
+            if let Some(row) = obb_note.row {
+                s.methods.push(loop_report::MethodRows { method: Method::ManiSkillObb, rows: vec![row] });
+            }
             write_json(&sel_path, &s)?;
             (s, "selected")
         }
@@ -567,7 +599,7 @@ pub fn run(a: &Args) -> Result<()> {
     if rows.is_empty() {
         return bad("no eligible candidate for any method; sample more (--candidates)");
     }
-    if let Some(&r) = rows.iter().find(|&&r| r >= grasps.len()) {
+    if let Some(&r) = rows.iter().find(|&&r| r >= eval_grasps.len()) {
         return bad(format!("{}: row {r} is not a candidate", sel_path.display()));
     }
     st.end(
@@ -588,7 +620,7 @@ pub fn run(a: &Args) -> Result<()> {
     let eval_path = edir.join("eval.jsonl");
     let out = rollout::run_batch(&Batch {
         task: &task,
-        grasps: &grasps,
+        grasps: &eval_grasps,
         source: cand_path.display().to_string(),
         rows: rows.clone(),
         k: a.eval_trials,
@@ -627,14 +659,41 @@ pub fn run(a: &Args) -> Result<()> {
         eval_trials: a.eval_trials,
         eval_seeds: (0..a.eval_trials).map(|t| eval_seeds(a.seed).of(0, t)).collect(),
         methods: results,
+        maniskill_obb: obb_note,
     };
-    let detail = loop_report::selection_detail(&selection, &prior_scores, &full, &reports, &eval);
+    let detail = loop_report::selection_detail(&selection, &prior_ext, &full_ext, &reports_ext, &eval);
     let command: Vec<String> = std::env::args().skip(1).collect();
     let files = loop_report::write(dir, &cfg_json(&cfg)?, &summary, &detail, &command.join(" "), &st.timings)?;
     st.end("report", &format!("{} and {} plots", dir.join("report.md").display(), files));
     println!("{}", loop_report::headline(&summary));
     println!("report: {}", dir.join("report.md").display());
     Ok(())
+}
+
+/// What `eval/obb_grasp.json` holds: ManiSkill's grasp of the task, or why there is none.
+#[derive(Serialize, Deserialize)]
+struct ObbFile {
+    grasp: Option<ObbGrasp>,
+    reason: Option<String>,
+}
+
+/// ManiSkill's OBB grasp of the task at the first evaluation seed's reset (asked of a worker
+/// once, then read from `eval/obb_grasp.json`), or why there is none.
+fn maniskill_obb(a: &Args, task: &Task, edir: &Path) -> Result<std::result::Result<ObbGrasp, String>> {
+    if a.no_maniskill_obb {
+        return Ok(Err("left out (--no-maniskill-obb)".into()));
+    }
+    let path = edir.join("obb_grasp.json");
+    if let Some(f) = read_json::<ObbFile>(&path)? {
+        return Ok(f.grasp.ok_or_else(|| f.reason.unwrap_or_default()));
+    }
+    let got = maniskill_obb_grasp(&a.sim, task, eval_seeds(a.seed).of(0, 0))?;
+    let file = match &got {
+        Ok(g) => ObbFile { grasp: Some(g.clone()), reason: None },
+        Err(why) => ObbFile { grasp: None, reason: Some(why.clone()) },
+    };
+    write_json(&path, &file)?;
+    Ok(got)
 }
 
 fn cfg_json(cfg: &LoopConfig) -> Result<serde_json::Value> {

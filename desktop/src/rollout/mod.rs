@@ -8,6 +8,7 @@
 //! trial that fails again is recorded as `status: "error"` with the reason, and the condition's
 //! later trials go on.
 
+pub mod obb;
 pub mod worker;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
@@ -228,7 +229,7 @@ pub fn run(
     })
 }
 
-fn start_error(e: StartError) -> anyhow::Error {
+pub(crate) fn start_error(e: StartError) -> anyhow::Error {
     match e {
         StartError::NoPython(m) => BadInput(format!("cannot run Python ({m}); {}", worker::install_hint())).into(),
         StartError::Fatal(code, m) => {
@@ -351,7 +352,7 @@ fn run_job(w: &mut Worker, plan: &Plan, job: &Job, tx: &mpsc::Sender<ToMain>) ->
                 }
                 return Err(("worker finished without all records".into(), left.into_values().collect()));
             }
-            Ok(Event::Msg(Message::Error { message })) => {
+            Ok(Event::Msg(Message::Error { message, .. })) => {
                 // The request itself is bad (e.g. an unknown config field): not worth a retry.
                 let _ = tx.send(ToMain::Fatal(BadInput(format!("the worker rejected the request: {message}")).into()));
                 return Ok(());
@@ -359,7 +360,7 @@ fn run_job(w: &mut Worker, plan: &Plan, job: &Job, tx: &mpsc::Sender<ToMain>) ->
             Ok(Event::Garbage(line)) => {
                 let _ = tx.send(ToMain::Notice(format!("worker wrote a non-protocol line: {line}")));
             }
-            Ok(Event::Msg(Message::Ready {} | Message::Fatal { .. })) => {}
+            Ok(Event::Msg(Message::Ready {} | Message::Fatal { .. } | Message::ObbGrasp { .. })) => {}
             Ok(Event::Eof) => {
                 std::thread::sleep(Duration::from_millis(200));
                 let status = w.exit_status().unwrap_or_else(|| "unknown status".into());

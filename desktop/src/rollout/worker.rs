@@ -1,8 +1,8 @@
 //! One rollout worker process (`python -m gtpfa_sapien`) and its JSON Lines protocol (v1).
 //!
 //! The worker writes one JSON object per line on stdout (`ready`, `heartbeat`, `episode`,
-//! `done`, `error`, `fatal`; see `desktop/sapien/gtpfa_sapien/worker.py`), and reads `run` /
-//! `shutdown` requests on stdin. Its stderr is kept (the last lines) for error messages.
+//! `done`, `obb_grasp`, `error`, `fatal`; see `desktop/sapien/gtpfa_sapien/worker.py`), and
+//! reads `run` / `obb_grasp` / `shutdown` requests on stdin. Its stderr is kept (the last lines) for error messages.
 
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Write};
@@ -12,7 +12,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use gtpfa::episode::{EpisodeRecord, GraspCondition};
+use gtpfa::episode::{EpisodeRecord, GraspCondition, PoseRecord};
 use serde::{Deserialize, Serialize};
 
 /// Version of the line protocol spoken with the worker.
@@ -62,6 +62,23 @@ impl<'a> RunRequest<'a> {
     }
 }
 
+/// An `obb_grasp` request: ManiSkill's own scripted grasp of `task` at the reset of `seed`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ObbRequest<'a> {
+    v: u32,
+    #[serde(rename = "type")]
+    kind: &'static str,
+    task: &'a str,
+    seed: u64,
+}
+
+impl<'a> ObbRequest<'a> {
+    /// The request for `task` at `seed`.
+    pub fn new(task: &'a str, seed: u64) -> Self {
+        Self { v: PROTOCOL_VERSION, kind: "obb_grasp", task, seed }
+    }
+}
+
 /// A message from the worker.
 #[derive(Debug, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
@@ -80,10 +97,22 @@ pub enum Message {
         /// The condition.
         grasp_index: usize,
     },
+    /// The answer to an `obb_grasp` request.
+    ObbGrasp {
+        /// The grasp in the target's frame (ManiSkill's TCP frame = gtpfa's grasp frame).
+        object_from_tcp: PoseRecord,
+        /// Opening before closing, metres.
+        width: f32,
+        /// Where the grasp comes from, in words.
+        source: String,
+    },
     /// A request could not be run.
     Error {
         /// Why.
         message: String,
+        /// Machine-readable reason, where there is one (`no_obb_grasp`).
+        #[serde(default)]
+        code: Option<String>,
     },
     /// The simulator cannot run here (`missing_package`, `no_vulkan`, `env_failed`).
     Fatal {
@@ -209,8 +238,8 @@ impl Worker {
         }
     }
 
-    /// Sends one request line.
-    pub fn send(&mut self, req: &RunRequest<'_>) -> std::io::Result<()> {
+    /// Sends one request line ([`RunRequest`], [`ObbRequest`]).
+    pub fn send(&mut self, req: &impl Serialize) -> std::io::Result<()> {
         let line = serde_json::to_string(req).map_err(std::io::Error::other)?;
         self.stdin.write_all(line.as_bytes())?;
         self.stdin.write_all(b"\n")?;
