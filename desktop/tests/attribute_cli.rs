@@ -94,3 +94,28 @@ fn bad_records_exit_2_naming_the_file() {
     }
     assert!(!dir.path().join("out").join("metrics.json").exists());
 }
+
+#[test]
+fn bad_settings_exit_2_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let recs = dir.path().join("r.jsonl");
+    std::fs::write(&recs, "").unwrap();
+    for (args, needle) in [
+        (&["--split", "1.5"][..], "--split"),
+        (&["--theta-low", "0.9", "--theta-high", "0.1"], "θ_low"),
+        (&["--lr", "NaN"], "--lr"),
+        (&["--epochs-d", "0"], "--epochs-d"),
+    ] {
+        let o = Command::cargo_bin("gtpfa")
+            .unwrap()
+            .arg("attribute")
+            .arg("--records")
+            .arg(&recs)
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}

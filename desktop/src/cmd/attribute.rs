@@ -62,7 +62,7 @@ pub struct Settings {
     /// Fraction of the data used for training in both splits.
     #[arg(long, default_value_t = 0.8)]
     pub split: f32,
-    /// Seed of splits, initialisation and sampling.
+    /// Seed of splits, initialisation and batch sampling (`gtpfa loop`: of everything random).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// D's epochs.
@@ -80,6 +80,28 @@ pub struct Settings {
     /// Learning rate of D and E.
     #[arg(long, default_value_t = 3e-4)]
     pub lr: f64,
+}
+
+impl Settings {
+    /// Checks the ranges; the message names the flag.
+    pub fn validate(&self) -> Result<()> {
+        let checks = [
+            (
+                (0.0..=1.0).contains(&self.theta_low)
+                    && (0.0..=1.0).contains(&self.theta_high)
+                    && self.theta_low <= self.theta_high,
+                "--theta-low/--theta-high: need 0 <= θ_low <= θ_high <= 1",
+            ),
+            (self.split > 0.0 && self.split < 1.0, "--split: must be strictly between 0 and 1"),
+            (self.epochs_d >= 1 && self.epochs_e >= 1, "--epochs-d/--epochs-e: need at least 1"),
+            (self.batch_d >= 1 && self.batch_e >= 1, "--batch-d/--batch-e: need at least 1"),
+            (self.lr.is_finite() && self.lr > 0.0, "--lr: must be a finite number > 0"),
+        ];
+        match checks.iter().find(|(ok, _)| !ok) {
+            Some((_, msg)) => inputs::bad(*msg),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The rows of one labelled failure.
@@ -310,6 +332,7 @@ fn print_metrics(m: &[SplitMetrics]) {
 
 /// Runs `gtpfa attribute`.
 pub fn run(a: &Args) -> Result<()> {
+    a.settings.validate()?;
     let text = std::fs::read_to_string(&a.records)
         .map_err(|e| inputs::BadInput(format!("{}: cannot read: {e}", a.records.display())))?;
     let file = parse_records(&text).with_context(|| format!("{}: bad records", a.records.display()))?;

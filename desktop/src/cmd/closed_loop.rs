@@ -80,36 +80,10 @@ pub struct Args {
     /// β: weight of the risk penalty.
     #[arg(long, default_value_t = 1.0)]
     pub beta: f32,
-    /// Seed of sampling, trial seeds, splits and training (same seed, same report numbers).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// θ_low of the weak labels.
-    #[arg(long, default_value_t = 0.2)]
-    pub theta_low: f32,
-    /// θ_high of the weak labels.
-    #[arg(long, default_value_t = 0.8)]
-    pub theta_high: f32,
-    /// Soft-label the middle band instead of discarding it.
-    #[arg(long)]
-    pub soft: bool,
-    /// Training fraction of both attribution splits.
-    #[arg(long, default_value_t = 0.8)]
-    pub split: f32,
-    /// D's epochs.
-    #[arg(long, default_value_t = 80)]
-    pub epochs_d: usize,
-    /// D's batch size.
-    #[arg(long, default_value_t = 1024)]
-    pub batch_d: usize,
-    /// E's epochs.
-    #[arg(long, default_value_t = 200)]
-    pub epochs_e: usize,
-    /// E's batch size.
-    #[arg(long, default_value_t = 256)]
-    pub batch_e: usize,
-    /// Learning rate of D and E.
-    #[arg(long, default_value_t = 3e-4)]
-    pub lr: f64,
+    /// Labelling and training settings (as `gtpfa attribute`); its `--seed` also seeds the
+    /// candidate sampling, the pools and the trial seeds (same seed, same report numbers).
+    #[command(flatten)]
+    pub settings: attribute::Settings,
     /// Skip the threshold sweep of the last iteration (eight relabel-and-train runs).
     #[arg(long)]
     pub no_sweep: bool,
@@ -150,7 +124,7 @@ struct LoopConfig {
 }
 
 fn validate(a: &Args) -> Result<()> {
-    let checks: [(bool, &str); 13] = [
+    let checks: [(bool, &str); 8] = [
         (a.iters >= 1, "--iters: need at least 1"),
         (a.count >= 1, "--candidates: need at least 1"),
         (a.pool >= 1, "--pool: need at least 1 grasp"),
@@ -159,18 +133,10 @@ fn validate(a: &Args) -> Result<()> {
         (a.eval_trials >= 1, "--eval-trials: need at least 1"),
         (a.lambda.is_finite(), "--lambda: must be a finite number"),
         (a.beta.is_finite() && a.beta >= 0.0, "--beta: must be a finite number >= 0"),
-        (
-            (0.0..=1.0).contains(&a.theta_low) && (0.0..=1.0).contains(&a.theta_high) && a.theta_low <= a.theta_high,
-            "--theta-low/--theta-high: need 0 <= θ_low <= θ_high <= 1",
-        ),
-        (a.split > 0.0 && a.split < 1.0, "--split: must be strictly between 0 and 1"),
-        (a.epochs_d >= 1 && a.epochs_e >= 1, "--epochs-d/--epochs-e: need at least 1"),
-        (a.batch_d >= 1 && a.batch_e >= 1, "--batch-d/--batch-e: need at least 1"),
-        (a.lr.is_finite() && a.lr > 0.0, "--lr: must be a finite number > 0"),
     ];
     match checks.iter().find(|(ok, _)| !ok) {
         Some((_, msg)) => bad(*msg),
-        None => Ok(()),
+        None => a.settings.validate(),
     }
 }
 
@@ -186,16 +152,16 @@ fn config(a: &Args, task: &str) -> Result<LoopConfig> {
         eval_trials: a.eval_trials,
         lambda: a.lambda,
         beta: a.beta,
-        seed: a.seed,
-        theta_low: a.theta_low,
-        theta_high: a.theta_high,
-        soft: a.soft,
-        split: a.split,
-        epochs_d: a.epochs_d,
-        batch_d: a.batch_d,
-        epochs_e: a.epochs_e,
-        batch_e: a.batch_e,
-        lr: a.lr,
+        seed: a.settings.seed,
+        theta_low: a.settings.theta_low,
+        theta_high: a.settings.theta_high,
+        soft: a.settings.soft,
+        split: a.settings.split,
+        epochs_d: a.settings.epochs_d,
+        batch_d: a.settings.batch_d,
+        epochs_e: a.settings.epochs_e,
+        batch_e: a.settings.batch_e,
+        lr: a.settings.lr,
         sweep: !a.no_sweep,
         sim: a.sim.config()?,
     })
@@ -365,7 +331,7 @@ pub fn run(a: &Args) -> Result<()> {
     let (grasps, note) = if cand_path.exists() {
         (inputs::candidates(&cand_path)?, "on disk")
     } else {
-        let g = AntipodalSampler::new(&placed.model, &gripper).sample(a.count, a.seed);
+        let g = AntipodalSampler::new(&placed.model, &gripper).sample(a.count, a.settings.seed);
         inputs::write_candidates(&cand_path, &g)?;
         (g, "sampled")
     };
@@ -397,18 +363,7 @@ pub fn run(a: &Args) -> Result<()> {
     let counts = loop_report::CandidateCounts::of(&prior_scores);
     st.end("prior", &format!("keep {}, buffer {}, drop {} of the passing", counts.keep, counts.buffer, counts.drop));
 
-    let settings = attribute::Settings {
-        theta_low: a.theta_low,
-        theta_high: a.theta_high,
-        soft: a.soft,
-        split: a.split,
-        seed: a.seed,
-        epochs_d: a.epochs_d,
-        batch_d: a.batch_d,
-        epochs_e: a.epochs_e,
-        batch_e: a.batch_e,
-        lr: a.lr,
-    };
+    let settings = &a.settings;
     let mut used: BTreeSet<usize> = BTreeSet::new();
     let mut all_records: Vec<EpisodeRecord> = Vec::new();
     let mut risk: Option<(usize, RiskHead)> = None;
@@ -423,7 +378,7 @@ pub fn run(a: &Args) -> Result<()> {
         let (pool, note) = match read_json::<PoolFile>(&pool_path)? {
             Some(p) => (p, "on disk"),
             None => {
-                let picked = pool_rows(&current, &used, a.pool, a.seed.wrapping_add(it as u64));
+                let picked = pool_rows(&current, &used, a.pool, a.settings.seed.wrapping_add(it as u64));
                 let p = PoolFile {
                     rows: picked.iter().map(|p| p.0).collect(),
                     why: picked.iter().map(|p| p.1.to_string()).collect(),
@@ -451,7 +406,7 @@ pub fn run(a: &Args) -> Result<()> {
             source: cand_path.display().to_string(),
             rows: pool.rows.clone(),
             k: a.k,
-            seeds: Seeds::PerCondition(a.seed),
+            seeds: Seeds::PerCondition(a.settings.seed),
             out: &rec_path,
             resume: true,
             sim: &a.sim,
@@ -482,7 +437,7 @@ pub fn run(a: &Args) -> Result<()> {
             } else {
                 let mut pooled = all_records.clone();
                 pooled.sort_by_key(|r| (r.grasp_index, r.trial));
-                match attribute::analyse(&settings, &pooled, last && !a.no_sweep, Some(&adir)) {
+                match attribute::analyse(settings, &pooled, last && !a.no_sweep, Some(&adir)) {
                     Ok(m) => (Some(m), None, "trained"),
                     // Too few labelled failures, degenerate training data: the loop goes on
                     // without a new risk head and the report says why.
@@ -624,7 +579,7 @@ pub fn run(a: &Args) -> Result<()> {
         source: cand_path.display().to_string(),
         rows: rows.clone(),
         k: a.eval_trials,
-        seeds: eval_seeds(a.seed),
+        seeds: eval_seeds(a.settings.seed),
         out: &eval_path,
         resume: true,
         sim: &a.sim,
@@ -652,12 +607,12 @@ pub fn run(a: &Args) -> Result<()> {
         format: "gtpfa.loop-summary".into(),
         task: name.clone(),
         env_id: task.spec.env_id.clone(),
-        seed: a.seed,
+        seed: a.settings.seed,
         candidates: counts,
         iterations,
         top_k: a.top_k,
         eval_trials: a.eval_trials,
-        eval_seeds: (0..a.eval_trials).map(|t| eval_seeds(a.seed).of(0, t)).collect(),
+        eval_seeds: (0..a.eval_trials).map(|t| eval_seeds(a.settings.seed).of(0, t)).collect(),
         methods: results,
         maniskill_obb: obb_note,
     };
@@ -687,7 +642,7 @@ fn maniskill_obb(a: &Args, task: &Task, edir: &Path) -> Result<std::result::Resu
     if let Some(f) = read_json::<ObbFile>(&path)? {
         return Ok(f.grasp.ok_or_else(|| f.reason.unwrap_or_default()));
     }
-    let got = maniskill_obb_grasp(&a.sim, task, eval_seeds(a.seed).of(0, 0))?;
+    let got = maniskill_obb_grasp(&a.sim, task, eval_seeds(a.settings.seed).of(0, 0))?;
     let file = match &got {
         Ok(g) => ObbFile { grasp: Some(g.clone()), reason: None },
         Err(why) => ObbFile { grasp: None, reason: Some(why.clone()) },
