@@ -25,7 +25,7 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "SAPIEN/ManiSkill3 rollout worker (Vulkan driver, .venv-sapien; fast when installed)"
 desktop/sapien/install.sh >/dev/null
 
-step "gtpfa_sapien Python tests (hard-P reset wrapper on a real ManiSkill env)"
+step "gtpfa_sapien Python tests (hard-P reset wrapper, ManiSkill OBB grasps; real ManiSkill envs)"
 "${GTPFA_SAPIEN_VENV:-.venv-sapien}/bin/python" -m unittest discover -s desktop/sapien/tests
 
 step "tests (unit, integration, doc)"
