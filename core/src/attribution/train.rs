@@ -152,6 +152,30 @@ fn targets_tensor(t: &[ModeProbs]) -> Result<Tensor> {
 }
 
 /// Soft cross-entropy `mean_i −Σ_m t_im log softmax(x)_im`.
+/// Rows `batch` of `t` (inputs are normalised once per training run, then gathered per batch).
+fn take(t: &Tensor, batch: &[usize]) -> Result<Tensor> {
+    #[allow(clippy::cast_possible_truncation)]
+    let idx =
+        Tensor::from_vec(batch.iter().map(|&i| i as u32).collect::<Vec<_>>(), batch.len(), &Device::Cpu).map_err(ce)?;
+    t.index_select(&idx, 0).map_err(ce)
+}
+
+/// One epoch over `order` in batches: `step` takes a batch, makes one optimiser step and
+/// returns its mean loss; the result is the epoch's mean loss per sample.
+fn epoch(order: &[usize], batch_size: usize, mut step: impl FnMut(&[usize]) -> Result<Tensor>) -> Result<f32> {
+    let (mut sum, mut n) = (0.0f32, 0usize);
+    for batch in order.chunks(batch_size) {
+        let loss = step(batch)?;
+        #[allow(clippy::cast_precision_loss)]
+        {
+            sum += loss.to_scalar::<f32>().map_err(ce)? * batch.len() as f32;
+        }
+        n += batch.len();
+    }
+    #[allow(clippy::cast_precision_loss)]
+    Ok(sum / n.max(1) as f32)
+}
+
 fn soft_ce(logits: &Tensor, targets: &Tensor) -> candle_core::Result<Tensor> {
     let lp = candle_nn::ops::log_softmax(logits, D::Minus1)?;
     (targets * lp)?.sum(1)?.neg()?.mean_all()
@@ -206,24 +230,25 @@ pub fn train_discriminator(
             .map_err(ce)?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_add(1));
     let mut hist = History::default();
-    let val_x = if val.is_empty() { None } else { Some(d.inputs(&val.iter().map(|&i| &rows[i]).collect::<Vec<_>>())?) };
-    let val_t = targets_tensor(&val.iter().map(|&i| targets[i]).collect::<Vec<_>>())?;
+    let all_x = d.inputs(&rows.iter().collect::<Vec<_>>())?;
+    let all_t = targets_tensor(targets)?;
+    let gather = |batch: &[usize]| -> Result<[Tensor; 4]> {
+        let [a, b, c, e] = &all_x;
+        Ok([take(a, batch)?, take(b, batch)?, take(c, batch)?, take(e, batch)?])
+    };
+    let val_x = if val.is_empty() { None } else { Some(gather(&val)?) };
+    let val_t = if val.is_empty() { None } else { Some(take(&all_t, &val)?) };
     for _ in 0..cfg.epochs {
         let order = weighted_draw(&train, &class, &mut rng);
-        let (mut sum, mut n) = (0.0f32, 0usize);
-        for batch in order.chunks(cfg.batch_size) {
-            let x = d.inputs(&batch.iter().map(|&i| &rows[i]).collect::<Vec<_>>())?;
-            let t = targets_tensor(&batch.iter().map(|&i| targets[i]).collect::<Vec<_>>())?;
-            let loss = soft_ce(&d.logits(&x).map_err(ce)?, &t).map_err(ce)?;
+        let loss = epoch(&order, cfg.batch_size, |batch| {
+            let loss = soft_ce(&d.logits(&gather(batch)?).map_err(ce)?, &take(&all_t, batch)?).map_err(ce)?;
             opt.backward_step(&loss).map_err(ce)?;
-            sum += loss.to_scalar::<f32>().map_err(ce)? * batch.len() as f32;
-            n += batch.len();
-        }
-        #[allow(clippy::cast_precision_loss)]
-        hist.train_loss.push(sum / n.max(1) as f32);
-        if let Some(vx) = &val_x {
+            Ok(loss)
+        })?;
+        hist.train_loss.push(loss);
+        if let (Some(vx), Some(val_t)) = (&val_x, &val_t) {
             let logits = d.logits(vx).map_err(ce)?;
-            hist.val_loss.push(soft_ce(&logits, &val_t).and_then(|l| l.to_scalar::<f32>()).map_err(ce)?);
+            hist.val_loss.push(soft_ce(&logits, val_t).and_then(|l| l.to_scalar::<f32>()).map_err(ce)?);
             let pred: Vec<u32> = logits.argmax(1).and_then(|a| a.to_vec1()).map_err(ce)?;
             let hits = pred.iter().zip(&val).filter(|(p, i)| **p as usize == class[**i]).count();
             #[allow(clippy::cast_precision_loss)]
@@ -360,23 +385,16 @@ pub fn train_embedder(
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_add(2));
     let mut order: Vec<usize> = (0..rows.len()).collect();
     let mut hist = History::default();
+    let all_x = rows_tensor(&rows.iter().map(Vec::as_slice).collect::<Vec<_>>(), &e.config.normaliser)?;
     for _ in 0..cfg.epochs {
         shuffle(&mut order, &mut rng);
-        let (mut sum, mut n) = (0.0f32, 0usize);
-        for batch in order.chunks(cfg.batch_size) {
-            let refs: Vec<&[f32]> = batch.iter().map(|&i| rows[i].as_slice()).collect();
-            let x = rows_tensor(&refs, &e.config.normaliser)?;
+        let loss = epoch(&order, cfg.batch_size, |batch| {
             let c: Vec<usize> = batch.iter().map(|&i| ids[i]).collect();
-            let loss = embedder_loss(&e, &x, &c, obj).map_err(ce)?;
+            let loss = embedder_loss(&e, &take(&all_x, batch)?, &c, obj).map_err(ce)?;
             opt.backward_step(&loss).map_err(ce)?;
-            #[allow(clippy::cast_precision_loss)]
-            {
-                sum += loss.to_scalar::<f32>().map_err(ce)? * batch.len() as f32;
-            }
-            n += batch.len();
-        }
-        #[allow(clippy::cast_precision_loss)]
-        hist.train_loss.push(sum / n.max(1) as f32);
+            Ok(loss)
+        })?;
+        hist.train_loss.push(loss);
     }
     let failures: Vec<usize> = (0..rows.len()).filter(|&i| ids[i] < 3).collect();
     let emb = e.embed(&failures.iter().map(|&i| rows[i].clone()).collect::<Vec<_>>())?;
@@ -428,30 +446,25 @@ pub fn train_risk_head(
         AdamW::new(r.params.vars.clone(), ParamsAdamW { lr: cfg.lr, weight_decay: 0.0, ..Default::default() })
             .map_err(ce)?;
     let mut hist = History::default();
+    // Positions into the (sorted) subsample; shuffled in place each epoch.
+    let x_sub = rows_tensor(&idx.iter().map(|&i| rows[i].as_slice()).collect::<Vec<_>>(), &r.config.normaliser)?;
+    let t_sub = Tensor::from_vec(idx.iter().map(|&i| targets[i]).collect::<Vec<_>>(), (idx.len(), 1), &Device::Cpu)
+        .map_err(ce)?;
+    let mut pos: Vec<usize> = (0..idx.len()).collect();
     for _ in 0..cfg.epochs {
-        shuffle(&mut idx, &mut rng);
-        let (mut sum, mut n) = (0.0f32, 0usize);
-        for batch in idx.chunks(cfg.batch_size) {
-            let refs: Vec<&[f32]> = batch.iter().map(|&i| rows[i].as_slice()).collect();
-            let x = rows_tensor(&refs, &r.config.normaliser)?;
-            let t =
-                Tensor::from_vec(batch.iter().map(|&i| targets[i]).collect::<Vec<_>>(), (batch.len(), 1), &Device::Cpu)
-                    .map_err(ce)?;
-            let z = r.logits(&x).map_err(ce)?;
+        shuffle(&mut pos, &mut rng);
+        let loss = epoch(&pos, cfg.batch_size, |batch| {
+            let t = take(&t_sub, batch)?;
+            let z = r.logits(&take(&x_sub, batch)?).map_err(ce)?;
             // BCE with logits, stable: max(z, 0) − t·z + log(1 + e^(−|z|)).
             let loss = (z.relu().map_err(ce)? - (&t * &z).map_err(ce)?)
                 .and_then(|a| a + z.abs()?.neg()?.exp()?.affine(1.0, 1.0)?.log()?)
                 .and_then(|l| l.mean_all())
                 .map_err(ce)?;
             opt.backward_step(&loss).map_err(ce)?;
-            #[allow(clippy::cast_precision_loss)]
-            {
-                sum += loss.to_scalar::<f32>().map_err(ce)? * batch.len() as f32;
-            }
-            n += batch.len();
-        }
-        #[allow(clippy::cast_precision_loss)]
-        hist.train_loss.push(sum / n.max(1) as f32);
+            Ok(loss)
+        })?;
+        hist.train_loss.push(loss);
     }
     Ok((r, hist))
 }
