@@ -5,33 +5,15 @@
 use gtpfa::error::{Error, Location};
 use gtpfa::grasp::Grasp;
 use gtpfa::io::{GraspFrame, read_grasps_json, write_grasps_json};
-use gtpfa::math::{Pose, Quat, Vec3};
+use gtpfa::math::{Pose, Vec3};
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * ((self.next() >> 40) as f32 / (1u64 << 24) as f32)
-    }
-}
+use crate::support::Rng;
 
 fn random_grasps(seed: u64, n: usize) -> Vec<Grasp> {
     let mut rng = Rng(seed);
     (0..n)
         .map(|i| {
-            let q = Quat::from_xyzw(
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0) + 0.01,
-            )
-            .normalize();
+            let q = rng.rough_quat();
             let t = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1e-6, 1e6));
             Grasp {
                 score: rng.range(-5.0, 5.0),

@@ -6,7 +6,9 @@
 use gtpfa::error::{Error, Location};
 use gtpfa::grasp::Grasp;
 use gtpfa::io::{read_graspnet_npy, write_graspnet_npy};
-use gtpfa::math::{Pose, Quat, Vec3};
+use gtpfa::math::{Pose, Vec3};
+
+use crate::support::Rng;
 
 // ---------------------------------------------------------------------------------------------
 // Hand-built npy files.
@@ -192,34 +194,10 @@ fn writer_matches_graspnet_layout_byte_for_byte() {
     assert_eq!(&bytes[10 + hlen..], &expected[..]);
 }
 
-/// A small deterministic generator (SplitMix64), so tests need no RNG crate.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f32 {
-        (self.next() >> 40) as f32 / (1u64 << 24) as f32
-    }
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.unit()
-    }
-}
-
 fn random_grasps(rng: &mut Rng, n: usize) -> Vec<Grasp> {
     (0..n)
         .map(|i| {
-            let q = Quat::from_xyzw(
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0) + 0.01,
-            )
-            .normalize();
+            let q = rng.rough_quat();
             let t = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(0.0, 2.0));
             Grasp {
                 score: rng.unit(),

@@ -17,3 +17,4 @@ mod prior_reply;
 mod prompt_marks;
 mod sampler;
 mod som_render;
+mod support;

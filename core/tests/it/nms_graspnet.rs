@@ -8,6 +8,8 @@ use gtpfa::grasp::Grasp;
 use gtpfa::math::{Pose, Quat, Vec3};
 use gtpfa::nms::{NmsConfig, grasp_nms, rotation_angle};
 
+use crate::support::Rng;
+
 fn grasp(t: Vec3, q: Quat, score: f32) -> Grasp {
     Grasp { score, ..Grasp::new(Pose::from_parts(t, q), 0.05) }
 }
@@ -205,32 +207,6 @@ fn ambiguous(g: &[Grasp], t_thresh: f32, r_thresh: f32) -> bool {
         }
     }
     false
-}
-
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f32 {
-        (self.next() >> 40) as f32 / (1u64 << 24) as f32
-    }
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.unit()
-    }
-    fn quat(&mut self) -> Quat {
-        loop {
-            let v = [self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0)];
-            let n2: f32 = v.iter().map(|x| x * x).sum();
-            if n2 > 0.01 && n2 <= 1.0 {
-                return Quat::from_xyzw(v[0], v[1], v[2], v[3]).normalize();
-            }
-        }
-    }
 }
 
 /// `n` grasps in a cube of side `side` metres, rotated from one of three base orientations by
