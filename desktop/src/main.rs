@@ -56,7 +56,8 @@ enum Command {
     #[cfg(feature = "vlm")]
     Vlm(Box<cmd::vlm::Args>),
     /// The closed loop: sample, check, prior, rollouts, attribution, risk head, re-score, paired
-    /// evaluation against s_base and s_base + prior, and a report with plots.
+    /// evaluation against s_base, s_base + prior and ManiSkill's OBB grasp, and a report with
+    /// plots.
     Loop(Box<cmd::closed_loop::Args>),
     /// Serve the inspector's web page (wasm/web, built by scripts/build-web.sh) on localhost.
     Serve(cmd::serve::Args),
