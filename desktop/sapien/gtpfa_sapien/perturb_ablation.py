@@ -1,0 +1,105 @@
+"""Which trial perturbation makes a grasp fail: ManiSkill's OBB grasp of a task rolled out with
+no perturbation, with each perturbation alone, and with all of them (the worker's defaults).
+
+    python -m gtpfa_sapien.perturb_ablation pull-cube-tool --trials 8
+
+prints one line per setting: successes, mean and max in-hand rotation drift (rad), slips, and
+the phases episodes ended in; ``--json`` prints the same as one JSON object. Trial ``t`` uses
+seed ``1000 + t`` under every setting, so the settings differ only in their perturbations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+#: Setting name → the worker config overrides (everything else at the defaults of
+#: :class:`gtpfa_sapien.episode.Config`).
+_OFF = {"object_xy_sigma": 0, "object_yaw_sigma": 0, "grasp_pos_sigma": 0, "grasp_rot_sigma": 0, "action_noise": 0}
+SETTINGS = {
+    "none": dict(_OFF),
+    "object pose only": {**_OFF, "object_xy_sigma": None, "object_yaw_sigma": None},
+    "grasp pose only": {**_OFF, "grasp_pos_sigma": None, "grasp_rot_sigma": None},
+    "action noise only": {**_OFF, "action_noise": None},
+    "all (defaults)": {},
+}
+
+
+def _config(overrides: dict):
+    from .episode import Config
+
+    return Config.from_dict({k: v for k, v in overrides.items() if v is not None})
+
+
+def ablate(task_name: str, trials: int, settings: list[str] | None = None, env=None) -> list[dict]:
+    """Rolls out ManiSkill's OBB grasp of ``task_name`` ``trials`` times per setting."""
+    from . import tasks
+    from .episode import pose_from_record
+    from .obb import maniskill_obb_grasp
+    from .worker import Runner, make_env
+
+    class Quiet:
+        def send(self, msg):
+            pass
+
+    task = tasks.get(task_name)
+    env = env or make_env(task.env_id)
+    grasp = maniskill_obb_grasp(env, task.name, 0)
+    object_from_grasp = pose_from_record(grasp["object_from_tcp"])
+    runner = Runner(Quiet())
+    runner.envs[task.env_id] = (env, None)
+    out = []
+    for name in settings or list(SETTINGS):
+        cfg = _config(SETTINGS[name])
+        recs = [runner.run_episode(task, cfg, 0, t, 1000 + t, object_from_grasp, grasp["width"]) for t in range(trials)]
+        ok = [r for r in recs if r["status"] == "ok"]
+        drift = [r["xi"]["max_slip_rad"] for r in ok]
+        phases: dict[str, int] = {}
+        for r in ok:
+            phases[r["xi"]["last_phase"]] = phases.get(r["xi"]["last_phase"], 0) + 1
+        out.append(
+            {
+                "setting": name,
+                "trials": trials,
+                "errors": len(recs) - len(ok),
+                "successes": sum(bool(r["success_at_end"]) for r in ok),
+                "slips": sum(bool(r["xi"]["slipped"]) for r in ok),
+                "mean_max_slip_rad": sum(drift) / len(drift) if drift else None,
+                "max_slip_rad": max(drift) if drift else None,
+                "last_phases": phases,
+            }
+        )
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m gtpfa_sapien.perturb_ablation", description=__doc__.split("\n\n")[0])
+    ap.add_argument("task", help="a task whose ManiSkill solution grasps (pull-cube-tool, lift-peg-upright, ...)")
+    ap.add_argument("--trials", type=int, default=8, help="trials per setting (default 8)")
+    ap.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    a = ap.parse_args(argv)
+    if a.trials < 1:
+        ap.error("--trials: need at least 1")
+    from .obb import NoObbGrasp
+
+    out = sys.__stdout__
+    try:
+        rows = ablate(a.task, a.trials)
+    except (NoObbGrasp, KeyError) as e:
+        print(f"perturb_ablation: {e}", file=sys.stderr)
+        return 2
+    if a.json:
+        out.write(json.dumps({"task": a.task, "rows": rows}) + "\n")
+        return 0
+    out.write(f"{a.task}: ManiSkill's OBB grasp, {a.trials} trials per setting (seeds 1000..)\n")
+    out.write("| setting | success | slips | mean / max in-hand drift (rad) | ended in |\n|---|---:|---:|---:|---|\n")
+    for r in rows:
+        drift = "—" if r["max_slip_rad"] is None else f"{r['mean_max_slip_rad']:.3f} / {r['max_slip_rad']:.3f}"
+        phases = ", ".join(f"{k} {v}" for k, v in sorted(r["last_phases"].items()))
+        out.write(f"| {r['setting']} | {r['successes']}/{r['trials']} | {r['slips']} | {drift} | {phases} |\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,40 @@
+"""Tests of gtpfa_sapien.perturb_ablation on a real PullCubeTool env."""
+
+from __future__ import annotations
+
+import unittest
+
+from gtpfa_sapien import perturb_ablation as pa
+from gtpfa_sapien.episode import Config
+
+
+class PerturbAblationTest(unittest.TestCase):
+    def test_settings_switch_exactly_one_kind_of_perturbation_on(self):
+        d = Config()
+        none = pa._config(pa.SETTINGS["none"])
+        self.assertEqual(
+            (none.object_xy_sigma, none.object_yaw_sigma, none.grasp_pos_sigma, none.grasp_rot_sigma, none.action_noise),
+            (0, 0, 0, 0, 0),
+        )
+        noise = pa._config(pa.SETTINGS["action noise only"])
+        self.assertEqual(noise.action_noise, d.action_noise)
+        self.assertEqual((noise.object_xy_sigma, noise.grasp_pos_sigma, noise.grasp_rot_sigma), (0, 0, 0))
+        grasp = pa._config(pa.SETTINGS["grasp pose only"])
+        self.assertEqual((grasp.grasp_pos_sigma, grasp.grasp_rot_sigma), (d.grasp_pos_sigma, d.grasp_rot_sigma))
+        self.assertEqual((grasp.object_xy_sigma, grasp.action_noise), (0, 0))
+        self.assertEqual(pa._config(pa.SETTINGS["all (defaults)"]), d)
+
+    def test_unperturbed_obb_grasp_pulls_the_cube(self):
+        rows = pa.ablate("pull-cube-tool", 2, ["none", "action noise only"])
+        self.assertEqual([r["setting"] for r in rows], ["none", "action noise only"])
+        none = rows[0]
+        self.assertEqual((none["trials"], none["errors"], none["successes"], none["slips"]), (2, 0, 2, 0))
+        self.assertLess(none["max_slip_rad"], 0.1)
+        self.assertEqual(sum(none["last_phases"].values()), 2)
+
+    def test_a_task_without_an_obb_grasp_exits_2(self):
+        self.assertEqual(pa.main(["poke-cube", "--trials", "1"]), 2)
+
+
+if __name__ == "__main__":
+    unittest.main()
