@@ -8,7 +8,7 @@ grasps themselves come from the records file the routing was made from.
 **What a start is.** A start is a grasp condition ``g`` of the pool
 (``start_distribution.pool``) together with a scene seed ``s``. Its initial state is what a
 rollout trial of ``g`` with seed ``s`` starts from (:func:`gtpfa_sapien.worker.begin_episode`):
-``env.reset(seed=s)``, the target's initial pose perturbed with draws from
+``env.reset(seed=s)`` (scene rebuilt, :func:`gtpfa_sapien.worker.reset`), the target's initial pose perturbed with draws from
 ``numpy.random.default_rng(s)``, and — since in grasp-then-plan the downstream policy begins
 after the grasp — ``g``'s grasp phase executed by our motion planner (reach, approach, close),
 so the policy's first observation is the grasped state. With ``execute_grasp=False`` the wrapper

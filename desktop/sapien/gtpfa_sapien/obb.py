@@ -48,12 +48,13 @@ def maniskill_obb_grasp(env, task_name: str, seed: int) -> dict:
     from mani_skill.examples.motionplanning.base_motionplanner.utils import compute_grasp_info_by_obb, get_actor_obb
 
     from .episode import pose_record
+    from .worker import reset
 
     if task_name not in OBB_TASKS:
         have = ", ".join(sorted(OBB_TASKS))
         raise NoObbGrasp(f"task `{task_name}` has no ManiSkill OBB grasp (its solution does not grasp, or it has none); tasks with one: {have}")
     attr, centre, depth, offset = OBB_TASKS[task_name]
-    env.reset(seed=seed)
+    reset(env, seed)
     u = env.unwrapped
     actor = getattr(u, attr)
     approaching = np.array([0.0, 0.0, -1.0])

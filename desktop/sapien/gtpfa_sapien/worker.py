@@ -207,12 +207,22 @@ def make_env(env_id: str):
     return env
 
 
+def reset(env, seed: int):
+    """``env.reset(seed=seed)`` with the scene rebuilt (``reconfigure``), so that an episode
+    depends on its seed only: a plain reset keeps PhysX's solver state from the episodes before
+    it, and the same trial then comes out slightly differently (in-hand drift 0.02504 vs
+    0.02493 rad on PullCubeTool) depending on what the worker ran first, i.e. on the number of
+    workers and their scheduling. Costs about a tenth more time per episode."""
+    return env.reset(seed=seed, options={"reconfigure": True})
+
+
 def begin_episode(env, task, cfg, seed, object_from_grasp, heartbeat):
     """The start of a trial, up to (not including) the grasp: resets ``env`` with ``seed``,
     perturbs the target's initial pose in the table plane with draws from
     ``numpy.random.default_rng(seed)``, builds the monitor, the motion planner and the skills,
-    and the (perturbed) world grasp pose. Returns ``(u, monitor, skills, world_from_grasp,
-    (dxy, dyaw, dp, dr))``; :meth:`Skills.execute_grasp` with it executes the grasp phase.
+    and the (perturbed) world grasp pose. The reset rebuilds the scene (:func:`reset`).
+    Returns ``(u, monitor, skills, world_from_grasp, (dxy, dyaw, dp, dr))``;
+    :meth:`Skills.execute_grasp` with it executes the grasp phase.
     The same seed gives the same start (the rollouts and :mod:`gtpfa_sapien.hardp` share it)."""
     import numpy as np
     import sapien
@@ -221,7 +231,7 @@ def begin_episode(env, task, cfg, seed, object_from_grasp, heartbeat):
     from .episode import Monitor, Skills, flip_to_match, perturbation_pose, rot_z
 
     rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
+    reset(env, seed)
     u = env.unwrapped
     mon = Monitor(env, task, cfg, rng, heartbeat)
 
