@@ -151,7 +151,6 @@ fn targets_tensor(t: &[ModeProbs]) -> Result<Tensor> {
     Tensor::from_vec(flat, (t.len(), 3), &Device::Cpu).map_err(ce)
 }
 
-/// Soft cross-entropy `mean_i −Σ_m t_im log softmax(x)_im`.
 /// Rows `batch` of `t` (inputs are normalised once per training run, then gathered per batch).
 fn take(t: &Tensor, batch: &[usize]) -> Result<Tensor> {
     #[allow(clippy::cast_possible_truncation)]
@@ -176,6 +175,7 @@ fn epoch(order: &[usize], batch_size: usize, mut step: impl FnMut(&[usize]) -> R
     Ok(sum / n.max(1) as f32)
 }
 
+/// Soft cross-entropy `mean_i −Σ_m t_im log softmax(x)_im`.
 fn soft_ce(logits: &Tensor, targets: &Tensor) -> candle_core::Result<Tensor> {
     let lp = candle_nn::ops::log_softmax(logits, D::Minus1)?;
     (targets * lp)?.sum(1)?.neg()?.mean_all()

@@ -37,17 +37,13 @@ def ablate(task_name: str, trials: int, settings: list[str] | None = None, env=N
     from . import tasks
     from .episode import pose_from_record
     from .obb import maniskill_obb_grasp
-    from .worker import Runner, make_env
-
-    class Quiet:
-        def send(self, msg):
-            pass
+    from .worker import NullChannel, Runner, make_env
 
     task = tasks.get(task_name)
     env = env or make_env(task.env_id)
     grasp = maniskill_obb_grasp(env, task.name, 0)
     object_from_grasp = pose_from_record(grasp["object_from_tcp"])
-    runner = Runner(Quiet())
+    runner = Runner(NullChannel())
     runner.envs[task.env_id] = (env, None)
     out = []
     for name in settings or list(SETTINGS):

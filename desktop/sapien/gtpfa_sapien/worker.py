@@ -59,6 +59,14 @@ class Channel:
         self.out.flush()
 
 
+class NullChannel:
+    """A channel that drops every message: for running episodes in-process with a
+    :class:`Runner` (``gtpfa_sapien.perturb_ablation``, tests)."""
+
+    def send(self, msg: dict):
+        pass
+
+
 class Runner:
     """Keeps one environment and one motion planner per task; runs episodes."""
 
@@ -78,10 +86,9 @@ class Runner:
         from . import tasks
         from .obb import maniskill_obb_grasp
 
-        task = tasks.get(req["task"])
+        task, seed = tasks.get(req["task"]), int(req.get("seed", 0))
         env, _ = self.env_for(task)
-        g = maniskill_obb_grasp(env, task.name, int(req.get("seed", 0)))
-        self.chan.send({"type": "obb_grasp", "task": task.name, "seed": int(req.get("seed", 0)), **g})
+        self.chan.send({"type": "obb_grasp", "task": task.name, "seed": seed, **maniskill_obb_grasp(env, task.name, seed)})
 
     def run_request(self, req: dict):
         from . import tasks
@@ -271,6 +278,7 @@ def main() -> int:
         return 3
     chan.send({"type": "ready", "pid": os.getpid(), "schema": SCHEMA_VERSION, "versions": {k: v for k, v in status.items() if k != "ok"}})
     runner = Runner(chan)
+    handlers = {"run": runner.run_request, "obb_grasp": runner.obb_grasp}
     for line in sys.stdin:
         line = line.strip()
         if not line:
@@ -286,14 +294,11 @@ def main() -> int:
         kind = req.get("type")
         if kind == "shutdown":
             break
-        if kind not in ("run", "obb_grasp"):
+        if kind not in handlers:
             chan.send({"type": "error", "message": f"unknown request type {kind!r}"})
             continue
         try:
-            if kind == "obb_grasp":
-                runner.obb_grasp(req)
-            else:
-                runner.run_request(req)
+            handlers[kind](req)
         except NoObbGrasp as e:
             chan.send({"type": "error", "code": "no_obb_grasp", "message": str(e)})
         except (KeyError, ValueError, TypeError) as e:

@@ -12,19 +12,14 @@ import unittest
 from gtpfa_sapien import tasks
 from gtpfa_sapien.episode import Config, pose_from_record
 from gtpfa_sapien.obb import maniskill_obb_grasp
-from gtpfa_sapien.worker import Runner, make_env
-
-
-class Quiet:
-    def send(self, msg):
-        pass
+from gtpfa_sapien.worker import NullChannel, Runner, make_env
 
 
 class DeterminismTest(unittest.TestCase):
     def test_same_trial_gives_the_same_record_after_a_different_history(self):
         task = tasks.get("pull-cube-tool")
         env = make_env(task.env_id)
-        runner = Runner(Quiet())
+        runner = Runner(NullChannel())
         runner.envs[task.env_id] = (env, None)
         g = maniskill_obb_grasp(env, task.name, 0)
         grasp = pose_from_record(g["object_from_tcp"])

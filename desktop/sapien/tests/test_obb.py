@@ -84,18 +84,14 @@ class ObbGraspTest(unittest.TestCase):
 
     def test_pick_cube_grasp_holds_the_cube(self):
         from gtpfa_sapien.episode import Config
-        from gtpfa_sapien.worker import Runner
+        from gtpfa_sapien.worker import NullChannel, Runner
 
         env = self.env("pick-cube")
         g = maniskill_obb_grasp(env, "pick-cube", 0)
         world_from_tcp, world_from_obj = self.check_frames(g, env.unwrapped.cube)
         np.testing.assert_allclose(world_from_tcp.p, world_from_obj.p, atol=1e-5)  # at the cube centre
 
-        class Quiet:
-            def send(self, msg):
-                pass
-
-        runner = Runner(Quiet())
+        runner = Runner(NullChannel())
         runner.envs[tasks.get("pick-cube").env_id] = (env, None)
         cfg = Config.from_dict({"object_xy_sigma": 0, "object_yaw_sigma": 0, "grasp_pos_sigma": 0, "grasp_rot_sigma": 0, "action_noise": 0})
         rec = runner.run_episode(tasks.get("pick-cube"), cfg, 0, 0, 0, pose_from_record(g["object_from_tcp"]), g["width"])

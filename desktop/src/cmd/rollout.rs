@@ -110,6 +110,21 @@ fn parse_rows(spec: &str, n: usize) -> Result<Vec<usize>> {
 }
 
 impl SimArgs {
+    /// How to start a worker process (`--python`, the `gtpfa_sapien` package).
+    pub fn worker_spec(&self) -> worker::WorkerSpec {
+        worker::WorkerSpec { python: worker::find_python(self.python.as_deref()), package_dir: worker::package_dir() }
+    }
+
+    /// Silence after which a running worker counts as hung (`--timeout-s`, at least 1 s).
+    pub fn timeout(&self) -> Duration {
+        Duration::from_secs(self.timeout_s.max(1))
+    }
+
+    /// How long a worker may take to start (importing SAPIEN, building an env): at least 300 s.
+    pub fn startup(&self) -> Duration {
+        Duration::from_secs(300.max(self.timeout_s))
+    }
+
     /// The worker config: perturbation standard deviations (zero with --no-perturb) and the
     /// `--set` pairs.
     pub fn config(&self) -> Result<serde_json::Map<String, serde_json::Value>> {
@@ -260,13 +275,10 @@ pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
         task: task.spec.name.clone(),
         env_id: task.spec.env_id.clone(),
         object: std::sync::Arc::clone(&task.target_object().model),
-        spec: worker::WorkerSpec {
-            python: worker::find_python(b.sim.python.as_deref()),
-            package_dir: worker::package_dir(),
-        },
+        spec: b.sim.worker_spec(),
         workers,
-        timeout: Duration::from_secs(b.sim.timeout_s.max(1)),
-        startup: Duration::from_secs(300.max(b.sim.timeout_s)),
+        timeout: b.sim.timeout(),
+        startup: b.sim.startup(),
         config: b.sim.config()?,
     };
     let pb = progress::bar(todo, 1, "episodes");

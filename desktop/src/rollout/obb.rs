@@ -10,7 +10,7 @@ use gtpfa::gripper::Gripper;
 use gtpfa::task::Task;
 use serde::{Deserialize, Serialize};
 
-use super::worker::{self, Event, Message, ObbRequest, Worker, WorkerSpec};
+use super::worker::{Event, Message, ObbRequest, Worker};
 use crate::cmd::rollout::SimArgs;
 
 /// ManiSkill's grasp of a task, in the target object's frame.
@@ -26,10 +26,8 @@ pub struct ObbGrasp {
 /// `Ok(Err(reason))`, the worker's words, when the task has none (its solution does not grasp,
 /// or ManiSkill has no solution for it).
 pub fn maniskill_obb_grasp(sim: &SimArgs, task: &Task, seed: u64) -> Result<Result<ObbGrasp, String>> {
-    let spec = WorkerSpec { python: worker::find_python(sim.python.as_deref()), package_dir: worker::package_dir() };
-    let timeout = Duration::from_secs(300.max(sim.timeout_s));
-    let mut w = Worker::start(&spec, timeout).map_err(super::start_error)?;
-    let answer = ask(&mut w, task, seed, Duration::from_secs(sim.timeout_s.max(1)));
+    let mut w = Worker::start(&sim.worker_spec(), sim.startup()).map_err(super::start_error)?;
+    let answer = ask(&mut w, task, seed, sim.timeout());
     w.shutdown();
     answer
 }

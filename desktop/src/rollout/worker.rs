@@ -2,7 +2,8 @@
 //!
 //! The worker writes one JSON object per line on stdout (`ready`, `heartbeat`, `episode`,
 //! `done`, `obb_grasp`, `error`, `fatal`; see `desktop/sapien/gtpfa_sapien/worker.py`), and
-//! reads `run` / `obb_grasp` / `shutdown` requests on stdin. Its stderr is kept (the last lines) for error messages.
+//! reads `run` / `obb_grasp` / `shutdown` requests on stdin. Its stderr is kept (the last
+//! lines) for error messages.
 
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Write};
