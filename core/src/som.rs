@@ -1,7 +1,7 @@
 //! Set-of-Mark images: the object, its candidate grasps and numbered marks, as a PNG.
 //!
 //! The picture a VLM is shown next to the prompt ([`crate::prior::build_prompt`]): the target
-//! object flat-shaded with one colour per part ([`PALETTE`]; functional parts hatched with dark
+//! object flat-shaded with one colour per part ([`crate::palette`]; functional parts hatched with dark
 //! diagonal stripes), the table top as a plane with its outline, every candidate as a small
 //! parallel-jaw "U" (palm line and two finger lines, from [`Gripper::boxes`], with a short stem
 //! behind the palm showing where the approach comes from) and the marked candidates
@@ -15,15 +15,9 @@
 //!
 //! # Camera
 //!
-//! [`Camera`] is a look-at camera in the world frame: `forward = normalize(target − eye)`,
-//! `right = normalize(forward × up)`, `up' = right × forward`. A world point `p` with
-//! `d = p − eye` maps to `(x, y, z) = (d·right, d·up', d·forward)` and then to pixels (origin at
-//! the top-left corner, y down):
-//! - orthographic: `u = W/2 + s·x`, `v = H/2 − s·y` with `s` = pixels per metre;
-//! - perspective: `u = W/2 + f·x/z`, `v = H/2 − f·y/z` with focal length `f` in pixels.
-//!
-//! [`Camera::fit`] frames the object and the candidates from a [`View`] (azimuth and elevation
-//! of the eye around the scene's centre).
+//! The image is drawn with a [`Camera`] from [`crate::camera`]: the one given in
+//! [`SomOptions::camera`], or one that [`Camera::fit`] fits to the object and the candidates
+//! from [`SomOptions::view`]. [`SomImage::camera`] returns it, so that pixels can be recomputed.
 //!
 //! ```
 //! use gtpfa::{assets, gripper::Gripper, sampler::AntipodalSampler, prior::{choose_marks, MarkOptions}};
@@ -48,32 +42,16 @@ use tiny_skia::{
     SpreadMode, Stroke, Transform,
 };
 
+use crate::camera::{Camera, View, check_image_size};
 use crate::check::GraspReport;
 use crate::error::{Error, Location, Result};
 use crate::grasp::Grasp;
 use crate::gripper::{Gripper, GripperBody};
 use crate::math::{Pose, Vec3};
 use crate::object::ObjectModel;
+use crate::palette::part_colour;
 use crate::prior::MarkTable;
 use crate::scene::Table;
-
-/// Part colours, in part order (part `k` gets entry `k % 8`), with the names the prompt uses.
-/// None is yellow, red, white or black: those are kept for candidates, marks and labels.
-pub const PALETTE: [(&str, [u8; 3]); 8] = [
-    ("blue", [60, 110, 200]),
-    ("orange", [235, 130, 40]),
-    ("green", [60, 165, 85]),
-    ("purple", [140, 90, 190]),
-    ("teal", [40, 165, 165]),
-    ("pink", [220, 100, 160]),
-    ("brown", [150, 100, 60]),
-    ("grey", [125, 125, 125]),
-];
-
-/// The colour name and RGB of part `k`.
-pub fn part_colour(k: usize) -> (&'static str, [u8; 3]) {
-    PALETTE[k % PALETTE.len()]
-}
 
 /// Background colour (RGB).
 pub const BACKGROUND: [u8; 3] = [246, 246, 246];
@@ -89,175 +67,6 @@ pub const MARKED: [u8; 3] = [225, 30, 30];
 pub const LABEL_FILL: [u8; 3] = [255, 255, 255];
 /// Digits and circle outlines of the labels.
 pub const LABEL_INK: [u8; 3] = [0, 0, 0];
-
-/// How 3D maps to the image plane.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Projection {
-    /// Parallel projection.
-    Orthographic {
-        /// Image scale, pixels per metre.
-        pixels_per_metre: f32,
-    },
-    /// Pinhole projection.
-    Perspective {
-        /// Focal length, pixels.
-        focal_px: f32,
-    },
-}
-
-/// A look-at camera in the world frame (see the module docs for the maths).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Camera {
-    /// Eye position, world frame, metres.
-    pub eye: [f32; 3],
-    /// The point looked at; it maps to the image centre.
-    pub target: [f32; 3],
-    /// World direction that appears upwards (need not be orthogonal to the view direction).
-    pub up: [f32; 3],
-    /// Orthographic or perspective.
-    pub projection: Projection,
-    /// Image width, pixels.
-    pub width: u32,
-    /// Image height, pixels.
-    pub height: u32,
-}
-
-/// Where the camera looks from, for [`Camera::fit`].
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct View {
-    /// Direction of the eye from the scene centre, measured in the world xy plane from +x
-    /// towards +y, degrees.
-    pub azimuth_deg: f32,
-    /// Height of the eye above the horizon, degrees (90 = straight down).
-    pub elevation_deg: f32,
-    /// `None`: orthographic; `Some(fov)`: perspective with this vertical field of view, degrees.
-    pub fov_y_deg: Option<f32>,
-    /// Empty border on each side, as a fraction of the image size.
-    pub margin: f32,
-}
-
-impl Default for View {
-    /// Oblique from above: from the front-left (−x, −y), 40° above the table, orthographic.
-    fn default() -> Self {
-        Self { azimuth_deg: -125.0, elevation_deg: 40.0, fov_y_deg: None, margin: 0.08 }
-    }
-}
-
-impl Camera {
-    /// The camera's orthonormal axes in the world frame: (right, up, forward).
-    pub fn axes(&self) -> (Vec3, Vec3, Vec3) {
-        let f = (Vec3::from(self.target) - Vec3::from(self.eye)).normalize_or_zero();
-        let mut up = Vec3::from(self.up).normalize_or_zero();
-        if f.cross(up).length_squared() < 1e-8 {
-            up = if f.y.abs() < 0.9 { Vec3::Y } else { Vec3::X };
-        }
-        let r = f.cross(up).normalize();
-        (r, r.cross(f), f)
-    }
-
-    /// Pixel coordinates `[u, v]` (top-left origin, y down) and depth along the view direction of
-    /// a world point; `None` behind a perspective camera.
-    pub fn project(&self, p_world: Vec3) -> Option<[f32; 3]> {
-        let (r, u, f) = self.axes();
-        let d = p_world - Vec3::from(self.eye);
-        let (x, y, z) = (d.dot(r), d.dot(u), d.dot(f));
-        let (w2, h2) = (self.width as f32 * 0.5, self.height as f32 * 0.5);
-        match self.projection {
-            Projection::Orthographic { pixels_per_metre: s } => Some([w2 + s * x, h2 - s * y, z]),
-            Projection::Perspective { focal_px } => {
-                (z > 1e-6).then(|| [w2 + focal_px * x / z, h2 - focal_px * y / z, z])
-            }
-        }
-    }
-
-    /// A camera of `width × height` pixels that sees every point of `points` from `view`.
-    ///
-    /// # Errors
-    /// When `points` is empty or not finite, or the view's numbers are out of range.
-    pub fn fit(view: &View, points: &[Vec3], width: u32, height: u32) -> Result<Self> {
-        let field = |f: &str| Location { row: None, field: Some(f.into()) };
-        check_size(width, height)?;
-        if points.is_empty() || points.iter().any(|p| !p.is_finite()) {
-            return Err(Error::invalid(field("points"), "nothing finite to frame"));
-        }
-        if !(view.margin.is_finite() && (0.0..0.45).contains(&view.margin)) {
-            return Err(Error::invalid(field("margin"), format!("margin must be in [0, 0.45) (got {})", view.margin)));
-        }
-        if !(view.azimuth_deg.is_finite() && view.elevation_deg.is_finite() && view.elevation_deg.abs() <= 90.0) {
-            return Err(Error::invalid(
-                field("elevation_deg"),
-                format!("view angles must be finite, elevation within ±90° (got {})", view.elevation_deg),
-            ));
-        }
-        let (lo, hi) = points.iter().fold((points[0], points[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
-        let centre = (lo + hi) * 0.5;
-        let radius = points.iter().map(|p| p.distance(centre)).fold(0.0_f32, f32::max).max(1e-3);
-        let (az, el) = (view.azimuth_deg.to_radians(), view.elevation_deg.to_radians());
-        let towards_eye = Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
-        let usable = |n: u32| n as f32 * (1.0 - 2.0 * view.margin);
-        match view.fov_y_deg {
-            None => {
-                let mut cam = Self {
-                    eye: (centre + towards_eye * (4.0 * radius)).to_array(),
-                    target: centre.to_array(),
-                    up: [0.0, 0.0, 1.0],
-                    projection: Projection::Orthographic { pixels_per_metre: 1.0 },
-                    width,
-                    height,
-                };
-                let (r, u, _) = cam.axes();
-                let (mut x0, mut x1, mut y0, mut y1) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
-                for p in points {
-                    let d = *p - centre;
-                    x0 = x0.min(d.dot(r));
-                    x1 = x1.max(d.dot(r));
-                    y0 = y0.min(d.dot(u));
-                    y1 = y1.max(d.dot(u));
-                }
-                let s = (usable(width) / (x1 - x0).max(1e-4)).min(usable(height) / (y1 - y0).max(1e-4));
-                let shift = r * ((x0 + x1) * 0.5) + u * ((y0 + y1) * 0.5);
-                cam.target = (centre + shift).to_array();
-                cam.eye = (centre + shift + towards_eye * (4.0 * radius)).to_array();
-                cam.projection = Projection::Orthographic { pixels_per_metre: s };
-                Ok(cam)
-            }
-            Some(fov) => {
-                if !(fov.is_finite() && (1.0..=170.0).contains(&fov)) {
-                    return Err(Error::invalid(
-                        field("fov_y_deg"),
-                        format!("field of view must be in [1, 170]° (got {fov})"),
-                    ));
-                }
-                let half = (fov.to_radians() * 0.5).tan();
-                let focal_px = height as f32 * 0.5 / half;
-                // Distance at which the bounding sphere fits the shorter usable side.
-                let fit_half = (usable(width).min(usable(height)) * 0.5) / focal_px;
-                let dist = radius * (1.0 + fit_half * fit_half).sqrt() / fit_half;
-                Ok(Self {
-                    eye: (centre + towards_eye * dist).to_array(),
-                    target: centre.to_array(),
-                    up: [0.0, 0.0, 1.0],
-                    projection: Projection::Perspective { focal_px },
-                    width,
-                    height,
-                })
-            }
-        }
-    }
-}
-
-fn check_size(width: u32, height: u32) -> Result<()> {
-    if !(16..=4096).contains(&width) || !(16..=4096).contains(&height) {
-        return Err(Error::invalid(
-            Location { row: None, field: Some("size".into()) },
-            format!("image size {width}×{height}: each side must be 16..=4096 pixels"),
-        ));
-    }
-    Ok(())
-}
 
 /// What to draw.
 #[derive(Clone, Copy, Debug)]
@@ -355,7 +164,7 @@ pub fn render_png(scene: &SomScene<'_>, options: &SomOptions) -> Result<Vec<u8>>
 /// index is out of range, the reports do not match the candidates, or a pose is not finite.
 pub fn render(scene: &SomScene<'_>, options: &SomOptions) -> Result<SomImage> {
     let field = |f: &str| Location { row: None, field: Some(f.into()) };
-    check_size(options.width, options.height)?;
+    check_image_size(options.width, options.height)?;
     if let Some(r) = scene.reports
         && r.len() != scene.candidates.len()
     {
@@ -386,7 +195,7 @@ pub fn render(scene: &SomScene<'_>, options: &SomOptions) -> Result<SomImage> {
     let triangles = world_triangles(scene.object, &wfo);
     let camera = match options.camera {
         Some(c) => {
-            check_size(c.width, c.height)?;
+            check_image_size(c.width, c.height)?;
             c
         }
         None => {

@@ -1,5 +1,7 @@
 //! `gtpfa`: grasp-then-plan with failure attribution, from the command line.
 
+mod attribution;
+mod closed_loop;
 mod cmd;
 mod inputs;
 mod loop_report;

@@ -4,6 +4,9 @@
 //! the same on every machine and need no system fonts.
 
 use anyhow::{Result, anyhow};
+use std::ops::Range;
+
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
@@ -48,37 +51,97 @@ fn render(draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shi
     Ok(out)
 }
 
+/// The chart every plot draws on: a plot's caption, ranges, axis texts and x ticks; margins,
+/// label areas, fonts and the white light grid are the same everywhere.
+struct Axes<'a> {
+    title: &'a str,
+    title_size: u32,
+    x: Range<f64>,
+    y: Range<f64>,
+    /// Height of the area under the x axis, pixels.
+    x_label_area: u32,
+    x_desc: Option<&'a str>,
+    y_desc: &'a str,
+    /// Tick label size.
+    label_size: u32,
+    /// Vertical grid lines.
+    x_mesh: bool,
+    /// Number of x ticks and their text (default: plotters' ticks, numbered).
+    x_ticks: Option<(usize, &'a dyn Fn(&f64) -> String)>,
+}
+
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Renders one plot: the chart of `axes` with its mesh, then `series`, then the legend at
+/// `legend_at`.
+fn plot(
+    axes: &Axes<'_>,
+    legend_at: SeriesLabelPosition,
+    series: impl FnOnce(&mut Chart<'_, '_>) -> Result<()>,
+) -> Result<Vec<u8>> {
+    render(|root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(axes.title, (FONT, axes.title_size))
+            .margin(16)
+            .x_label_area_size(axes.x_label_area)
+            .y_label_area_size(56)
+            .build_cartesian_2d(axes.x.clone(), axes.y.clone())
+            .map_err(err)?;
+        let mut mesh = chart.configure_mesh();
+        if !axes.x_mesh {
+            mesh.disable_x_mesh();
+        }
+        mesh.light_line_style(WHITE);
+        if let Some((n, text)) = axes.x_ticks {
+            mesh.x_labels(n).x_label_formatter(text);
+        }
+        if let Some(d) = axes.x_desc {
+            mesh.x_desc(d);
+        }
+        mesh.y_desc(axes.y_desc)
+            .label_style((FONT, axes.label_size))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(err)?;
+        series(&mut chart)?;
+        chart
+            .configure_series_labels()
+            .position(legend_at)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 15))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    })
+}
+
 /// Grouped bars in [0, 1]: one group per `groups` entry, one bar per series (name, one value
 /// per group), values written above the bars; a missing value is written `n/a`.
 pub fn bars(title: &str, y_label: &str, groups: &[String], series: &[(String, Vec<Option<f64>>)]) -> Result<Vec<u8>> {
     let n = groups.len().max(1);
     let per = series.len().max(1);
-    render(|root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 24))
-            .margin(16)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..n as f64, 0.0..1.05f64)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .light_line_style(WHITE)
-            .x_labels(n * 2 + 1)
-            .x_label_formatter(&|x| {
-                let i = x.floor();
-                if (x - i - 0.5).abs() < 1e-6 && i >= 0.0 {
-                    groups.get(i as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
-            .y_desc(y_label)
-            .label_style((FONT, 15))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(err)?;
+    let group_names = |x: &f64| {
+        let i = x.floor();
+        if (x - i - 0.5).abs() < 1e-6 && i >= 0.0 {
+            groups.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    let axes = Axes {
+        title,
+        title_size: 24,
+        x: 0.0..n as f64,
+        y: 0.0..1.05,
+        x_label_area: 40,
+        x_desc: None,
+        y_desc: y_label,
+        label_size: 15,
+        x_mesh: false,
+        x_ticks: Some((n * 2 + 1, &group_names)),
+    };
+    plot(&axes, SeriesLabelPosition::UpperRight, |chart| {
         let width = 0.8 / per as f64;
         for (s, (name, values)) in series.iter().enumerate() {
             let colour = COLOURS[s % COLOURS.len()];
@@ -98,14 +161,6 @@ pub fn bars(title: &str, y_label: &str, groups: &[String], series: &[(String, Ve
             });
             chart.draw_series(texts).map_err(err)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 15))
-            .draw()
-            .map_err(err)?;
         Ok(())
     })
 }
@@ -114,23 +169,19 @@ pub fn bars(title: &str, y_label: &str, groups: &[String], series: &[(String, Ve
 /// diagonal, and the fraction of samples per bin as light bars.
 pub fn reliability(title: &str, bins: &[gtpfa::attribution::metrics::ReliabilityBin]) -> Result<Vec<u8>> {
     let total: usize = bins.iter().map(|b| b.count).sum();
-    render(|root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 22))
-            .margin(16)
-            .x_label_area_size(44)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..1.0f64, 0.0..1.0f64)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .light_line_style(WHITE)
-            .x_desc("predicted risk (mean per bin)")
-            .y_desc("observed target (mean per bin)")
-            .label_style((FONT, 15))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(err)?;
+    let axes = Axes {
+        title,
+        title_size: 22,
+        x: 0.0..1.0,
+        y: 0.0..1.0,
+        x_label_area: 44,
+        x_desc: Some("predicted risk (mean per bin)"),
+        y_desc: "observed target (mean per bin)",
+        label_size: 15,
+        x_mesh: true,
+        x_ticks: None,
+    };
+    plot(&axes, SeriesLabelPosition::UpperLeft, |chart| {
         let grey = RGBColor(200, 200, 200);
         chart
             .draw_series(bins.iter().filter(|b| b.count > 0).map(|b| {
@@ -157,14 +208,6 @@ pub fn reliability(title: &str, bins: &[gtpfa::attribution::metrics::Reliability
             .label("risk head")
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], c.stroke_width(2)));
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled()))).map_err(err)?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 15))
-            .draw()
-            .map_err(err)?;
         Ok(())
     })
 }
@@ -172,32 +215,27 @@ pub fn reliability(title: &str, bins: &[gtpfa::attribution::metrics::Reliability
 /// Lines over labelled x positions (`x_names`), values in [0, 1]; `None` values are gaps.
 pub fn lines(title: &str, y_label: &str, x_names: &[String], series: &[(String, Vec<Option<f64>>)]) -> Result<Vec<u8>> {
     let n = x_names.len().max(1);
-    render(|root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 22))
-            .margin(16)
-            .x_label_area_size(44)
-            .y_label_area_size(56)
-            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..1.05f64)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .light_line_style(WHITE)
-            .x_labels(n)
-            .x_label_formatter(&|x| {
-                let i = x.round();
-                if (x - i).abs() < 1e-6 && i >= 0.0 {
-                    x_names.get(i as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
-            .x_desc("θ_low / θ_high")
-            .y_desc(y_label)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(err)?;
+    let names = |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            x_names.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    let axes = Axes {
+        title,
+        title_size: 22,
+        x: -0.5..(n as f64 - 0.5),
+        y: 0.0..1.05,
+        x_label_area: 44,
+        x_desc: Some("θ_low / θ_high"),
+        y_desc: y_label,
+        label_size: 14,
+        x_mesh: true,
+        x_ticks: Some((n, &names)),
+    };
+    plot(&axes, SeriesLabelPosition::LowerLeft, |chart| {
         for (s, (name, values)) in series.iter().enumerate() {
             let c = COLOURS[s % COLOURS.len()];
             // One line per run of present values.
@@ -218,14 +256,6 @@ pub fn lines(title: &str, y_label: &str, x_names: &[String], series: &[(String, 
                 .label(name.as_str())
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], c.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 15))
-            .draw()
-            .map_err(err)?;
         Ok(())
     })
 }

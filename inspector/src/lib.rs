@@ -21,7 +21,7 @@ pub mod table;
 pub mod view3d;
 
 pub use egui_wgpu::wgpu::TextureFormat;
-pub use session::{Bucket, Counts, ResultSummary, Session, SessionError};
+pub use session::{ResultSummary, Session, SessionError};
 
 /// A file the inspector wants saved (the host offers it as a download or writes it).
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -2,9 +2,12 @@
 //! (per-reason counts, S histogram).
 
 use egui_plot::{Bar, BarChart, Legend, Plot};
-use gtpfa::prior::{GeometricRule, SelectionWeights};
+use gtpfa::pipeline::SelectionWeights;
+use gtpfa::prior::GeometricRule;
 
-use crate::session::{Bucket, Session};
+use gtpfa::pipeline::Bucket;
+
+use crate::session::Session;
 use crate::view3d::colors;
 
 /// A rule in words, for its toggle: code and parameters.

@@ -2,22 +2,19 @@
 //! results of each stage of the filtering pipeline.
 //!
 //! No egui here: the web JavaScript API drives the same [`Session`] without a UI. Every stage
-//! is a direct call into the core (`check_grasps`, `CompiledPrior::evaluate`,
-//! `score_candidates`, `top_k`); the session only remembers which stage is stale, so a slider
-//! move re-scores without re-running the geometry checks.
+//! is the core's filtering pipeline ([`gtpfa::pipeline::Filtered`]); the session only remembers
+//! which stage is stale, so a slider move re-scores without re-running the geometry checks.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
-use gtpfa::check::{CheckConfig, GraspReport, check_grasps};
+use gtpfa::check::{CheckConfig, GraspReport};
 use gtpfa::grasp::Grasp;
 use gtpfa::gripper::Gripper;
 use gtpfa::io::json::GraspFrame;
 use gtpfa::object::ObjectModel;
-use gtpfa::prior::{
-    FilterReport, GroundedPrior, NoRisk, PriorScene, PriorVerdict, ScoredCandidate, SelectionWeights, TaskPrior,
-    Verdict, score_candidates, top_k,
-};
+use gtpfa::pipeline::{Counts, FilterInput, FilterReport, Filtered, NoRisk, ScoredCandidate, SelectionWeights};
+use gtpfa::prior::TaskPrior;
 use gtpfa::sampler::AntipodalSampler;
 use gtpfa::scene::Scene;
 use serde::Serialize;
@@ -42,65 +39,6 @@ fn bad_file(name: &str, message: impl std::fmt::Display) -> SessionError {
     SessionError::BadFile { name: name.to_owned(), message: message.to_string() }
 }
 
-/// How many candidates ended where, counted as `gtpfa filter` prints them.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-pub struct Counts {
-    /// All candidates.
-    pub total: usize,
-    /// Failed the geometry checks.
-    pub geometry_fail: usize,
-    /// Passed the geometry checks and the prior keeps them.
-    pub keep: usize,
-    /// Passed the geometry checks; the prior puts them in the buffer band.
-    pub buffer: usize,
-    /// Passed the geometry checks; the prior drops them.
-    pub drop: usize,
-}
-
-impl Counts {
-    /// Candidates that can be selected: kept plus buffer.
-    pub fn eligible(&self) -> usize {
-        self.keep + self.buffer
-    }
-}
-
-/// Where one candidate ended, for colouring and filtering.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Bucket {
-    /// Failed the geometry checks.
-    GeometryFail,
-    /// Kept by the prior.
-    Keep,
-    /// In the prior's buffer band.
-    Buffer,
-    /// Dropped by the prior.
-    Drop,
-}
-
-impl Bucket {
-    /// The bucket of a scored candidate.
-    pub fn of(s: &ScoredCandidate) -> Self {
-        match (s.geometry_pass, s.verdict) {
-            (false, _) => Self::GeometryFail,
-            (true, Verdict::Keep) => Self::Keep,
-            (true, Verdict::Buffer) => Self::Buffer,
-            (true, Verdict::Drop) => Self::Drop,
-        }
-    }
-
-    /// Lower-case name, as in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::GeometryFail => "geometry_fail",
-            Self::Keep => "keep",
-            Self::Buffer => "buffer",
-            Self::Drop => "drop",
-        }
-    }
-}
-
-/// One row of the JSON report: the score terms and the parts touched.
 /// A compact summary of the current results (counts, reasons, g*), for the JavaScript API.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ResultSummary {
@@ -138,12 +76,7 @@ pub struct Session {
     prior: TaskPrior,
     prior_name: String,
     weights: SelectionWeights,
-    reports: Vec<GraspReport>,
-    verdicts: Vec<PriorVerdict>,
-    scored: Vec<ScoredCandidate>,
-    ranked: Vec<usize>,
-    counts: Counts,
-    reasons: BTreeMap<String, usize>,
+    filtered: Filtered,
     geometry_stale: bool,
     prior_stale: bool,
     score_stale: bool,
@@ -187,12 +120,7 @@ impl Session {
             prior,
             prior_name: format!("built-in prior of {}", t.spec.name),
             weights: SelectionWeights::default(),
-            reports: Vec::new(),
-            verdicts: Vec::new(),
-            scored: Vec::new(),
-            ranked: Vec::new(),
-            counts: Counts::default(),
-            reasons: BTreeMap::new(),
+            filtered: Filtered::default(),
             geometry_stale: true,
             prior_stale: true,
             score_stale: true,
@@ -257,32 +185,32 @@ impl Session {
 
     /// Geometry reports, one per candidate (after [`Session::update`]).
     pub fn reports(&self) -> &[GraspReport] {
-        &self.reports
+        &self.filtered.reports
     }
 
     /// Scored candidates, one per candidate, in candidate order (after [`Session::update`]).
     pub fn scored(&self) -> &[ScoredCandidate] {
-        &self.scored
+        &self.filtered.scored
     }
 
     /// Eligible candidate indices, best first.
     pub fn ranked(&self) -> &[usize] {
-        &self.ranked
+        &self.filtered.ranked
     }
 
     /// g*: the best eligible candidate.
     pub fn selected(&self) -> Option<usize> {
-        self.ranked.first().copied()
+        self.filtered.selected()
     }
 
     /// Counts per bucket.
     pub fn counts(&self) -> Counts {
-        self.counts
+        self.filtered.counts
     }
 
     /// Per-reason counts of the geometry-passing candidates the prior did not keep.
     pub fn reasons(&self) -> &BTreeMap<String, usize> {
-        &self.reasons
+        &self.filtered.reasons
     }
 
     /// Bumped every time results change; views cache derived data by it.
@@ -446,47 +374,21 @@ impl Session {
     /// Runs the stale stages: geometry checks, prior evaluation, scoring.
     pub fn update(&mut self) -> Ran {
         let mut ran = Ran::default();
+        let input = FilterInput::new(&self.scene, self.target, &self.gripper, &self.prior.compiled, &self.config);
         if self.geometry_stale {
-            self.reports = check_grasps(&self.scene, self.target, &self.gripper, &self.grasps, &self.config);
+            self.filtered.check(&input, &self.grasps);
             self.geometry_stale = false;
             self.prior_stale = true;
             ran.geometry = true;
         }
         if self.prior_stale {
-            let placed = &self.scene.objects[self.target];
-            let pscene = PriorScene {
-                object: &placed.model,
-                world_from_object: placed.world_from_object,
-                table: self.scene.table,
-            };
-            self.verdicts = self
-                .grasps
-                .iter()
-                .zip(&self.reports)
-                .map(|(g, r)| self.prior.compiled.evaluate(&pscene, &self.gripper, g, r))
-                .collect();
+            self.filtered.evaluate_prior(&input, &self.grasps);
             self.prior_stale = false;
             self.score_stale = true;
             ran.prior = true;
         }
         if self.score_stale {
-            self.scored = score_candidates(&self.grasps, &self.reports, &self.verdicts, self.weights, &NoRisk);
-            self.ranked = top_k(&self.scored, usize::MAX).iter().map(|s| s.index).collect();
-            let mut counts = Counts { total: self.scored.len(), ..Counts::default() };
-            let mut reasons = BTreeMap::new();
-            for s in &self.scored {
-                match Bucket::of(s) {
-                    Bucket::GeometryFail => counts.geometry_fail += 1,
-                    Bucket::Keep => counts.keep += 1,
-                    Bucket::Buffer => counts.buffer += 1,
-                    Bucket::Drop => counts.drop += 1,
-                }
-                if s.geometry_pass && s.verdict != Verdict::Keep {
-                    *reasons.entry(s.code.clone()).or_default() += 1;
-                }
-            }
-            self.counts = counts;
-            self.reasons = reasons;
+            self.filtered.score(&self.grasps, self.weights, &NoRisk);
             self.score_stale = false;
             ran.score = true;
             self.generation += 1;
@@ -496,13 +398,7 @@ impl Session {
 
     /// Per-reason counts of the geometry failures (one candidate may count under several).
     pub fn geometry_reasons(&self) -> BTreeMap<String, usize> {
-        let mut out = BTreeMap::new();
-        for r in self.reports.iter().filter(|r| !r.pass) {
-            for reason in &r.reasons {
-                *out.entry(reason.code().to_owned()).or_default() += 1;
-            }
-        }
-        out
+        self.filtered.geometry_reasons()
     }
 
     /// Counts, reasons, g* and the ranking.
@@ -511,22 +407,18 @@ impl Session {
             scene: self.scene_name.clone(),
             gripper: self.gripper.name.clone(),
             weights: self.weights,
-            counts: self.counts,
-            reasons: self.reasons.clone(),
+            counts: self.filtered.counts,
+            reasons: self.filtered.reasons.clone(),
             geometry_reasons: self.geometry_reasons(),
             selected: self.selected(),
-            ranked: self.ranked.clone(),
+            ranked: self.filtered.ranked.clone(),
             warnings: self.prior.warnings.clone(),
         }
     }
 
     /// The kept candidates, best first (buffer ones too unless `without_buffer`).
     pub fn kept(&self, without_buffer: bool) -> Vec<Grasp> {
-        self.ranked
-            .iter()
-            .filter(|&&i| !(without_buffer && self.scored[i].verdict == Verdict::Buffer))
-            .map(|&i| self.grasps[i])
-            .collect()
+        self.filtered.kept(without_buffer).into_iter().map(|i| self.grasps[i]).collect()
     }
 
     /// The kept candidates as a GraspNet `.npy` file.
@@ -537,26 +429,11 @@ impl Session {
     /// The full report (every candidate's terms, verdict and reason) as JSON, in the format of
     /// `gtpfa filter --report`.
     pub fn report_json(&self) -> String {
-        let counts: BTreeMap<String, usize> = [
-            (Bucket::GeometryFail, self.counts.geometry_fail),
-            (Bucket::Keep, self.counts.keep),
-            (Bucket::Buffer, self.counts.buffer),
-            (Bucket::Drop, self.counts.drop),
-        ]
-        .into_iter()
-        .filter(|(_, n)| *n > 0)
-        .map(|(b, n)| (b.name().to_owned(), n))
-        .collect();
         let file = FilterReport {
             scene: &self.scene_name,
             gripper: &self.gripper.name,
-            weights: self.weights,
             prior: &self.prior,
-            counts: &counts,
-            reasons: &self.reasons,
-            selected: self.selected(),
-            scored: &self.scored,
-            reports: &self.reports,
+            filtered: &self.filtered,
         };
         file.to_json().unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }
@@ -575,11 +452,8 @@ fn prior_reply_text(t: &gtpfa::prior::PriorText) -> String {
     )
 }
 
-/// A prior with no regions and no rules: every geometry-passing candidate is kept.
 fn neutral_prior(object: &ObjectModel) -> Result<TaskPrior, SessionError> {
-    let reply = "preferred_grasp_region: none\nforbidden_grasp_region: none\noptional_buffer_region: none\ngeometric_rule: none\nexplanation: no task prior for this object\n";
-    TaskPrior::new(reply, Some(GroundedPrior::default()), object, &BTreeMap::new())
-        .map_err(|e| SessionError::Core(format!("neutral prior: {e}")))
+    TaskPrior::neutral(object).map_err(|e| SessionError::Core(format!("neutral prior: {e}")))
 }
 
 #[cfg(test)]

@@ -2,7 +2,9 @@
 
 use egui_extras::{Column, TableBuilder};
 
-use crate::session::{Bucket, Session};
+use gtpfa::pipeline::Bucket;
+
+use crate::session::Session;
 use crate::view3d::{ColorMode, candidate_color};
 
 /// Column the table is sorted by.

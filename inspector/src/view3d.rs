@@ -8,7 +8,9 @@ use gtpfa::gripper::GripperBody;
 use gtpfa::math::Pose;
 
 use crate::render3d::{BoxInstance, MeshVertex, SceneGeometry, ViewCallback};
-use crate::session::{Bucket, Session};
+use gtpfa::pipeline::Bucket;
+
+use crate::session::Session;
 
 /// Candidate colours (sRGB): raw yellow, kept green, buffer orange, dropped red, geometry
 /// failures dark red, g* cyan, the picked candidate white.

@@ -108,7 +108,7 @@ fn moving_lambda_rescores_without_changing_counts() {
     let mut h = harness("pull-cube-tool", 300);
     let counts = h.state().session.counts();
     let before: Vec<f32> = h.state().session.scored().iter().map(|s| s.score).collect();
-    h.state_mut().session.set_weights(gtpfa::prior::SelectionWeights { lambda: 3.0, beta: 1.0 });
+    h.state_mut().session.set_weights(gtpfa::pipeline::SelectionWeights { lambda: 3.0, beta: 1.0 });
     h.run();
     let after: Vec<f32> = h.state().session.scored().iter().map(|s| s.score).collect();
     assert_eq!(h.state().session.counts(), counts, "λ changed which candidates are kept");

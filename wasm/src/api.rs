@@ -1,6 +1,6 @@
 //! The JavaScript API: a [`Pipeline`] object over one [`Session`].
 
-use gtpfa::prior::SelectionWeights;
+use gtpfa::pipeline::SelectionWeights;
 use gtpfa_inspector::Session;
 use serde::Serialize;
 use wasm_bindgen::prelude::*;
@@ -30,7 +30,7 @@ struct RuleInfo {
 /// const p = new Pipeline("pull-cube-tool");
 /// p.loadCandidates("cands.npy", bytes);    // throws Error("cands.npy: bad GraspNet .npy: …")
 /// p.setWeights(2.0, 1.0);
-/// const r = p.run();                      // { counts: { keep, buffer, drop, geometry_fail, total }, selected, … }
+/// const r = p.run();                      // { counts: { total, geometry_pass, geometry_fail, keep, buffer, drop }, selected, … }
 /// ```
 #[wasm_bindgen]
 #[derive(Debug)]
@@ -127,7 +127,9 @@ impl Pipeline {
     }
 
     /// Every candidate's terms after [`Pipeline::run`]:
-    /// `[{ index, geometry_pass, verdict, s_base, s_prior, risk, score, reason, code }]`.
+    /// `[{ index, geometry_pass, verdict, prior_verdict, s_base, s_prior, risk, score, reason, code }]`
+    /// (`verdict`: `geometry_fail` | `keep` | `buffer` | `drop`, the overall verdict;
+    /// `prior_verdict`: the prior's own).
     pub fn candidates(&mut self) -> Result<JsValue, JsError> {
         self.session.update();
         to_js(self.session.scored())

@@ -3,7 +3,7 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 
-use gtpfa::prior::SelectionWeights;
+use gtpfa::pipeline::SelectionWeights;
 use gtpfa_inspector::{Download, Inspector, Level};
 use wasm_bindgen::prelude::*;
 

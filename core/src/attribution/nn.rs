@@ -15,7 +15,7 @@
 //! ```
 //! use gtpfa::attribution::nn::{Discriminator, DiscriminatorConfig};
 //! let d = Discriminator::init(DiscriminatorConfig::new(vec!["pick-cube".into()]), 7).unwrap();
-//! let (weights, config) = (d.to_safetensors().unwrap(), d.config_json());
+//! let (weights, config) = (d.to_safetensors().unwrap(), d.config_json().unwrap());
 //! let back = Discriminator::from_bytes(&config, &weights).unwrap();
 //! assert_eq!(back.config, d.config);
 //! ```
@@ -26,6 +26,7 @@ use candle_core::{D, DType, Device, Tensor, Var};
 use candle_nn::{Linear, Module};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::ModeProbs;
@@ -35,7 +36,8 @@ use super::knn::{EmbeddingBank, KnnConfig, KnnPrior};
 use crate::check::GraspReport;
 use crate::error::{Error, Location, Result};
 use crate::grasp::Grasp;
-use crate::prior::{PriorVerdict, RiskModel};
+use crate::pipeline::RiskModel;
+use crate::prior::PriorVerdict;
 
 /// Version of the model file pair; bumped on any change an older reader would misread.
 pub const MODEL_VERSION: u32 = 1;
@@ -170,6 +172,59 @@ fn probs_of(t: &Tensor) -> Result<Vec<ModeProbs>> {
     Ok(rows.into_iter().map(|r| [r[0], r[1], r[2]]).collect())
 }
 
+/// The JSON half of a model's files: a `format` tag, a version, and the linear layers it implies.
+trait ModelConfig: Serialize + DeserializeOwned {
+    /// The `format` value of this kind of config.
+    const FORMAT: &'static str;
+    /// The `format` and `version` fields.
+    fn tag(&self) -> (&str, u32);
+    /// The linear layers `(name, in, out)` of the architecture.
+    fn layers(&self) -> Vec<(String, usize, usize)>;
+}
+
+/// What D, E and r_φ share: a config, the parameters of its layers, and how the model is built
+/// from the two. Their `init`, `from_bytes`, `to_safetensors` and `config_json` are these
+/// provided methods.
+trait Model: Sized {
+    type Config: ModelConfig;
+
+    /// Checks the config and builds the model. `extra` holds the tensors of the file beyond the
+    /// layers (E's bank); it is empty for a fresh model.
+    fn build(config: Self::Config, params: Params, extra: &HashMap<String, Tensor>) -> Result<Self>;
+    fn config(&self) -> &Self::Config;
+    fn params(&self) -> &Params;
+
+    /// Tensors saved beside the layers.
+    fn extra_tensors(&self) -> Result<BTreeMap<String, Tensor>> {
+        Ok(BTreeMap::new())
+    }
+
+    /// A freshly initialised model (seeded).
+    fn fresh(config: Self::Config, seed: u64) -> Result<Self> {
+        let params = Params::init(&config.layers(), seed)?;
+        Self::build(config, params, &HashMap::new())
+    }
+
+    /// The model from its JSON config and safetensors bytes.
+    fn load(config_json: &str, safetensors: &[u8]) -> Result<Self> {
+        let config: Self::Config = serde_json::from_str(config_json).map_err(|e| Error::parse("JSON", e))?;
+        let (format, version) = config.tag();
+        check_format(format, version, Self::Config::FORMAT)?;
+        let (params, extra) = Params::load(safetensors, &config.layers())?;
+        Self::build(config, params, &extra)
+    }
+
+    /// Weights (and extra tensors) as safetensors bytes.
+    fn weights_bytes(&self) -> Result<Vec<u8>> {
+        self.params().to_bytes(&self.extra_tensors()?)
+    }
+
+    /// The config as pretty JSON.
+    fn config_text(&self) -> Result<String> {
+        serde_json::to_string_pretty(self.config()).map_err(|e| model_err("config", e))
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // D
 
@@ -199,7 +254,7 @@ impl DiscriminatorConfig {
     pub fn new(task_vocab: Vec<String>) -> Self {
         let dims = [task_vocab.len() + 1, STATE_DIM, GRASP_DIM, XI_DIM];
         Self {
-            format: "gtpfa.discriminator".into(),
+            format: Self::FORMAT.into(),
             version: MODEL_VERSION,
             task_vocab,
             group_dims: dims,
@@ -208,15 +263,6 @@ impl DiscriminatorConfig {
             head_hidden: 64,
             normalisers: dims.map(Normaliser::identity),
         }
-    }
-
-    fn layers(&self) -> Vec<(String, usize, usize)> {
-        let mut v = Vec::new();
-        for (g, d) in self.group_dims.iter().enumerate() {
-            v.extend(mlp_layers(&format!("enc{g}"), &[*d, self.encoder_hidden, self.encoder_out]));
-        }
-        v.extend(mlp_layers("head", &[4 * self.encoder_out, self.head_hidden, 3]));
-        v
     }
 
     fn validate(&self) -> Result<()> {
@@ -235,6 +281,23 @@ impl DiscriminatorConfig {
     }
 }
 
+impl ModelConfig for DiscriminatorConfig {
+    const FORMAT: &'static str = "gtpfa.discriminator";
+
+    fn tag(&self) -> (&str, u32) {
+        (&self.format, self.version)
+    }
+
+    fn layers(&self) -> Vec<(String, usize, usize)> {
+        let mut v = Vec::new();
+        for (g, d) in self.group_dims.iter().enumerate() {
+            v.extend(mlp_layers(&format!("enc{g}"), &[*d, self.encoder_hidden, self.encoder_out]));
+        }
+        v.extend(mlp_layers("head", &[4 * self.encoder_out, self.head_hidden, 3]));
+        v
+    }
+}
+
 /// The failure attribution discriminator D.
 #[derive(Debug)]
 pub struct Discriminator {
@@ -245,36 +308,47 @@ pub struct Discriminator {
     head: Mlp,
 }
 
-impl Discriminator {
-    fn build(config: DiscriminatorConfig, params: Params) -> Result<Self> {
+impl Model for Discriminator {
+    type Config = DiscriminatorConfig;
+
+    fn build(config: DiscriminatorConfig, params: Params, _: &HashMap<String, Tensor>) -> Result<Self> {
         config.validate()?;
         let encoders = (0..4).map(|g| params.mlp(&format!("enc{g}"), 2, true)).collect::<Result<_>>()?;
         let head = params.mlp("head", 2, false)?;
         Ok(Self { config, params, encoders, head })
     }
 
+    fn config(&self) -> &DiscriminatorConfig {
+        &self.config
+    }
+
+    fn params(&self) -> &Params {
+        &self.params
+    }
+}
+
+impl Discriminator {
     /// A freshly initialised D (seeded).
     pub fn init(config: DiscriminatorConfig, seed: u64) -> Result<Self> {
-        let params = Params::init(&config.layers(), seed)?;
-        Self::build(config, params)
+        Self::fresh(config, seed)
     }
 
     /// Loads D from its JSON config and safetensors weights.
     pub fn from_bytes(config_json: &str, safetensors: &[u8]) -> Result<Self> {
-        let config: DiscriminatorConfig = serde_json::from_str(config_json).map_err(|e| Error::parse("JSON", e))?;
-        check_format(&config.format, config.version, "gtpfa.discriminator")?;
-        let (params, _) = Params::load(safetensors, &config.layers())?;
-        Self::build(config, params)
+        Self::load(config_json, safetensors)
     }
 
     /// The weights as safetensors bytes.
     pub fn to_safetensors(&self) -> Result<Vec<u8>> {
-        self.params.to_bytes(&BTreeMap::new())
+        self.weights_bytes()
     }
 
     /// The config as pretty JSON.
-    pub fn config_json(&self) -> String {
-        serde_json::to_string_pretty(&self.config).unwrap_or_default()
+    ///
+    /// # Errors
+    /// When serde_json cannot serialise the config (rather than writing an empty file).
+    pub fn config_json(&self) -> Result<String> {
+        self.config_text()
     }
 
     /// Normalised input tensors of a batch.
@@ -330,7 +404,7 @@ impl EmbedderConfig {
     /// The default architecture, identity normalisation.
     pub fn new(functional_parts: Vec<String>) -> Self {
         Self {
-            format: "gtpfa.embedder".into(),
+            format: Self::FORMAT.into(),
             version: MODEL_VERSION,
             input_dim: XG_DIM,
             hidden: 64,
@@ -338,6 +412,14 @@ impl EmbedderConfig {
             normaliser: Normaliser::identity(XG_DIM),
             functional_parts,
         }
+    }
+}
+
+impl ModelConfig for EmbedderConfig {
+    const FORMAT: &'static str = "gtpfa.embedder";
+
+    fn tag(&self) -> (&str, u32) {
+        (&self.format, self.version)
     }
 
     fn layers(&self) -> Vec<(String, usize, usize)> {
@@ -361,31 +443,13 @@ pub struct Embedder {
     pub(crate) mode_head: Linear,
 }
 
-impl Embedder {
-    fn build(config: EmbedderConfig, params: Params, bank: EmbeddingBank) -> Result<Self> {
-        if config.normaliser.dim() != config.input_dim {
-            return Err(model_err("normaliser", "normaliser size does not match input_dim"));
-        }
-        let body = params.mlp("body", 3, false)?;
-        let success_head = params.linear("success")?;
-        let mode_head = params.linear("mode")?;
-        Ok(Self { config, bank, params, body, success_head, mode_head })
-    }
+impl Model for Embedder {
+    type Config = EmbedderConfig;
 
-    /// A freshly initialised E with an empty bank (seeded).
-    pub fn init(config: EmbedderConfig, seed: u64) -> Result<Self> {
-        let params = Params::init(&config.layers(), seed)?;
-        let bank = EmbeddingBank::new(config.dim);
-        Self::build(config, params, bank)
-    }
-
-    /// Loads E and its bank from its JSON config and safetensors bytes.
-    pub fn from_bytes(config_json: &str, safetensors: &[u8]) -> Result<Self> {
-        let config: EmbedderConfig = serde_json::from_str(config_json).map_err(|e| Error::parse("JSON", e))?;
-        check_format(&config.format, config.version, "gtpfa.embedder")?;
-        let (params, rest) = Params::load(safetensors, &config.layers())?;
+    /// The bank is read from `extra` (`bank.embeddings`, `bank.targets`); empty without them.
+    fn build(config: EmbedderConfig, params: Params, extra: &HashMap<String, Tensor>) -> Result<Self> {
         let mut bank = EmbeddingBank::new(config.dim);
-        if let (Some(e), Some(t)) = (rest.get("bank.embeddings"), rest.get("bank.targets")) {
+        if let (Some(e), Some(t)) = (extra.get("bank.embeddings"), extra.get("bank.targets")) {
             let e: Vec<Vec<f32>> = e.to_dtype(DType::F32).and_then(|e| e.to_vec2()).map_err(ce)?;
             let t: Vec<Vec<f32>> = t.to_dtype(DType::F32).and_then(|t| t.to_vec2()).map_err(ce)?;
             if e.len() != t.len() {
@@ -397,11 +461,25 @@ impl Embedder {
                 bank.push(ei, target)?;
             }
         }
-        Self::build(config, params, bank)
+        if config.normaliser.dim() != config.input_dim {
+            return Err(model_err("normaliser", "normaliser size does not match input_dim"));
+        }
+        let body = params.mlp("body", 3, false)?;
+        let success_head = params.linear("success")?;
+        let mode_head = params.linear("mode")?;
+        Ok(Self { config, bank, params, body, success_head, mode_head })
     }
 
-    /// Weights and bank as safetensors bytes.
-    pub fn to_safetensors(&self) -> Result<Vec<u8>> {
+    fn config(&self) -> &EmbedderConfig {
+        &self.config
+    }
+
+    fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The bank, when it is not empty.
+    fn extra_tensors(&self) -> Result<BTreeMap<String, Tensor>> {
         let mut extra = BTreeMap::new();
         if !self.bank.is_empty() {
             let (n, d) = (self.bank.len(), self.bank.dim());
@@ -410,12 +488,32 @@ impl Embedder {
             extra.insert("bank.embeddings".into(), Tensor::from_vec(e, (n, d), &Device::Cpu).map_err(ce)?);
             extra.insert("bank.targets".into(), Tensor::from_vec(t, (n, 3), &Device::Cpu).map_err(ce)?);
         }
-        self.params.to_bytes(&extra)
+        Ok(extra)
+    }
+}
+
+impl Embedder {
+    /// A freshly initialised E with an empty bank (seeded).
+    pub fn init(config: EmbedderConfig, seed: u64) -> Result<Self> {
+        Self::fresh(config, seed)
+    }
+
+    /// Loads E and its bank from its JSON config and safetensors bytes.
+    pub fn from_bytes(config_json: &str, safetensors: &[u8]) -> Result<Self> {
+        Self::load(config_json, safetensors)
+    }
+
+    /// Weights and bank as safetensors bytes.
+    pub fn to_safetensors(&self) -> Result<Vec<u8>> {
+        self.weights_bytes()
     }
 
     /// The config as pretty JSON.
-    pub fn config_json(&self) -> String {
-        serde_json::to_string_pretty(&self.config).unwrap_or_default()
+    ///
+    /// # Errors
+    /// When serde_json cannot serialise the config (rather than writing an empty file).
+    pub fn config_json(&self) -> Result<String> {
+        self.config_text()
     }
 
     /// Unit-length embeddings of normalised inputs.
@@ -514,13 +612,21 @@ impl RiskHeadConfig {
     /// The default architecture, identity normalisation.
     pub fn new(functional_parts: Vec<String>) -> Self {
         Self {
-            format: "gtpfa.risk".into(),
+            format: Self::FORMAT.into(),
             version: MODEL_VERSION,
             input_dim: RISK_DIM,
             hidden: 32,
             normaliser: Normaliser::identity(RISK_DIM),
             functional_parts,
         }
+    }
+}
+
+impl ModelConfig for RiskHeadConfig {
+    const FORMAT: &'static str = "gtpfa.risk";
+
+    fn tag(&self) -> (&str, u32) {
+        (&self.format, self.version)
     }
 
     fn layers(&self) -> Vec<(String, usize, usize)> {
@@ -529,7 +635,7 @@ impl RiskHeadConfig {
 }
 
 /// The risk head `r_φ(z(g)) ≈ p_fuse(G2)`: scores candidates before execution. Implements
-/// [`RiskModel`] for [`crate::prior::score_candidates`].
+/// [`RiskModel`] for [`crate::pipeline::score_candidates`].
 #[derive(Debug)]
 pub struct RiskHead {
     /// Architecture and normalisation.
@@ -538,8 +644,10 @@ pub struct RiskHead {
     net: Mlp,
 }
 
-impl RiskHead {
-    fn build(config: RiskHeadConfig, params: Params) -> Result<Self> {
+impl Model for RiskHead {
+    type Config = RiskHeadConfig;
+
+    fn build(config: RiskHeadConfig, params: Params, _: &HashMap<String, Tensor>) -> Result<Self> {
         if config.normaliser.dim() != config.input_dim {
             return Err(model_err("normaliser", "normaliser size does not match input_dim"));
         }
@@ -547,28 +655,37 @@ impl RiskHead {
         Ok(Self { config, params, net })
     }
 
+    fn config(&self) -> &RiskHeadConfig {
+        &self.config
+    }
+
+    fn params(&self) -> &Params {
+        &self.params
+    }
+}
+
+impl RiskHead {
     /// A freshly initialised head (seeded).
     pub fn init(config: RiskHeadConfig, seed: u64) -> Result<Self> {
-        let params = Params::init(&config.layers(), seed)?;
-        Self::build(config, params)
+        Self::fresh(config, seed)
     }
 
     /// Loads the head from its JSON config and safetensors weights.
     pub fn from_bytes(config_json: &str, safetensors: &[u8]) -> Result<Self> {
-        let config: RiskHeadConfig = serde_json::from_str(config_json).map_err(|e| Error::parse("JSON", e))?;
-        check_format(&config.format, config.version, "gtpfa.risk")?;
-        let (params, _) = Params::load(safetensors, &config.layers())?;
-        Self::build(config, params)
+        Self::load(config_json, safetensors)
     }
 
     /// The weights as safetensors bytes.
     pub fn to_safetensors(&self) -> Result<Vec<u8>> {
-        self.params.to_bytes(&BTreeMap::new())
+        self.weights_bytes()
     }
 
     /// The config as pretty JSON.
-    pub fn config_json(&self) -> String {
-        serde_json::to_string_pretty(&self.config).unwrap_or_default()
+    ///
+    /// # Errors
+    /// When serde_json cannot serialise the config (rather than writing an empty file).
+    pub fn config_json(&self) -> Result<String> {
+        self.config_text()
     }
 
     /// Logits `(batch × 1)` of normalised inputs.

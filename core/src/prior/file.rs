@@ -94,6 +94,16 @@ impl TaskPrior {
         Self::new(&file.reply, file.grounded, object, marks)
     }
 
+    /// A prior with no regions and no rules: every geometry-passing candidate is kept with
+    /// `s_prior` = 0 (for objects without a task prior).
+    ///
+    /// # Errors
+    /// Never for a valid object; the result type is that of [`TaskPrior::new`].
+    pub fn neutral(object: &ObjectModel) -> Result<Self> {
+        let reply = "preferred_grasp_region: none\nforbidden_grasp_region: none\noptional_buffer_region: none\ngeometric_rule: none\nexplanation: no task prior for this object\n";
+        Self::new(reply, Some(GroundedPrior::default()), object, &BTreeMap::new())
+    }
+
     /// The built-in prior of a task (`assets/priors/<task>.toml`).
     pub fn builtin(task: &str, object: &ObjectModel) -> Result<Self> {
         let spec = crate::assets::task_spec(task)?;

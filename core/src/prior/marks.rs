@@ -48,7 +48,7 @@
 //!   frame, metres; `part` is the part nearest to the centre.
 //! - `regions` is exactly [`GroundedPrior::marks`](super::GroundedPrior): id → [`Region`] in the
 //!   serde form of `region.rs`, ready to be copied into a grounded prior.
-//! - `camera` (optional) is the Set-of-Mark image's camera ([`crate::som::Camera`]), so that mark
+//! - `camera` (optional) is the Set-of-Mark image's camera ([`Camera`], in the serde form of [`crate::camera`]), so that mark
 //!   pixels can be recomputed; `task` (optional) is the task name.
 //!
 //! ```
@@ -75,6 +75,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::Region;
+use crate::camera::Camera;
 use crate::check::GraspReport;
 use crate::error::{Error, Location, Result};
 use crate::grasp::Grasp;
@@ -306,7 +307,7 @@ pub struct MarkFile {
     pub regions: BTreeMap<u32, Region>,
     /// The Set-of-Mark image's camera, when an image was rendered.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub camera: Option<crate::som::Camera>,
+    pub camera: Option<Camera>,
 }
 
 /// The `format` value of a mark file.
@@ -314,7 +315,7 @@ pub const MARK_FILE_FORMAT: &str = "gtpfa.marks";
 
 impl MarkFile {
     /// A mark file for a table.
-    pub fn new(object: &str, task: Option<&str>, table: &MarkTable, camera: Option<crate::som::Camera>) -> Self {
+    pub fn new(object: &str, task: Option<&str>, table: &MarkTable, camera: Option<Camera>) -> Self {
         Self {
             format: MARK_FILE_FORMAT.into(),
             version: 1,

@@ -172,13 +172,7 @@ impl CompiledPrior {
     }
 
     fn probe_in(&self, object: &ObjectModel, region: &Region, probe: &Probe, margin: f32) -> bool {
-        if let Some((p, part)) = probe.point {
-            return point_in(object, &self.prior, region, p, part, margin, 0);
-        }
-        if let Some((pose, cuboid)) = &probe.volume {
-            return volume_in(object, &self.prior, region, pose, cuboid, margin, 0);
-        }
-        false
+        probe.target().is_some_and(|t| contains(object, &self.prior, region, t, margin, 0))
     }
 }
 
@@ -345,55 +339,121 @@ fn aabb_shape(a: &Aabb) -> (Pose, Cuboid) {
     (Pose::from_translation(a.center()), Cuboid::new(a.half_extents()))
 }
 
-fn point_in(
-    object: &ObjectModel,
-    prior: &GroundedPrior,
-    r: &Region,
-    p: Vec3,
-    part: Option<usize>,
-    margin: f32,
-    depth: usize,
-) -> bool {
+/// What a region is tested against: a point or a swept finger volume (object frame).
+#[derive(Clone, Copy, Debug)]
+enum Target<'a> {
+    /// A point and the part it lies on (`None`: on no part).
+    Point(Vec3, Option<usize>),
+    /// A cuboid at a pose.
+    Volume(&'a Pose, &'a Cuboid),
+}
+
+impl Target<'_> {
+    /// What the subtracted regions of a [`Region::Difference`] are tested against: the point
+    /// itself; for a volume, its centre (a volume partly outside the subtracted regions counts,
+    /// approximated by its centre).
+    fn for_minus(self) -> Self {
+        match self {
+            Self::Point(..) => self,
+            Self::Volume(pose, _) => Self::Point(pose.translation, None),
+        }
+    }
+
+    /// Within `margin` of part `k` (optionally only of its interval `along`).
+    fn near_part(self, object: &ObjectModel, k: usize, along: Option<&super::region::Along>, margin: f32) -> bool {
+        match self {
+            Self::Point(p, part) => {
+                let on_part = if margin == 0.0 {
+                    part == Some(k)
+                } else {
+                    object.pieces.iter().filter(|pc| pc.part == k).any(|pc| {
+                        let proj = pc.shape.project_point(&pc.pose, p, true);
+                        (proj.point - p).length() <= margin
+                    })
+                };
+                on_part
+                    && along.is_none_or(|a| {
+                        let slab = part_slab(object, k, a);
+                        let (pose, c) = aabb_shape(&slab);
+                        let proj = c.project_point(&pose, p, true);
+                        (proj.point - p).length() <= margin
+                    })
+            }
+            Self::Volume(pose, c) => {
+                let slab_ok = along.is_none_or(|a| {
+                    let (sp, sc) = aabb_shape(&part_slab(object, k, a));
+                    shape_near(pose, c, &sp, &sc, margin)
+                });
+                slab_ok
+                    && object
+                        .pieces
+                        .iter()
+                        .filter(|pc| pc.part == k)
+                        .any(|pc| shape_near(pose, c, &pc.pose, &*pc.shape, margin))
+            }
+        }
+    }
+
+    /// Within `margin` of the box `centre ± half_extents`.
+    fn near_box(self, centre: Vec3, half_extents: Vec3, margin: f32) -> bool {
+        match self {
+            Self::Point(p, _) => ((p - centre).abs() - half_extents).max(Vec3::ZERO).length() <= margin,
+            Self::Volume(pose, c) => {
+                shape_near(pose, c, &Pose::from_translation(centre), &Cuboid::new(half_extents), margin)
+            }
+        }
+    }
+
+    /// Within `margin` of the ball of `radius` around `centre`.
+    fn near_sphere(self, centre: Vec3, radius: f32, margin: f32) -> bool {
+        match self {
+            Self::Point(p, _) => (p - centre).length() <= radius + margin,
+            Self::Volume(pose, c) => shape_near(pose, c, &Pose::from_translation(centre), &Ball::new(radius), margin),
+        }
+    }
+
+    /// Within `margin` of the half-space `n·x <= offset` (`n` of unit length).
+    fn near_half_space(self, n: Vec3, offset: f32, margin: f32) -> bool {
+        match self {
+            Self::Point(p, _) => n.dot(p) <= offset + margin,
+            Self::Volume(pose, c) => {
+                shape_near(pose, c, &Pose::from_translation(n * offset), &HalfSpace::new(n), margin)
+            }
+        }
+    }
+}
+
+impl Probe {
+    /// What this probe tests regions with: its point, else its volume.
+    fn target(&self) -> Option<Target<'_>> {
+        if let Some((p, part)) = self.point {
+            return Some(Target::Point(p, part));
+        }
+        self.volume.as_ref().map(|(pose, cuboid)| Target::Volume(pose, cuboid))
+    }
+}
+
+/// Whether `t` lies in `r` grown by `margin`: the one walk over the region tree. Marks resolve
+/// through `prior.marks`; nesting deeper than [`MAX_DEPTH`] (a mark cycle) contains nothing.
+fn contains(object: &ObjectModel, prior: &GroundedPrior, r: &Region, t: Target<'_>, margin: f32, depth: usize) -> bool {
     if depth > MAX_DEPTH {
         return false;
     }
+    let inner = |r: &Region, t: Target<'_>, margin: f32| contains(object, prior, r, t, margin, depth + 1);
     match r {
         Region::Part { part: name, along } => {
             let Ok(k) = object.part_index(name) else { return false };
-            let on_part = if margin == 0.0 {
-                part == Some(k)
-            } else {
-                object.pieces.iter().filter(|pc| pc.part == k).any(|pc| {
-                    let proj = pc.shape.project_point(&pc.pose, p, true);
-                    (proj.point - p).length() <= margin
-                })
-            };
-            on_part
-                && along.as_ref().is_none_or(|a| {
-                    let slab = part_slab(object, k, a);
-                    let (pose, c) = aabb_shape(&slab);
-                    let proj = c.project_point(&pose, p, true);
-                    (proj.point - p).length() <= margin
-                })
+            t.near_part(object, k, along.as_ref(), margin)
         }
-        Region::Mark { id } => {
-            prior.marks.get(id).is_some_and(|inner| point_in(object, prior, inner, p, part, margin, depth + 1))
-        }
-        Region::Box { centre, half_extents } => {
-            let d = ((p - Vec3::from(*centre)).abs() - Vec3::from(*half_extents)).max(Vec3::ZERO).length();
-            d <= margin
-        }
-        Region::Sphere { centre, radius } => (p - Vec3::from(*centre)).length() <= radius + margin,
-        Region::HalfSpace { normal, offset } => {
-            let n = Vec3::from(*normal).normalize();
-            n.dot(p) <= offset + margin
-        }
-        Region::Union { of } => of.iter().any(|x| point_in(object, prior, x, p, part, margin, depth + 1)),
+        Region::Mark { id } => prior.marks.get(id).is_some_and(|m| inner(m, t, margin)),
+        Region::Box { centre, half_extents } => t.near_box(Vec3::from(*centre), Vec3::from(*half_extents), margin),
+        Region::Sphere { centre, radius } => t.near_sphere(Vec3::from(*centre), *radius, margin),
+        Region::HalfSpace { normal, offset } => t.near_half_space(Vec3::from(*normal).normalize(), *offset, margin),
+        Region::Union { of } => of.iter().any(|x| inner(x, t, margin)),
         Region::Difference { base, minus } => {
-            point_in(object, prior, base, p, part, margin, depth + 1)
-                && !minus.iter().any(|x| point_in(object, prior, x, p, part, 0.0, depth + 1))
+            inner(base, t, margin) && !minus.iter().any(|x| inner(x, t.for_minus(), 0.0))
         }
-        Region::Margin { around, margin: m } => point_in(object, prior, around, p, part, margin + m, depth + 1),
+        Region::Margin { around, margin: m } => inner(around, t, margin + m),
     }
 }
 
@@ -402,57 +462,6 @@ fn shape_near(pose: &Pose, c: &Cuboid, other_pose: &Pose, other: &dyn Shape, mar
         query::intersection_test(pose, c, other_pose, other).is_ok_and(|r| r.intersecting)
     } else {
         query::distance(pose, c, other_pose, other).is_ok_and(|d| d.distance <= margin)
-    }
-}
-
-fn volume_in(
-    object: &ObjectModel,
-    prior: &GroundedPrior,
-    r: &Region,
-    pose: &Pose,
-    c: &Cuboid,
-    margin: f32,
-    depth: usize,
-) -> bool {
-    if depth > MAX_DEPTH {
-        return false;
-    }
-    match r {
-        Region::Part { part: name, along } => {
-            let Ok(k) = object.part_index(name) else { return false };
-            let slab_ok = along.as_ref().is_none_or(|a| {
-                let (sp, sc) = aabb_shape(&part_slab(object, k, a));
-                shape_near(pose, c, &sp, &sc, margin)
-            });
-            slab_ok
-                && object
-                    .pieces
-                    .iter()
-                    .filter(|pc| pc.part == k)
-                    .any(|pc| shape_near(pose, c, &pc.pose, &*pc.shape, margin))
-        }
-        Region::Mark { id } => {
-            prior.marks.get(id).is_some_and(|inner| volume_in(object, prior, inner, pose, c, margin, depth + 1))
-        }
-        Region::Box { centre, half_extents } => {
-            let other = Cuboid::new(Vec3::from(*half_extents));
-            shape_near(pose, c, &Pose::from_translation(Vec3::from(*centre)), &other, margin)
-        }
-        Region::Sphere { centre, radius } => {
-            shape_near(pose, c, &Pose::from_translation(Vec3::from(*centre)), &Ball::new(*radius), margin)
-        }
-        Region::HalfSpace { normal, offset } => {
-            let n = Vec3::from(*normal).normalize();
-            let plane = HalfSpace::new(n);
-            shape_near(pose, c, &Pose::from_translation(n * *offset), &plane, margin)
-        }
-        Region::Union { of } => of.iter().any(|x| volume_in(object, prior, x, pose, c, margin, depth + 1)),
-        // A volume partly outside the subtracted regions counts; approximated by its centre.
-        Region::Difference { base, minus } => {
-            volume_in(object, prior, base, pose, c, margin, depth + 1)
-                && !minus.iter().any(|x| point_in(object, prior, x, pose.translation, None, 0.0, depth + 1))
-        }
-        Region::Margin { around, margin: m } => volume_in(object, prior, around, pose, c, margin + m, depth + 1),
     }
 }
 

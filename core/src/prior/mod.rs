@@ -16,12 +16,8 @@ mod ground;
 
 pub use ground::ground_text;
 mod file;
-mod report;
-mod select;
 
 pub use file::{PriorFile, TaskPrior};
-pub use report::{FILTER_REPORT_FORMAT, FilterReport};
-pub use select::{NoRisk, RiskModel, ScoredCandidate, SelectionWeights, argmax, score_candidates, top_k};
 mod marks;
 mod prompt;
 

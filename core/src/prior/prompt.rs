@@ -30,6 +30,7 @@ use serde::{Deserialize, Serialize};
 use super::{Along, FIELDS, GeometricRule, GroundedPrior, MarkTable, Region};
 use crate::math::{Pose, Vec3};
 use crate::object::{Axis, ObjectModel};
+use crate::palette::part_colour;
 
 /// The words the VLM may use to narrow a part down ("rear half of `handle`").
 pub const QUALIFIERS: [&str; 14] = [
@@ -154,7 +155,7 @@ fn object_section(w: &mut String, object: &ObjectModel, options: &PromptOptions)
     let _ = writeln!(w, "| part | colour in the image | role |");
     let _ = writeln!(w, "|---|---|---|");
     for (k, name) in object.parts().iter().enumerate() {
-        let (colour, _) = crate::som::part_colour(k);
+        let (colour, _) = part_colour(k);
         let (shown, role) = if object.is_functional_index(k) {
             (format!("{colour}, with dark diagonal stripes"), "functional: the task needs it free")
         } else {

@@ -16,7 +16,8 @@ use gtpfa::attribution::train::{
 };
 use gtpfa::attribution::{Mode, ModeProbs};
 use gtpfa::episode::EpisodeRecord;
-use gtpfa::prior::{NoRisk, PriorVerdict, RiskModel, SelectionWeights, Verdict, score_candidates};
+use gtpfa::pipeline::{NoRisk, RiskModel, SelectionWeights, score_candidates};
+use gtpfa::prior::{PriorVerdict, Verdict};
 
 const PARTS: [&str; 1] = ["hook"];
 
@@ -73,7 +74,7 @@ fn discriminator_learns_and_round_trips() {
     let f1 = macro_f1(&d.predict(&test.d).unwrap(), &test.target);
     assert!(f1 > 0.85, "D macro-F1 on a fresh run {f1}");
     // Round trip through safetensors + JSON.
-    let back = Discriminator::from_bytes(&d.config_json(), &d.to_safetensors().unwrap()).unwrap();
+    let back = Discriminator::from_bytes(&d.config_json().unwrap(), &d.to_safetensors().unwrap()).unwrap();
     assert_eq!(back.predict(&test.d).unwrap(), d.predict(&test.d).unwrap(), "reloaded D must predict the same");
     // Deterministic: the same seed gives the same weights.
     let short = TrainConfig { epochs: 3, ..d_config() };
@@ -85,7 +86,7 @@ fn discriminator_learns_and_round_trips() {
     bad[3].xi[0] = f32::NAN;
     let e = train_discriminator(&bad, &l.target, vec!["pull-cube-tool".into()], &short).unwrap_err().to_string();
     assert!(e.contains("row 3") || e.contains("not finite"), "{e}");
-    assert!(Discriminator::from_bytes(&d.config_json(), b"not safetensors").is_err());
+    assert!(Discriminator::from_bytes(&d.config_json().unwrap(), b"not safetensors").is_err());
 }
 
 #[test]
@@ -112,7 +113,7 @@ fn embedding_prior_generalises_to_unseen_grasps_and_fusion_uses_it() {
     let f1 = macro_f1(&p_e, &test.target);
     assert!(f1 > 0.75, "E-only macro-F1 on unseen grasps {f1}");
     // Round trip keeps the bank.
-    let back = Embedder::from_bytes(&e.config_json(), &e.to_safetensors().unwrap()).unwrap();
+    let back = Embedder::from_bytes(&e.config_json().unwrap(), &e.to_safetensors().unwrap()).unwrap();
     assert_eq!(back.bank.len(), e.bank.len());
     assert_eq!(back.embed(&test.xg[..5]).unwrap(), e.embed(&test.xg[..5]).unwrap());
     // Fusion with a weak D: an untrained D is unsure, so the prior decides in scope.
@@ -153,6 +154,6 @@ fn risk_head_regresses_and_scores_candidates() {
     let i = (0..grasps.len()).find(|&i| targets[i] > 0.5).unwrap();
     assert!(with[i].score < without[i].score - 0.3, "risk {} should lower the score", with[i].risk);
     assert!((head.risk(&grasps[i], &reports[i], &verdict) - pred[i]).abs() < 1e-5);
-    let back = RiskHead::from_bytes(&head.config_json(), &head.to_safetensors().unwrap()).unwrap();
+    let back = RiskHead::from_bytes(&head.config_json().unwrap(), &head.to_safetensors().unwrap()).unwrap();
     assert_eq!(back.predict(&z[..8]).unwrap(), head.predict(&z[..8]).unwrap());
 }

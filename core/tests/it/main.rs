@@ -10,6 +10,7 @@ mod io_fuzz_regressions;
 mod io_json;
 mod io_npy;
 mod nms_graspnet;
+mod pipeline;
 mod pointcloud_reference;
 mod pointcloud_rules;
 mod prior_masks;

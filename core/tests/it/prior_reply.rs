@@ -6,9 +6,9 @@ use std::collections::BTreeMap;
 
 use gtpfa::math::{Mat3, Pose, Quat, Vec3};
 use gtpfa::object::Axis;
+use gtpfa::pipeline::{NoRisk, SelectionWeights, argmax, score_candidates, top_k};
 use gtpfa::prior::{
-    CameraIntrinsics, GeometricRule, ImageMaskPrior, MaskRole, NoRisk, Region, SelectionWeights, TaskPrior, Verdict,
-    argmax, ground_text, parse_reply, score_candidates, top_k,
+    CameraIntrinsics, GeometricRule, ImageMaskPrior, MaskRole, Region, TaskPrior, Verdict, ground_text, parse_reply,
 };
 
 const PAPER_REPLY: &str = "Here is my analysis.\n\n```\npreferred_grasp_region: the middle-to-rear part of the straight handle\nforbidden_grasp_region: the hook tip, the curved hook and the hook-root transition\noptional_buffer_region: none\ngeometric_rule: approach from above, never from below\nexplanation: the hook must engage the cube\n```\n";
@@ -213,11 +213,11 @@ fn selection_scores_every_term_and_picks_the_best_eligible() {
         let best = argmax(&scored).unwrap();
         let expected = scored
             .iter()
-            .filter(|s| s.geometry_pass && s.verdict != Verdict::Drop)
+            .filter(|s| s.geometry_pass && s.prior_verdict != Verdict::Drop)
             .map(|s| s.score)
             .fold(f32::NEG_INFINITY, f32::max);
         assert_eq!(best.score, expected);
-        assert!(best.verdict != Verdict::Drop && best.geometry_pass);
+        assert!(best.prior_verdict != Verdict::Drop && best.geometry_pass);
         let top = top_k(&scored, 5);
         assert!(top.windows(2).all(|w| w[0].score >= w[1].score));
         if lambda >= 1.0 {

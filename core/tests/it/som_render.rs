@@ -1,13 +1,15 @@
 #![allow(clippy::unwrap_used)]
 //! The Set-of-Mark image: size, part colours, and mark numbers where the camera maths puts them.
 
+use gtpfa::camera::{Camera, Projection, View};
 use gtpfa::check::{CheckConfig, GraspReport, check_grasps};
 use gtpfa::grasp::Grasp;
 use gtpfa::gripper::Gripper;
 use gtpfa::math::Vec3;
+use gtpfa::palette::part_colour;
 use gtpfa::prior::{MarkOptions, MarkTable, choose_marks};
 use gtpfa::sampler::AntipodalSampler;
-use gtpfa::som::{self, Camera, Projection, SomOptions, SomScene, View};
+use gtpfa::som::{self, SomOptions, SomScene};
 use gtpfa::task::Task;
 use tiny_skia::Pixmap;
 
@@ -103,7 +105,7 @@ fn pull_cube_tool_image_has_size_part_colours_and_numbered_marks() {
 
     let model = &f.task.target_object().model;
     for (k, part) in model.parts().iter().enumerate() {
-        let (name, base) = som::part_colour(k);
+        let (name, base) = part_colour(k);
         let n = shaded_pixels(&px, base);
         assert!(n > 300, "part `{part}` ({name} {base:?}) covers only {n} pixels");
     }
@@ -180,7 +182,7 @@ fn functional_parts_are_hatched() {
     let wfo = f.task.target_object().world_from_object;
     let top = wfo.transform_point(Vec3::new(0.175, 0.0625, 0.025));
     let at = project(&image.camera, top);
-    let (_, base) = som::part_colour(f.task.target_object().model.part_index("hook").unwrap());
+    let (_, base) = part_colour(f.task.target_object().model.part_index("hook").unwrap());
     let (mut plain, mut striped) = (0, 0);
     for dy in -6..=6 {
         for dx in -6..=6 {
@@ -218,6 +220,6 @@ fn straight_down_view_works() {
     let options = SomOptions { view: View { elevation_deg: 90.0, ..View::default() }, ..SomOptions::default() };
     let image = som::render(&scene(&f, &f.marks), &options).unwrap();
     let px = Pixmap::decode_png(&image.png).unwrap();
-    let (_, base) = som::part_colour(0);
+    let (_, base) = part_colour(0);
     assert!(shaded_pixels(&px, base) > 300, "the cube is not visible from straight above");
 }

@@ -9,11 +9,13 @@ reachability.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -33,36 +35,62 @@ GRIPPER_LINKS = (
 FINGER_LINKS = ("panda_leftfinger", "panda_rightfinger", "panda_leftfinger_pad", "panda_rightfinger_pad")
 
 
+#: The driver's defaults, what ``gtpfa rollout`` / ``gtpfa loop`` send when no option changes
+#: them. The Rust driver compiles this file in (``desktop/src/rollout/settings.rs``); the worker
+#: itself uses only what a request sends.
+DEFAULTS_FILE = Path(__file__).with_name("defaults.json")
+
+
+def driver_defaults() -> dict:
+    """Every :class:`Config` field at the driver's default (:data:`DEFAULTS_FILE`): the start
+    for running episodes without the driver (tests, hard-P starts, the perturbation ablation)."""
+    with open(DEFAULTS_FILE, encoding="utf-8") as f:
+        return json.load(f)
+
+
 @dataclass
 class Config:
-    """Per-request settings (all optional in the request; defaults here)."""
+    """Per-request settings. Every field comes with the request (the driver sends them all);
+    there are no defaults here: see :func:`driver_defaults`."""
 
-    object_xy_sigma: float = 0.005  # m, target object's initial position in the table plane
-    object_yaw_sigma: float = 0.05  # rad
-    grasp_pos_sigma: float = 0.002  # m, grasp centre, grasp frame
-    grasp_rot_sigma: float = 0.02  # rad, grasp frame
-    action_noise: float = 0.002  # rad, std of noise on each arm joint target
-    slip_translation: float = 0.01  # m, in-hand drift that counts as a slip
-    slip_rotation: float = 0.15  # rad
-    drop_steps: int = 3  # consecutive not-held steps (between closing and release) that count as a drop
-    settle_steps: int = 15  # steps holding still at the end (success needs a static robot/object)
-    max_steps: int = 1200  # hard cap on control steps per episode
-    use_rrt: bool = True  # fall back to RRTConnect when screw motion fails
-    max_path_steps: int = 200  # a longer planned path (10 s) counts as no plan
-    heartbeat_s: float = 1.0
+    object_xy_sigma: float  # m, target object's initial position in the table plane
+    object_yaw_sigma: float  # rad
+    grasp_pos_sigma: float  # m, grasp centre, grasp frame
+    grasp_rot_sigma: float  # rad, grasp frame
+    action_noise: float  # rad, std of noise on each arm joint target
+    slip_translation: float  # m, in-hand drift that counts as a slip
+    slip_rotation: float  # rad
+    drop_steps: int  # consecutive not-held steps (between closing and release) that count as a drop
+    settle_steps: int  # steps holding still at the end (success needs a static robot/object)
+    max_steps: int  # hard cap on control steps per episode
+    use_rrt: bool  # fall back to RRTConnect when screw motion fails
+    max_path_steps: int  # a longer planned path counts as no plan
+    heartbeat_s: float  # s between heartbeats while an episode runs
     # Fault injection for the driver's recovery tests: at step 5 of trial `fault_trial` the
     # process exits hard (`crash`) or stops responding (`hang`). -1 = off.
-    fault_trial: int = -1
-    fault_kind: str = "crash"
+    fault_trial: int
+    fault_kind: str
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "Config":
-        c = cls()
-        for k, v in (d or {}).items():
-            if not hasattr(c, k):
+        """The config of a request: ``d`` must have every field (and no other)."""
+        if d is None:
+            raise ValueError("the request has no `config` (the driver sends every Config field)")
+        names = [f.name for f in fields(cls)]
+        for k in d:
+            if k not in names:
                 raise ValueError(f"unknown config field `{k}`")
-            setattr(c, k, type(getattr(c, k))(v))
-        return c
+        missing = [k for k in names if k not in d]
+        if missing:
+            raise ValueError(
+                "missing config field(s) " + ", ".join(f"`{k}`" for k in missing)
+                + " (the driver sends every field; without it, start from episode.driver_defaults())"
+            )
+        return cls(**{f.name: _CAST[f.type](d[f.name]) for f in fields(cls)})
+
+
+#: How a request's value is made the field's type (the annotations are strings here).
+_CAST = {"float": float, "int": int, "bool": bool, "str": str}
 
 
 class PlannerFailed(Exception):
@@ -431,7 +459,3 @@ def flip_to_match(world_from_grasp: sapien.Pose, tcp_now: sapien.Pose) -> sapien
         return world_from_grasp * sapien.Pose([0, 0, 0], [0, 0, 0, 1])
     return world_from_grasp
 
-
-@dataclass
-class EpisodeResult:
-    record: dict = field(default_factory=dict)

@@ -234,8 +234,8 @@ class HardPResetWrapper(gym.Wrapper):
     it (``control_mode="pd_joint_pos"``, which the motion planner drives; ``physx_cpu``).
     ``rho``: default the file's ρ. ``seed``: the generator's seed; ``reset(seed=s)`` re-seeds
     it with ``s``, so the same seed gives the same sequence of starts. ``config``: a dict of
-    :class:`gtpfa_sapien.episode.Config` fields (perturbations, action noise; defaults as in the
-    rollouts).
+    :class:`gtpfa_sapien.episode.Config` fields (perturbations, action noise); the others are
+    the rollouts' defaults (:func:`gtpfa_sapien.episode.driver_defaults`).
     """
 
     def __init__(
@@ -251,7 +251,7 @@ class HardPResetWrapper(gym.Wrapper):
     ):
         super().__init__(env)
         from . import tasks
-        from .episode import Config
+        from .episode import Config, driver_defaults
 
         rho = starts.rho if rho is None else rho
         if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not 0.0 <= rho <= 1.0:
@@ -266,7 +266,7 @@ class HardPResetWrapper(gym.Wrapper):
             raise ValueError(f"HardPResetWrapper: the grasp phase needs control_mode='pd_joint_pos', env has {u.control_mode!r}")
         self.starts = starts
         self.task = tasks.get(starts.task)
-        self.cfg = Config.from_dict(config)
+        self.cfg = Config.from_dict({**driver_defaults(), **(config or {})})
         self.evaluation = bool(evaluation)
         self.execute_grasp = bool(execute_grasp)
         self.replay_seeds = bool(replay_seeds)

@@ -14,8 +14,8 @@ import argparse
 import json
 import sys
 
-#: Setting name → the worker config overrides (everything else at the defaults of
-#: :class:`gtpfa_sapien.episode.Config`).
+#: Setting name → the worker config overrides (``None`` and everything not named: the driver's
+#: defaults, :func:`gtpfa_sapien.episode.driver_defaults`).
 _OFF = {"object_xy_sigma": 0, "object_yaw_sigma": 0, "grasp_pos_sigma": 0, "grasp_rot_sigma": 0, "action_noise": 0}
 SETTINGS = {
     "none": dict(_OFF),
@@ -27,9 +27,9 @@ SETTINGS = {
 
 
 def _config(overrides: dict):
-    from .episode import Config
+    from .episode import Config, driver_defaults
 
-    return Config.from_dict({k: v for k, v in overrides.items() if v is not None})
+    return Config.from_dict({**driver_defaults(), **{k: v for k, v in overrides.items() if v is not None}})
 
 
 def ablate(task_name: str, trials: int, settings: list[str] | None = None, env=None) -> list[dict]:

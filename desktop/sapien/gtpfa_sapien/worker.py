@@ -23,8 +23,8 @@ Driver → worker:
 
 - ``run``: ``{"v":1,"type":"run","task":"pick-cube","grasp_index":3,
   "grasp":{"object_from_grasp":{"p":[..],"q":[w,x,y,z]},"width":..,"depth":..},
-  "trials":[{"trial":0,"seed":123},..],"config":{..}}`` (``config`` fields: see
-  :class:`gtpfa_sapien.episode.Config`).
+  "trials":[{"trial":0,"seed":123},..],"config":{..}}`` (``config``: every field of
+  :class:`gtpfa_sapien.episode.Config`; the worker has no defaults of its own).
 - ``obb_grasp``: ``{"v":1,"type":"obb_grasp","task":"pull-cube-tool","seed":0}`` → one
   ``{"type":"obb_grasp","task":..,"seed":..,"object_from_tcp":{"p","q"},"world_from_tcp":..,
   "width":..,"source":..}``: ManiSkill's own scripted grasp at that reset
@@ -104,26 +104,24 @@ class Runner:
         for t in trials:
             trial, seed = int(t["trial"]), int(t["seed"])
             start = time.monotonic()
+            outcome, error = None, None
             try:
-                rec = self.run_episode(task, cfg, gi, trial, seed, object_from_grasp, width)
+                outcome = self.simulate(task, cfg, gi, trial, seed, object_from_grasp, width)
             except Exception as e:  # noqa: BLE001  (an error is a record, the worker lives on)
                 traceback.print_exc(file=sys.stderr)
-                rec = {
-                    "schema": SCHEMA_VERSION,
-                    "task": task.name,
-                    "env_id": task.env_id,
-                    "grasp_index": gi,
-                    "trial": trial,
-                    "seed": seed,
-                    "status": "error",
-                    "error": f"worker exception: {type(e).__name__}: {e}",
-                }
-            rec["grasp"] = grasp
-            rec["wall_s"] = time.monotonic() - start
+                error = f"worker exception: {type(e).__name__}: {e}"
+            rec = episode_record(task, gi, trial, seed, outcome, error, grasp=grasp, wall_s=time.monotonic() - start)
             self.chan.send({"type": "episode", "record": rec})
         self.chan.send({"type": "done", "grasp_index": gi})
 
     def run_episode(self, task, cfg, gi, trial, seed, object_from_grasp, width) -> dict:
+        """One trial's record (status ``ok``; without ``grasp`` and ``wall_s``, which the
+        protocol adds): for running episodes in-process (tools, tests)."""
+        return episode_record(task, gi, trial, seed, self.simulate(task, cfg, gi, trial, seed, object_from_grasp, width))
+
+    def simulate(self, task, cfg, gi, trial, seed, object_from_grasp, width) -> dict:
+        """Runs one trial; returns what it measured (the ``status: "ok"`` part of its record:
+        perturbation, success, xi, x_g). Raises on a simulator error."""
         from .episode import Abort, PlannerFailed, StepBudget
 
         env, _ = self.env_for(task)
@@ -175,13 +173,6 @@ class Runner:
             "steps": mon.steps,
         }
         return {
-            "schema": SCHEMA_VERSION,
-            "task": task.name,
-            "env_id": task.env_id,
-            "grasp_index": gi,
-            "trial": trial,
-            "seed": seed,
-            "status": "ok",
             "perturbation": {
                 "object_dxy": [float(v) for v in dxy],
                 "object_dyaw": dyaw,
@@ -194,6 +185,28 @@ class Runner:
             "xi": xi,
             "x_g": skills.x_g,
         }
+
+
+def episode_record(task, grasp_index, trial, seed, outcome=None, error=None, **extra) -> dict:
+    """The one place an episode record (``gtpfa::episode::EpisodeRecord``) is put together: the
+    trial's identity, then the ``outcome`` of a finished episode (``status: "ok"``) or the
+    ``error`` that stopped it (``status: "error"``), then ``extra`` fields (``grasp``,
+    ``wall_s``)."""
+    rec = {
+        "schema": SCHEMA_VERSION,
+        "task": task.name,
+        "env_id": task.env_id,
+        "grasp_index": grasp_index,
+        "trial": trial,
+        "seed": seed,
+        "status": "ok" if error is None else "error",
+    }
+    if error is None:
+        rec.update(outcome)
+    else:
+        rec["error"] = error
+    rec.update(extra)
+    return rec
 
 
 def make_env(env_id: str):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import unittest
 
 from gtpfa_sapien import tasks
-from gtpfa_sapien.episode import Config, pose_from_record
+from gtpfa_sapien.episode import Config, driver_defaults, pose_from_record
 from gtpfa_sapien.obb import maniskill_obb_grasp
 from gtpfa_sapien.worker import NullChannel, Runner, make_env
 
@@ -23,7 +23,7 @@ class DeterminismTest(unittest.TestCase):
         runner.envs[task.env_id] = (env, None)
         g = maniskill_obb_grasp(env, task.name, 0)
         grasp = pose_from_record(g["object_from_tcp"])
-        cfg = Config()  # the default perturbations, action noise included
+        cfg = Config.from_dict(driver_defaults())  # the default perturbations, action noise included
 
         def run(seed):
             rec = runner.run_episode(task, cfg, 0, 0, seed, grasp, g["width"])

@@ -246,7 +246,7 @@ class WrapperTests(unittest.TestCase):
     def test_replayed_start_is_the_rollouts_post_grasp_state(self):
         # A rollout trial of the condition with a recorded seed, run by the worker itself ...
         from gtpfa_sapien import tasks
-        from gtpfa_sapien.episode import Config, pose_from_record
+        from gtpfa_sapien.episode import Config, driver_defaults, pose_from_record
         from gtpfa_sapien.worker import Runner
 
         class Sink:  # the protocol channel; the episode's heartbeats go nowhere
@@ -259,7 +259,7 @@ class WrapperTests(unittest.TestCase):
         runner = Runner(Sink())
         runner.envs["PickCube-v1"] = (self.env, None)
         rec = runner.run_episode(
-            tasks.get("pick-cube"), Config(), g, 0, seed, pose_from_record(grasp["object_from_grasp"]), grasp["width"]
+            tasks.get("pick-cube"), Config.from_dict(driver_defaults()), g, 0, seed, pose_from_record(grasp["object_from_grasp"]), grasp["width"]
         )
         # ... and the wrapper's start for the same draw: the same post-grasp features x_g.
         _, info = w.reset(seed=3)

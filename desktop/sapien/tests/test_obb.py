@@ -83,7 +83,7 @@ class ObbGraspTest(unittest.TestCase):
         self.assertAlmostEqual(float(d[2]), 0.0, places=5)
 
     def test_pick_cube_grasp_holds_the_cube(self):
-        from gtpfa_sapien.episode import Config
+        from gtpfa_sapien.episode import Config, driver_defaults
         from gtpfa_sapien.worker import NullChannel, Runner
 
         env = self.env("pick-cube")
@@ -93,7 +93,7 @@ class ObbGraspTest(unittest.TestCase):
 
         runner = Runner(NullChannel())
         runner.envs[tasks.get("pick-cube").env_id] = (env, None)
-        cfg = Config.from_dict({"object_xy_sigma": 0, "object_yaw_sigma": 0, "grasp_pos_sigma": 0, "grasp_rot_sigma": 0, "action_noise": 0})
+        cfg = Config.from_dict({**driver_defaults(), "object_xy_sigma": 0, "object_yaw_sigma": 0, "grasp_pos_sigma": 0, "grasp_rot_sigma": 0, "action_noise": 0})
         rec = runner.run_episode(tasks.get("pick-cube"), cfg, 0, 0, 0, pose_from_record(g["object_from_tcp"]), g["width"])
         self.assertEqual(rec["status"], "ok")
         self.assertTrue(rec["xi"]["grasped"], rec["xi"])

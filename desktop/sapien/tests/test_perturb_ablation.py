@@ -5,12 +5,12 @@ from __future__ import annotations
 import unittest
 
 from gtpfa_sapien import perturb_ablation as pa
-from gtpfa_sapien.episode import Config
+from gtpfa_sapien.episode import Config, driver_defaults
 
 
 class PerturbAblationTest(unittest.TestCase):
     def test_settings_switch_exactly_one_kind_of_perturbation_on(self):
-        d = Config()
+        d = Config.from_dict(driver_defaults())
         none = pa._config(pa.SETTINGS["none"])
         self.assertEqual(
             (none.object_xy_sigma, none.object_yaw_sigma, none.grasp_pos_sigma, none.grasp_rot_sigma, none.action_noise),

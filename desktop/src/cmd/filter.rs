@@ -4,12 +4,10 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use gtpfa::check::{CheckConfig, GraspReport, check_grasps};
+use gtpfa::check::CheckConfig;
 use gtpfa::grasp::Grasp;
-use gtpfa::prior::{
-    FilterReport, NoRisk, PriorScene, PriorVerdict, Region, ScoredCandidate, SelectionWeights, TaskPrior, Verdict,
-    score_candidates, top_k,
-};
+use gtpfa::pipeline::{Bucket, FilterInput, FilterReport, Filtered, NoRisk, SelectionWeights};
+use gtpfa::prior::{Region, TaskPrior};
 
 use super::SceneArgs;
 use crate::inputs;
@@ -104,63 +102,34 @@ pub fn run(a: &Args) -> Result<()> {
         eprintln!("warning: {w}");
     }
 
-    let reports: Vec<GraspReport> = check_grasps(&scene, target, &gripper, &grasps, &CheckConfig::default());
-    let pscene = PriorScene { object, world_from_object: placed.world_from_object, table: scene.table };
-    let mut verdicts: Vec<PriorVerdict> =
-        grasps.iter().zip(&reports).map(|(g, r)| prior.compiled.evaluate(&pscene, &gripper, g, r)).collect();
-    if let Some(path) = &a.mask {
-        let mask = crate::mask_file::read(path)?;
-        for (v, r) in verdicts.iter_mut().zip(&reports) {
-            let world: Vec<_> = r.contacts.iter().map(|c| placed.world_from_object.transform_point(c.point)).collect();
-            let m = mask.evaluate(&world);
-            if m.verdict > v.verdict {
-                *v = PriorVerdict { s_prior: m.s_prior.min(v.s_prior), ..m };
-            } else {
-                v.s_prior = v.s_prior.min(m.s_prior);
-            }
-        }
-    }
+    let check = CheckConfig::default();
+    let input = FilterInput::new(&scene, target, &gripper, &prior.compiled, &check);
     let weights = SelectionWeights { lambda: a.lambda, beta: a.beta };
-    let scored = score_candidates(&grasps, &reports, &verdicts, weights, &NoRisk);
-
-    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
-    let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
-    for s in &scored {
-        let bucket = match (s.geometry_pass, s.verdict) {
-            (false, _) => "geometry_fail",
-            (true, Verdict::Keep) => "keep",
-            (true, Verdict::Buffer) => "buffer",
-            (true, Verdict::Drop) => "drop",
-        };
-        *counts.entry(bucket.into()).or_default() += 1;
-        if s.geometry_pass && s.verdict != Verdict::Keep {
-            *reasons.entry(s.code.clone()).or_default() += 1;
-        }
+    let mut f = Filtered::default();
+    f.check(&input, &grasps);
+    f.evaluate_prior(&input, &grasps);
+    if let Some(path) = &a.mask {
+        f.apply_image_mask(&crate::mask_file::read(path)?, placed.world_from_object);
     }
-    let ranked = top_k(&scored, usize::MAX);
-    let kept: Vec<&ScoredCandidate> =
-        ranked.iter().copied().filter(|s| !(a.no_buffer && s.verdict == Verdict::Buffer)).collect();
+    f.score(&grasps, weights, &NoRisk);
+    let (counts, reports) = (f.counts, &f.reports);
 
     println!("{name}, gripper {}: {} candidates (λ = {}, β = {})", gripper.name, grasps.len(), a.lambda, a.beta);
-    let c = |k: &str| counts.get(k).copied().unwrap_or(0);
     println!(
         "  geometry fails {:>6}   prior keeps {:>6}   buffer {:>6}   drops {:>6}",
-        c("geometry_fail"),
-        c("keep"),
-        c("buffer"),
-        c("drop")
+        counts.geometry_fail, counts.keep, counts.buffer, counts.drop
     );
-    if !reasons.is_empty() {
+    if !f.reasons.is_empty() {
         println!("prior decisions on geometry-passing candidates:");
-        for (code, k) in &reasons {
+        for (code, k) in &f.reasons {
             println!("  {code:<24} {k:>6}");
         }
     }
-    if let Some(first) = verdicts.iter().zip(&reports).find(|(v, r)| r.pass && v.verdict == Verdict::Drop) {
-        println!("e.g. {}", first.0.reason);
+    if let Some(first) = f.scored.iter().find(|s| s.verdict() == Bucket::Drop) {
+        println!("e.g. {}", f.verdicts[first.index].reason);
     }
     println!("\n  rank  cand   s_base  s_prior   risk       S  verdict  contacts");
-    for (rank, s) in ranked.iter().take(a.top).enumerate() {
+    for (rank, s) in f.ranked.iter().map(|&i| &f.scored[i]).take(a.top).enumerate() {
         let parts: Vec<&str> = reports[s.index].contacts.iter().map(|c| c.part.as_str()).collect();
         println!(
             "  {:>4} {:>5}  {:>7.3}  {:>7.2}  {:>5.2}  {:>6.3}  {:<7}  {}",
@@ -170,32 +139,22 @@ pub fn run(a: &Args) -> Result<()> {
             s.s_prior,
             s.risk,
             s.score,
-            format!("{:?}", s.verdict).to_lowercase(),
+            s.verdict().name(),
             parts.join(" + ")
         );
     }
-    match ranked.first() {
+    match f.selected().map(|i| &f.scored[i]) {
         Some(best) => println!("g* = candidate {} (S = {:.3})", best.index, best.score),
         None => println!("no candidate passes both the geometry checks and the prior"),
     }
 
     if let Some(path) = &a.out {
-        let kept_grasps: Vec<Grasp> = kept.iter().map(|s| grasps[s.index]).collect();
+        let kept_grasps: Vec<Grasp> = f.kept(a.no_buffer).into_iter().map(|i| grasps[i]).collect();
         inputs::write_candidates(path, &kept_grasps)?;
         println!("kept {} candidates → {}", kept_grasps.len(), path.display());
     }
     if let Some(path) = &a.report {
-        let file = FilterReport {
-            scene: &name,
-            gripper: &gripper.name,
-            weights,
-            prior: &prior,
-            counts: &counts,
-            reasons: &reasons,
-            selected: ranked.first().map(|s| s.index),
-            scored: &scored,
-            reports: &reports,
-        };
+        let file = FilterReport { scene: &name, gripper: &gripper.name, prior: &prior, filtered: &f };
         inputs::write_atomic(path, file.to_json()?.as_bytes())?;
         println!("report → {}", path.display());
     }

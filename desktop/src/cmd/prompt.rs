@@ -4,10 +4,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Result;
+use gtpfa::camera::View;
 use gtpfa::check::{CheckConfig, GraspReport, check_grasp};
 use gtpfa::grasp::Grasp;
 use gtpfa::prior::{MarkFile, MarkOptions, PromptOptions, build_prompt, choose_marks};
-use gtpfa::som::{SomOptions, SomScene, View, render};
+use gtpfa::som::{SomOptions, SomScene, render};
 use rayon::prelude::*;
 
 use super::SceneArgs;

@@ -1,16 +1,12 @@
 //! `gtpfa rollout`: grasp-conditioned SAPIEN rollouts through ManiSkill3.
 
-use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
 
 use anyhow::Result;
-use gtpfa::episode::{EpisodeRecord, GraspCondition, grasp_stats, trial_seed};
-use gtpfa::grasp::Grasp;
-use gtpfa::task::Task;
+use gtpfa::episode::grasp_stats;
 
-use crate::inputs::{self, BadInput, bad};
-use crate::progress;
-use crate::rollout::{self, Plan, RecordWriter, Tally, worker};
+use crate::inputs::{self, bad};
+use crate::rollout::{Batch, Seeds, SimArgs, run_batch};
 
 /// Arguments of `gtpfa rollout`.
 #[derive(Debug, clap::Args)]
@@ -51,44 +47,6 @@ pub struct Args {
     pub sim: SimArgs,
 }
 
-/// How episodes are simulated: workers, perturbations, worker settings (shared by `gtpfa
-/// rollout` and `gtpfa loop`).
-#[derive(Debug, Clone, clap::Args)]
-pub struct SimArgs {
-    /// Worker processes (default: one per core).
-    #[arg(long, short = 'w')]
-    pub workers: Option<usize>,
-    /// Std of the target object's initial position shift, metres.
-    #[arg(long, default_value_t = 0.005)]
-    pub object_xy_sigma: f64,
-    /// Std of the target object's initial yaw change, radians.
-    #[arg(long, default_value_t = 0.05)]
-    pub object_yaw_sigma: f64,
-    /// Std of the grasp centre perturbation (grasp frame), metres.
-    #[arg(long, default_value_t = 0.002)]
-    pub grasp_pos_sigma: f64,
-    /// Std of the grasp rotation perturbation, radians.
-    #[arg(long, default_value_t = 0.02)]
-    pub grasp_rot_sigma: f64,
-    /// Std of the noise on each arm joint target per step, radians.
-    #[arg(long, default_value_t = 0.002)]
-    pub action_noise: f64,
-    /// No perturbations at all (trials then differ only by ManiSkill's own reset randomisation).
-    #[arg(long)]
-    pub no_perturb: bool,
-    /// Other worker settings, `KEY=VALUE` (slip_translation, slip_rotation, drop_steps,
-    /// settle_steps, max_steps, max_path_steps, use_rrt).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// A worker that sends nothing (not even a heartbeat) for this many seconds is restarted.
-    #[arg(long, default_value_t = 120)]
-    pub timeout_s: u64,
-    /// Python interpreter with gtpfa_sapien's dependencies (default: $GTPFA_PYTHON, else
-    /// .venv-sapien/bin/python, else python3).
-    #[arg(long)]
-    pub python: Option<PathBuf>,
-}
-
 fn parse_rows(spec: &str, n: usize) -> Result<Vec<usize>> {
     let mut rows = Vec::new();
     for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
@@ -107,196 +65,6 @@ fn parse_rows(spec: &str, n: usize) -> Result<Vec<usize>> {
     rows.sort_unstable();
     rows.dedup();
     Ok(rows)
-}
-
-impl SimArgs {
-    /// How to start a worker process (`--python`, the `gtpfa_sapien` package).
-    pub fn worker_spec(&self) -> worker::WorkerSpec {
-        worker::WorkerSpec { python: worker::find_python(self.python.as_deref()), package_dir: worker::package_dir() }
-    }
-
-    /// Silence after which a running worker counts as hung (`--timeout-s`, at least 1 s).
-    pub fn timeout(&self) -> Duration {
-        Duration::from_secs(self.timeout_s.max(1))
-    }
-
-    /// How long a worker may take to start (importing SAPIEN, building an env): at least 300 s.
-    pub fn startup(&self) -> Duration {
-        Duration::from_secs(300.max(self.timeout_s))
-    }
-
-    /// The worker config: perturbation standard deviations (zero with --no-perturb) and the
-    /// `--set` pairs.
-    pub fn config(&self) -> Result<serde_json::Map<String, serde_json::Value>> {
-        let a = self;
-        let mut m = serde_json::Map::new();
-        let s = if a.no_perturb { 0.0 } else { 1.0 };
-        for (k, v) in [
-            ("object_xy_sigma", a.object_xy_sigma),
-            ("object_yaw_sigma", a.object_yaw_sigma),
-            ("grasp_pos_sigma", a.grasp_pos_sigma),
-            ("grasp_rot_sigma", a.grasp_rot_sigma),
-            ("action_noise", a.action_noise),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(format!("--{}: must be a finite number >= 0, got {v}", k.replace('_', "-")));
-            }
-            m.insert(k.into(), serde_json::json!(v * s));
-        }
-        for kv in &a.set {
-            let Some((k, v)) = kv.split_once('=') else {
-                return bad(format!("--set `{kv}`: expected KEY=VALUE"));
-            };
-            let value = serde_json::from_str(v.trim()).unwrap_or_else(|_| serde_json::Value::String(v.trim().into()));
-            m.insert(k.trim().into(), value);
-        }
-        Ok(m)
-    }
-}
-
-/// How each trial's seed is chosen.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Seeds {
-    /// From the base seed, the candidate row and the trial (`gtpfa rollout`): every condition
-    /// gets its own trials.
-    PerCondition(u64),
-    /// From the base seed and the trial only: trial t starts from the same seed whatever the
-    /// grasp, so conditions (and methods that select them) are compared on paired trials.
-    Shared(u64),
-}
-
-impl Seeds {
-    /// The seed of `trial` of the condition in candidate row `row`.
-    pub fn of(self, row: usize, trial: u32) -> u64 {
-        match self {
-            Self::PerCondition(base) => trial_seed(base, row, trial),
-            Self::Shared(base) => trial_seed(base, 0, trial),
-        }
-    }
-}
-
-/// One batch of rollouts: candidate rows of one candidates list, K trials each, appended to
-/// one records file.
-#[derive(Debug)]
-pub struct Batch<'a> {
-    /// The task (built-in, with a simulator environment).
-    pub task: &'a Task,
-    /// All candidates; records name their row in this list.
-    pub grasps: &'a [Grasp],
-    /// What the candidates are called in messages (their file).
-    pub source: String,
-    /// Rows to run.
-    pub rows: Vec<usize>,
-    /// Trials per row.
-    pub k: u32,
-    /// Trial seeds.
-    pub seeds: Seeds,
-    /// Records file.
-    pub out: &'a Path,
-    /// Keep what is in `out` and run only the missing (row, trial) pairs.
-    pub resume: bool,
-    /// Simulation settings.
-    pub sim: &'a SimArgs,
-}
-
-/// What a batch did.
-#[derive(Debug)]
-pub struct BatchOutcome {
-    /// Every record in the file afterwards (old and new).
-    pub records: Vec<EpisodeRecord>,
-    /// Records on disk before the run.
-    pub existing: usize,
-    /// Counts of the new records.
-    pub tally: Tally,
-    /// Wall time of the simulation, seconds.
-    pub seconds: f64,
-}
-
-/// Runs a batch: checks the records already in `out` against the task and candidates, runs
-/// the missing trials on worker processes with a progress bar, and returns all records.
-pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
-    let task = b.task;
-    if task.spec.env_id.ends_with("-real") {
-        return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));
-    }
-    if b.k == 0 {
-        return bad("-k: need at least one trial per grasp");
-    }
-    let conditions: Vec<(usize, GraspCondition)> =
-        b.rows.iter().map(|&i| (i, GraspCondition::from_grasp(&b.grasps[i]))).collect();
-    let (mut writer, existing) = RecordWriter::open(b.out, b.resume)?;
-    if let Some(w) = &existing.warning {
-        eprintln!("warning: {w}");
-    }
-    let mut done = std::collections::BTreeSet::new();
-    for (line, r) in existing.records.iter().enumerate() {
-        if r.task != task.spec.name {
-            return Err(BadInput(format!(
-                "{}: record {} is for task `{}`, not `{}`; use another --out",
-                b.out.display(),
-                line + 1,
-                r.task,
-                task.spec.name
-            ))
-            .into());
-        }
-        if let (Some(g), Some(c)) = (&r.grasp, b.grasps.get(r.grasp_index))
-            && !g.same_as(&GraspCondition::from_grasp(c))
-        {
-            return Err(BadInput(format!(
-                "{}: record {} (grasp {}) was made with a different candidate than row {} of {}; use another --out",
-                b.out.display(),
-                line + 1,
-                r.grasp_index,
-                r.grasp_index,
-                b.source
-            ))
-            .into());
-        }
-        done.insert(r.key());
-    }
-    let jobs = rollout::pending_jobs(&conditions, b.k, &|row, t| b.seeds.of(row, t), &done);
-    let todo: usize = jobs.iter().map(|j| j.trials.len()).sum();
-    let workers =
-        b.sim.workers.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get));
-    if workers == 0 {
-        return bad("--workers: need at least one");
-    }
-    eprintln!(
-        "{}: {} grasp conditions x {} trials; {} on disk, {} to run on {} worker(s)",
-        task.spec.env_id,
-        conditions.len(),
-        b.k,
-        done.len(),
-        todo,
-        workers.min(jobs.len().max(1))
-    );
-    let plan = Plan {
-        task: task.spec.name.clone(),
-        env_id: task.spec.env_id.clone(),
-        object: std::sync::Arc::clone(&task.target_object().model),
-        spec: b.sim.worker_spec(),
-        workers,
-        timeout: b.sim.timeout(),
-        startup: b.sim.startup(),
-        config: b.sim.config()?,
-    };
-    let pb = progress::bar(todo, 1, "episodes");
-    pb.enable_steady_tick(Duration::from_millis(500));
-    let start = Instant::now();
-    let mut tally = Tally::default();
-    let n_existing = existing.records.len();
-    let mut all: Vec<EpisodeRecord> = existing.records;
-    let result = rollout::run(&plan, jobs, &mut writer, &mut |rec, fresh| {
-        if fresh {
-            tally.add(rec);
-            all.push(rec.clone());
-            pb.inc(1);
-        }
-    });
-    pb.finish_and_clear();
-    result?;
-    Ok(BatchOutcome { records: all, existing: n_existing, tally, seconds: start.elapsed().as_secs_f64() })
 }
 
 /// Runs `gtpfa rollout`.

@@ -8,7 +8,9 @@
 //! trial that fails again is recorded as `status: "error"` with the reason, and the condition's
 //! later trials go on.
 
+pub mod batch;
 pub mod obb;
+pub mod settings;
 pub mod worker;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
@@ -23,6 +25,8 @@ use anyhow::{Context, Result};
 use gtpfa::episode::{EpisodeRecord, EpisodeStatus, GraspCondition, parse_records};
 use gtpfa::object::ObjectModel;
 
+pub use self::batch::{Batch, Seeds, run_batch};
+pub use self::settings::SimArgs;
 use self::worker::{Event, Message, RunRequest, StartError, TrialSpec, Worker, WorkerSpec};
 use crate::inputs::BadInput;
 
@@ -56,7 +60,7 @@ pub struct Plan {
     pub timeout: Duration,
     /// Start-up time allowed for a worker (imports, first env).
     pub startup: Duration,
-    /// Worker config (perturbations, thresholds), passed through.
+    /// Worker config: every setting of the worker's `Config` ([`SimArgs::worker_config`]).
     pub config: serde_json::Map<String, serde_json::Value>,
 }
 

@@ -10,8 +10,8 @@ use gtpfa::gripper::Gripper;
 use gtpfa::task::Task;
 use serde::{Deserialize, Serialize};
 
+use super::settings::SimArgs;
 use super::worker::{Event, Message, ObbRequest, Worker};
-use crate::cmd::rollout::SimArgs;
 
 /// ManiSkill's grasp of a task, in the target object's frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,15 +1,25 @@
-//! The JSON report of a filtering run (format `gtpfa.filter-report`, version 1): what
-//! `gtpfa filter --report` writes and the inspector exports, one writer for both.
+//! The JSON report of a filtering run (format `gtpfa.filter-report`): what `gtpfa filter
+//! --report` writes and the inspector exports, one writer for both.
+//!
+//! Version 2 (this one): each candidate's `verdict` is the overall verdict ([`super::Bucket`]:
+//! `geometry_fail`, `keep`, `buffer` or `drop`), so selecting `verdict == "keep"` never gives a
+//! candidate that fails the geometry checks; the prior's own verdict is in `prior_verdict`.
+//! Version 1 had only the prior's verdict, named `verdict`, also on geometry failures.
 
 use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use super::{GroundedPrior, PriorText, ScoredCandidate, SelectionWeights, TaskPrior};
-use crate::check::GraspReport;
+use super::Filtered;
+use crate::prior::{GroundedPrior, PriorText, TaskPrior};
+
+use super::{ScoredCandidate, SelectionWeights};
 
 /// The report's format name.
 pub const FILTER_REPORT_FORMAT: &str = "gtpfa.filter-report";
+
+/// The report's format version.
+pub const FILTER_REPORT_VERSION: u32 = 2;
 
 /// Everything a filter report holds, borrowed from the run that produced it.
 #[derive(Clone, Copy, Debug)]
@@ -18,20 +28,10 @@ pub struct FilterReport<'a> {
     pub scene: &'a str,
     /// Gripper name.
     pub gripper: &'a str,
-    /// λ and β.
-    pub weights: SelectionWeights,
     /// The prior used (its five fields, grounded form and warnings go into the report).
     pub prior: &'a TaskPrior,
-    /// Candidates per bucket (`geometry_fail`, `keep`, `buffer`, `drop`).
-    pub counts: &'a BTreeMap<String, usize>,
-    /// Prior decisions on geometry-passing candidates, by reason code.
-    pub reasons: &'a BTreeMap<String, usize>,
-    /// g*, the index of the selected candidate.
-    pub selected: Option<usize>,
-    /// Every candidate's terms, in candidate order.
-    pub scored: &'a [ScoredCandidate],
-    /// The geometry reports, indexed by candidate (for the contact parts).
-    pub reports: &'a [GraspReport],
+    /// The pipeline's results (weights, counts, reasons, g*, every candidate's terms).
+    pub filtered: &'a Filtered,
 }
 
 #[derive(Serialize)]
@@ -51,7 +51,7 @@ struct File<'a> {
     prior: &'a PriorText,
     grounded: &'a GroundedPrior,
     warnings: &'a [String],
-    counts: &'a BTreeMap<String, usize>,
+    counts: BTreeMap<String, usize>,
     reasons: &'a BTreeMap<String, usize>,
     selected: Option<usize>,
     candidates: Vec<Row<'a>>,
@@ -63,12 +63,13 @@ impl FilterReport<'_> {
     /// # Errors
     /// When serialisation fails (a non-finite number in the terms).
     pub fn to_json(&self) -> serde_json::Result<String> {
-        let candidates = self
+        let f = self.filtered;
+        let candidates = f
             .scored
             .iter()
             .map(|s| Row {
                 scored: s,
-                contacts: self
+                contacts: f
                     .reports
                     .get(s.index)
                     .map_or_else(Vec::new, |r| r.contacts.iter().map(|c| c.part.as_str()).collect()),
@@ -76,16 +77,16 @@ impl FilterReport<'_> {
             .collect();
         serde_json::to_string_pretty(&File {
             format: FILTER_REPORT_FORMAT,
-            version: 1,
+            version: FILTER_REPORT_VERSION,
             scene: self.scene,
             gripper: self.gripper,
-            weights: self.weights,
+            weights: f.weights,
             prior: &self.prior.text,
             grounded: self.prior.compiled.prior(),
             warnings: &self.prior.warnings,
-            counts: self.counts,
-            reasons: self.reasons,
-            selected: self.selected,
+            counts: f.counts.by_name(),
+            reasons: &f.reasons,
+            selected: f.selected(),
             candidates,
         })
     }

@@ -1,0 +1,160 @@
+//! One batch of rollouts (candidate rows of one candidates list, K trials each, into one
+//! records file), as `gtpfa rollout` and each rollout stage of `gtpfa loop` run it.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use gtpfa::episode::{EpisodeRecord, GraspCondition, trial_seed};
+use gtpfa::grasp::Grasp;
+use gtpfa::task::Task;
+
+use super::settings::SimArgs;
+use super::{Plan, RecordWriter, Tally};
+use crate::inputs::{BadInput, bad};
+use crate::progress;
+
+/// How each trial's seed is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Seeds {
+    /// From the base seed, the candidate row and the trial (`gtpfa rollout`): every condition
+    /// gets its own trials.
+    PerCondition(u64),
+    /// From the base seed and the trial only: trial t starts from the same seed whatever the
+    /// grasp, so conditions (and methods that select them) are compared on paired trials.
+    Shared(u64),
+}
+
+impl Seeds {
+    /// The seed of `trial` of the condition in candidate row `row`.
+    pub fn of(self, row: usize, trial: u32) -> u64 {
+        match self {
+            Self::PerCondition(base) => trial_seed(base, row, trial),
+            Self::Shared(base) => trial_seed(base, 0, trial),
+        }
+    }
+}
+
+/// One batch of rollouts: candidate rows of one candidates list, K trials each, appended to
+/// one records file.
+#[derive(Debug)]
+pub struct Batch<'a> {
+    /// The task (built-in, with a simulator environment).
+    pub task: &'a Task,
+    /// All candidates; records name their row in this list.
+    pub grasps: &'a [Grasp],
+    /// What the candidates are called in messages (their file).
+    pub source: String,
+    /// Rows to run.
+    pub rows: Vec<usize>,
+    /// Trials per row.
+    pub k: u32,
+    /// Trial seeds.
+    pub seeds: Seeds,
+    /// Records file.
+    pub out: &'a Path,
+    /// Keep what is in `out` and run only the missing (row, trial) pairs.
+    pub resume: bool,
+    /// Simulation settings.
+    pub sim: &'a SimArgs,
+}
+
+/// What a batch did.
+#[derive(Debug)]
+pub struct BatchOutcome {
+    /// Every record in the file afterwards (old and new).
+    pub records: Vec<EpisodeRecord>,
+    /// Records on disk before the run.
+    pub existing: usize,
+    /// Counts of the new records.
+    pub tally: Tally,
+    /// Wall time of the simulation, seconds.
+    pub seconds: f64,
+}
+
+/// Runs a batch: checks the records already in `out` against the task and candidates, runs
+/// the missing trials on worker processes with a progress bar, and returns all records.
+pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
+    let task = b.task;
+    if task.spec.env_id.ends_with("-real") {
+        return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));
+    }
+    if b.k == 0 {
+        return bad("-k: need at least one trial per grasp");
+    }
+    let conditions: Vec<(usize, GraspCondition)> =
+        b.rows.iter().map(|&i| (i, GraspCondition::from_grasp(&b.grasps[i]))).collect();
+    let (mut writer, existing) = RecordWriter::open(b.out, b.resume)?;
+    if let Some(w) = &existing.warning {
+        eprintln!("warning: {w}");
+    }
+    let mut done = std::collections::BTreeSet::new();
+    for (line, r) in existing.records.iter().enumerate() {
+        if r.task != task.spec.name {
+            return Err(BadInput(format!(
+                "{}: record {} is for task `{}`, not `{}`; use another --out",
+                b.out.display(),
+                line + 1,
+                r.task,
+                task.spec.name
+            ))
+            .into());
+        }
+        if let (Some(g), Some(c)) = (&r.grasp, b.grasps.get(r.grasp_index))
+            && !g.same_as(&GraspCondition::from_grasp(c))
+        {
+            return Err(BadInput(format!(
+                "{}: record {} (grasp {}) was made with a different candidate than row {} of {}; use another --out",
+                b.out.display(),
+                line + 1,
+                r.grasp_index,
+                r.grasp_index,
+                b.source
+            ))
+            .into());
+        }
+        done.insert(r.key());
+    }
+    let jobs = super::pending_jobs(&conditions, b.k, &|row, t| b.seeds.of(row, t), &done);
+    let todo: usize = jobs.iter().map(|j| j.trials.len()).sum();
+    let workers =
+        b.sim.workers.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get));
+    if workers == 0 {
+        return bad("--workers: need at least one");
+    }
+    eprintln!(
+        "{}: {} grasp conditions x {} trials; {} on disk, {} to run on {} worker(s)",
+        task.spec.env_id,
+        conditions.len(),
+        b.k,
+        done.len(),
+        todo,
+        workers.min(jobs.len().max(1))
+    );
+    let plan = Plan {
+        task: task.spec.name.clone(),
+        env_id: task.spec.env_id.clone(),
+        object: std::sync::Arc::clone(&task.target_object().model),
+        spec: b.sim.worker_spec(),
+        workers,
+        timeout: b.sim.timeout(),
+        startup: b.sim.startup(),
+        config: b.sim.worker_config()?,
+    };
+    let pb = progress::bar(todo, 1, "episodes");
+    pb.enable_steady_tick(Duration::from_millis(500));
+    let start = Instant::now();
+    let mut tally = Tally::default();
+    let n_existing = existing.records.len();
+    let mut all: Vec<EpisodeRecord> = existing.records;
+    let result = super::run(&plan, jobs, &mut writer, &mut |rec, fresh| {
+        if fresh {
+            tally.add(rec);
+            all.push(rec.clone());
+            pb.inc(1);
+        }
+    });
+    pb.finish_and_clear();
+    result?;
+    Ok(BatchOutcome { records: all, existing: n_existing, tally, seconds: start.elapsed().as_secs_f64() })
+}

@@ -1,0 +1,330 @@
+//! How episodes are simulated: the worker settings and their defaults, and the command-line
+//! options that set them ([`SimArgs`], shared by `gtpfa rollout` and `gtpfa loop`).
+//!
+//! The defaults live in one place, `desktop/sapien/gtpfa_sapien/defaults.json`, compiled in
+//! here ([`DEFAULTS`]). The driver sends every setting with each request
+//! ([`SimArgs::worker_config`]); the worker keeps no defaults of its own (its `Config` needs
+//! every field). Python code that runs episodes without the driver (tests, hard-P starts, the
+//! perturbation ablation) reads the same file (`gtpfa_sapien.episode.driver_defaults`).
+
+use std::path::PathBuf;
+use std::sync::LazyLock;
+use std::time::Duration;
+
+use anyhow::Result;
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+use super::worker;
+use crate::inputs::bad;
+
+/// Everything a worker needs to run an episode besides the grasp and the seed: what
+/// `gtpfa_sapien.episode.Config` holds, field for field.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkerConfig {
+    /// Std of the target object's initial position shift in the table plane, metres.
+    pub object_xy_sigma: f64,
+    /// Std of the target object's initial yaw change, radians.
+    pub object_yaw_sigma: f64,
+    /// Std of the grasp centre perturbation (grasp frame), metres.
+    pub grasp_pos_sigma: f64,
+    /// Std of the grasp rotation perturbation (grasp frame), radians.
+    pub grasp_rot_sigma: f64,
+    /// Std of the noise on each arm joint target per step, radians.
+    pub action_noise: f64,
+    /// In-hand drift that counts as a slip, metres.
+    pub slip_translation: f64,
+    /// In-hand rotation that counts as a slip, radians.
+    pub slip_rotation: f64,
+    /// Consecutive not-held steps (between closing and release) that count as a drop.
+    pub drop_steps: u32,
+    /// Steps holding still at the end (success needs a static robot and object).
+    pub settle_steps: u32,
+    /// Hard cap on control steps per episode.
+    pub max_steps: u32,
+    /// Fall back to RRTConnect when a screw motion fails.
+    pub use_rrt: bool,
+    /// A longer planned path counts as no plan, steps.
+    pub max_path_steps: u32,
+    /// Seconds between heartbeats while an episode runs.
+    pub heartbeat_s: f64,
+    /// Fault injection for the driver's recovery tests: at step 5 of this trial the worker
+    /// exits hard or stops responding (`fault_kind`); -1 = off.
+    pub fault_trial: i64,
+    /// `crash` or `hang`.
+    pub fault_kind: String,
+}
+
+/// The defaults file, as compiled in.
+pub const DEFAULTS_JSON: &str = include_str!("../../sapien/gtpfa_sapien/defaults.json");
+
+/// The default worker settings (`desktop/sapien/gtpfa_sapien/defaults.json`; a unit test checks
+/// that it parses, so this never panics in a tested build).
+pub static DEFAULTS: LazyLock<WorkerConfig> = LazyLock::new(|| {
+    serde_json::from_str(DEFAULTS_JSON).expect("desktop/sapien/gtpfa_sapien/defaults.json is a WorkerConfig")
+});
+
+/// The five perturbations, which have options of their own.
+const PERTURBATIONS: [&str; 5] =
+    ["object_xy_sigma", "object_yaw_sigma", "grasp_pos_sigma", "grasp_rot_sigma", "action_noise"];
+
+/// [`DEFAULTS`] as a JSON map (keys sorted).
+fn defaults_map() -> Map<String, Value> {
+    match serde_json::to_value(&*DEFAULTS) {
+        Ok(Value::Object(m)) => m,
+        _ => Map::new(),
+    }
+}
+
+/// Help of `--set`: every key with its default.
+fn set_help() -> &'static str {
+    static HELP: LazyLock<String> = LazyLock::new(|| {
+        let keys: Vec<String> = defaults_map()
+            .iter()
+            .filter(|(k, _)| !PERTURBATIONS.contains(&k.as_str()))
+            .map(|(k, v)| format!("{k} ({v})"))
+            .collect();
+        format!(
+            "Other worker settings, KEY=VALUE (default in brackets): {}; the five perturbation keys too",
+            keys.join(", ")
+        )
+    });
+    HELP.as_str()
+}
+
+/// How episodes are simulated: workers, perturbations, worker settings (shared by `gtpfa
+/// rollout` and `gtpfa loop`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct SimArgs {
+    /// Worker processes (default: one per core).
+    #[arg(long, short = 'w')]
+    pub workers: Option<usize>,
+    /// Std of the target object's initial position shift, metres.
+    #[arg(long, default_value_t = DEFAULTS.object_xy_sigma)]
+    pub object_xy_sigma: f64,
+    /// Std of the target object's initial yaw change, radians.
+    #[arg(long, default_value_t = DEFAULTS.object_yaw_sigma)]
+    pub object_yaw_sigma: f64,
+    /// Std of the grasp centre perturbation (grasp frame), metres.
+    #[arg(long, default_value_t = DEFAULTS.grasp_pos_sigma)]
+    pub grasp_pos_sigma: f64,
+    /// Std of the grasp rotation perturbation, radians.
+    #[arg(long, default_value_t = DEFAULTS.grasp_rot_sigma)]
+    pub grasp_rot_sigma: f64,
+    /// Std of the noise on each arm joint target per step, radians.
+    #[arg(long, default_value_t = DEFAULTS.action_noise)]
+    pub action_noise: f64,
+    /// No perturbations at all (trials then differ only by ManiSkill's own reset randomisation).
+    #[arg(long)]
+    pub no_perturb: bool,
+    #[arg(long = "set", value_name = "KEY=VALUE", help = set_help())]
+    pub set: Vec<String>,
+    /// A worker that sends nothing (not even a heartbeat) for this many seconds is restarted.
+    #[arg(long, default_value_t = 120)]
+    pub timeout_s: u64,
+    /// Python interpreter with gtpfa_sapien's dependencies (default: $GTPFA_PYTHON, else
+    /// .venv-sapien/bin/python, else python3).
+    #[arg(long)]
+    pub python: Option<PathBuf>,
+}
+
+impl SimArgs {
+    /// How to start a worker process (`--python`, the `gtpfa_sapien` package).
+    pub fn worker_spec(&self) -> worker::WorkerSpec {
+        worker::WorkerSpec { python: worker::find_python(self.python.as_deref()), package_dir: worker::package_dir() }
+    }
+
+    /// Silence after which a running worker counts as hung (`--timeout-s`, at least 1 s).
+    pub fn timeout(&self) -> Duration {
+        Duration::from_secs(self.timeout_s.max(1))
+    }
+
+    /// How long a worker may take to start (importing SAPIEN, building an env): at least 300 s.
+    pub fn startup(&self) -> Duration {
+        Duration::from_secs(300.max(self.timeout_s))
+    }
+
+    /// What the options chose: the perturbation standard deviations (zero with --no-perturb)
+    /// and the `--set` pairs, checked (known keys, values of the setting's type). This is what
+    /// `gtpfa loop` records in `loop.json` and compares on a rerun; it has the same keys as
+    /// before the worker needed every setting, so folders made then still resume.
+    pub fn config(&self) -> Result<Map<String, Value>> {
+        let a = self;
+        let mut m = Map::new();
+        let s = if a.no_perturb { 0.0 } else { 1.0 };
+        for (k, v) in [
+            ("object_xy_sigma", a.object_xy_sigma),
+            ("object_yaw_sigma", a.object_yaw_sigma),
+            ("grasp_pos_sigma", a.grasp_pos_sigma),
+            ("grasp_rot_sigma", a.grasp_rot_sigma),
+            ("action_noise", a.action_noise),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("--{}: must be a finite number >= 0, got {v}", k.replace('_', "-")));
+            }
+            m.insert(k.into(), serde_json::json!(v * s));
+        }
+        let defaults = defaults_map();
+        for kv in &a.set {
+            let Some((k, v)) = kv.split_once('=') else {
+                return bad(format!("--set `{kv}`: expected KEY=VALUE"));
+            };
+            let (k, v) = (k.trim(), v.trim());
+            let Some(default) = defaults.get(k) else {
+                let known: Vec<&str> = defaults.keys().map(String::as_str).collect();
+                return bad(format!("--set `{kv}`: unknown worker setting `{k}`; known: {}", known.join(", ")));
+            };
+            let value = serde_json::from_str(v).unwrap_or_else(|_| Value::String(v.into()));
+            let mut one = defaults.clone();
+            one.insert(k.into(), value.clone());
+            if serde_json::from_value::<WorkerConfig>(Value::Object(one)).is_err() {
+                return bad(format!("--set `{kv}`: {k} must be {}", expected(default)));
+            }
+            m.insert(k.into(), value);
+        }
+        Ok(m)
+    }
+
+    /// What the worker is sent: every setting, [`DEFAULTS`] where the options chose nothing.
+    pub fn worker_config(&self) -> Result<Map<String, Value>> {
+        let mut m = defaults_map();
+        m.extend(self.config()?);
+        Ok(m)
+    }
+}
+
+/// What a value of a setting whose default is `default` must be, in words.
+fn expected(default: &Value) -> &'static str {
+    match default {
+        Value::Bool(_) => "true or false",
+        Value::Number(n) if n.is_u64() => "a whole number >= 0",
+        Value::Number(n) if n.is_i64() => "a whole number",
+        Value::Number(_) => "a number",
+        _ => "a string",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        sim: SimArgs,
+    }
+
+    fn sim(args: &[&str]) -> SimArgs {
+        Cli::try_parse_from(std::iter::once("gtpfa").chain(args.iter().copied())).expect("arguments parse").sim
+    }
+
+    fn file() -> Map<String, Value> {
+        serde_json::from_str(DEFAULTS_JSON).expect("defaults.json is a JSON object")
+    }
+
+    #[test]
+    fn defaults_file_is_every_worker_setting_and_the_options_default_to_it() {
+        // Every field present (no Option, unknown fields denied), of the right type.
+        let d = serde_json::from_str::<WorkerConfig>(DEFAULTS_JSON).expect("defaults.json is a WorkerConfig");
+        assert_eq!(d, *DEFAULTS);
+        // Sent unchanged when no option changes anything ...
+        let sent = sim(&[]).worker_config().expect("config");
+        assert_eq!(sent, file(), "the worker gets exactly the defaults file");
+        // ... and the clap defaults of the perturbation options are the file's.
+        let a = sim(&[]);
+        let f = file();
+        for (k, v) in [
+            ("object_xy_sigma", a.object_xy_sigma),
+            ("object_yaw_sigma", a.object_yaw_sigma),
+            ("grasp_pos_sigma", a.grasp_pos_sigma),
+            ("grasp_rot_sigma", a.grasp_rot_sigma),
+            ("action_noise", a.action_noise),
+        ] {
+            assert_eq!(f[k].as_f64(), Some(v), "{k}");
+        }
+    }
+
+    #[test]
+    fn recorded_config_keeps_its_old_keys() {
+        // What loop.json records: the five perturbations and the --set pairs, as before.
+        let m = sim(&["--no-perturb", "--set", "drop_steps=5", "--set", "fault_kind=hang"]).config().expect("config");
+        let keys: Vec<&str> = m.keys().map(String::as_str).collect();
+        let mut want = PERTURBATIONS.to_vec();
+        want.extend(["drop_steps", "fault_kind"]);
+        want.sort_unstable();
+        let mut keys = keys;
+        keys.sort_unstable();
+        assert_eq!(keys, want);
+        assert!(PERTURBATIONS.iter().all(|k| m[*k] == serde_json::json!(0.0)));
+        let sent = sim(&["--no-perturb", "--set", "drop_steps=5", "--set", "fault_kind=hang"])
+            .worker_config()
+            .expect("config");
+        assert_eq!(sent["drop_steps"], serde_json::json!(5));
+        assert_eq!(sent["fault_kind"], serde_json::json!("hang"));
+        assert_eq!(sent["max_steps"], file()["max_steps"]);
+        assert_eq!(sent.len(), file().len());
+    }
+
+    #[test]
+    fn set_rejects_unknown_keys_and_wrong_types() {
+        let e = sim(&["--set", "drop_stpes=4"]).config().expect_err("unknown key").to_string();
+        assert!(e.contains("unknown worker setting `drop_stpes`; known: action_noise, drop_steps, "), "{e}");
+        assert!(e.contains("settle_steps") && e.contains("use_rrt"), "{e}");
+        for (kv, what) in [
+            ("drop_steps=abc", "a whole number >= 0"),
+            ("drop_steps=-1", "a whole number >= 0"),
+            ("use_rrt=False", "true or false"),
+            ("slip_rotation=x", "a number"),
+            ("fault_trial=0.5", "a whole number"),
+        ] {
+            let e = sim(&["--set", kv]).config().expect_err(kv).to_string();
+            assert!(e.contains(what), "{kv}: {e}");
+        }
+        let e = sim(&["--set", "drop_steps"]).config().expect_err("no =").to_string();
+        assert!(e.contains("expected KEY=VALUE"), "{e}");
+        let ok = sim(&["--set", "use_rrt=false", "--set", "slip_rotation=1", "--set", "fault_trial=2"]);
+        let m = ok.worker_config().expect("valid");
+        assert_eq!((m["use_rrt"].clone(), m["fault_trial"].clone()), (Value::Bool(false), serde_json::json!(2)));
+    }
+
+    /// The Python `Config` has exactly the file's fields, with matching types and no defaults of
+    /// its own (read from episode.py's source with Python's `ast`; no simulator needed).
+    #[test]
+    fn python_config_has_the_same_fields_and_no_defaults() {
+        let episode = worker::package_dir().join("gtpfa_sapien/episode.py");
+        let script = "import ast, json, sys\n\
+            tree = ast.parse(open(sys.argv[1]).read())\n\
+            cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == 'Config')\n\
+            print(json.dumps([[s.target.id, ast.unparse(s.annotation), s.value is not None] \
+            for s in cls.body if isinstance(s, ast.AnnAssign)]))";
+        let python = worker::find_python(None);
+        let out = match std::process::Command::new(&python).arg("-c").arg(script).arg(&episode).output() {
+            Ok(o) => o,
+            Err(e) => {
+                eprintln!("skipped: cannot run {} ({e})", python.display());
+                return;
+            }
+        };
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let fields: Vec<(String, String, bool)> = serde_json::from_slice(&out.stdout).expect("field list");
+        let file = file();
+        let mut names: Vec<&str> = fields.iter().map(|f| f.0.as_str()).collect();
+        names.sort_unstable();
+        assert_eq!(names, file.keys().map(String::as_str).collect::<Vec<_>>(), "Config fields vs defaults.json");
+        for (name, ty, has_default) in &fields {
+            assert!(!has_default, "Config.{name} has a default of its own; defaults live in defaults.json");
+            let v = &file[name];
+            let ok = match ty.as_str() {
+                "float" => v.is_f64(),
+                "int" => v.is_i64() || v.is_u64(),
+                "bool" => v.is_boolean(),
+                "str" => v.is_string(),
+                _ => false,
+            };
+            assert!(ok, "Config.{name}: {ty} but defaults.json has {v}");
+        }
+    }
+}
