@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Browser end-to-end test of the inspector page: headless Debian chromium driven by
 # playwright-core (installed into tests/e2e/node_modules). Compares the page's and the
-# JavaScript API's counts with `gtpfa filter` on the same .npy, checks the screenshot.
+# JavaScript API's counts with `gtpfa filter` on the same .npy, checks the screenshot; then the
+# same for the embedding example page examples/web (tests/e2e/example_web.mjs).
 #
 #   scripts/e2e.sh            # the test, on dev builds (page and CLI; builds the page unless
 #                             # GTPFA_E2E_NO_BUILD=1)
@@ -42,7 +43,15 @@ if [ "$bench" = 1 ]; then
   bench_args=("$out/bench10k.npy")
 fi
 
-"$gtpfa" serve --dir wasm/web --port 0 >"$out/serve.log" 2>&1 &
+# The served folder: the inspector page (wasm/web) with the embedding example page
+# (examples/web) beside it, both on the one wasm/web/pkg build (no second wasm build).
+site=$out/site
+rm -rf "$site" && mkdir -p "$site/examples/web"
+ln -s "$PWD/wasm/web/index.html" "$site/index.html"
+ln -s "$PWD/wasm/web/pkg" "$site/pkg"
+cp examples/web/*.html examples/web/*.js "$site/examples/web/"
+ln -s "$PWD/wasm/web/pkg" "$site/examples/web/pkg"
+"$gtpfa" serve --dir "$site" --port 0 >"$out/serve.log" 2>&1 &
 server=$!
 trap 'kill "$server" 2>/dev/null || true' EXIT
 for _ in $(seq 50); do grep -q '^serving' "$out/serve.log" && break; sleep 0.1; done
@@ -50,6 +59,12 @@ url=$(sed -n 's/^serving .* at \(http[^ ]*\).*/\1/p' "$out/serve.log")
 [ -n "$url" ] || { cat "$out/serve.log"; exit 1; }
 
 node tests/e2e/inspector.mjs "$url" "$out/cands.npy" "$out/cli-report.json" "$lambda" "$out" "${bench_args[@]}"
+
+# The embedding example page (the JavaScript API without the inspector UI) against the same CLI
+# report and against the API itself.
+t0=$SECONDS
+node tests/e2e/example_web.mjs "$url" "$out/cands.npy" "$out/cli-report.json" "$lambda" "$out"
+echo "example page checks: $((SECONDS - t0))s"
 
 if [ "$bench" = 1 ]; then
   native=$(cargo run --release -q -p gtpfa-inspector --example pipeline_time -- pull-cube-tool "$out/bench10k.npy")

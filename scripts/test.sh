@@ -31,6 +31,10 @@ step "gtpfa_sapien Python tests (hard-P reset wrapper, ManiSkill OBB grasps; rea
 step "tests (unit, integration, doc)"
 cargo test --workspace
 
+step "embedding examples (examples/embed): rank a sampled .npy; synthetic records → gtpfa attribute → diagnose"
+# Their binaries were built by the tests above (the crate's integration test runs them).
+examples/run.sh
+
 step "portable core builds for wasm32"
 cargo build -p gtpfa-core --target wasm32-unknown-unknown
 

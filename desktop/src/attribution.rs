@@ -203,8 +203,8 @@ fn train(
         }
     }
     let ecfg = TrainConfig { epochs: a.epochs_e, batch_size: a.batch_e, lr: a.lr, val_fraction: 0.0, seed: a.seed };
-    let (e, _) =
-        train_embedder(&xs, &cs, parts.to_vec(), &EmbedderObjective::default(), &ecfg).map_err(degenerate("training E"))?;
+    let (e, _) = train_embedder(&xs, &cs, parts.to_vec(), &EmbedderObjective::default(), &ecfg)
+        .map_err(degenerate("training E"))?;
     Ok(Trained { d, e })
 }
 

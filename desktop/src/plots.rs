@@ -67,8 +67,11 @@ struct Axes<'a> {
     /// Vertical grid lines.
     x_mesh: bool,
     /// Number of x ticks and their text (default: plotters' ticks, numbered).
-    x_ticks: Option<(usize, &'a dyn Fn(&f64) -> String)>,
+    x_ticks: Option<(usize, TickText<'a>)>,
 }
+
+/// The text of the x tick at a position.
+type TickText<'a> = &'a dyn Fn(&f64) -> String;
 
 type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 

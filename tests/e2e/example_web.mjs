@@ -55,7 +55,7 @@ const waitFor = (key, above) => page.waitForFunction(
   ([key, above]) => Number(document.body.dataset[key] || 0) > above, [key, above], { timeout: 60000 });
 
 try {
-  const n = 400, seed = 5;
+  const n = 1000, seed = 5;
   await page.goto(`${url}examples/web/?task=pull-cube-tool&n=${n}&seed=${seed}&lambda=${lambda}&beta=1`);
   await page.waitForFunction(() => window.example && (window.example.ready || window.example.error), null, { timeout: 60000 });
   const startError = await page.evaluate(() => window.example.error || null);

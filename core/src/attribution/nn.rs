@@ -225,6 +225,36 @@ trait Model: Sized {
     }
 }
 
+/// The public file API of a [`Model`]: `init`, `from_bytes`, `to_safetensors`, `config_json`.
+macro_rules! model_files {
+    ($ty:ident, $cfg:ident) => {
+        impl $ty {
+            /// A freshly initialised model (seeded; E's bank starts empty).
+            pub fn init(config: $cfg, seed: u64) -> Result<Self> {
+                Self::fresh(config, seed)
+            }
+
+            /// Loads the model from its JSON config and safetensors bytes (E: with its bank).
+            pub fn from_bytes(config_json: &str, safetensors: &[u8]) -> Result<Self> {
+                Self::load(config_json, safetensors)
+            }
+
+            /// The weights (E: and its bank) as safetensors bytes.
+            pub fn to_safetensors(&self) -> Result<Vec<u8>> {
+                self.weights_bytes()
+            }
+
+            /// The config as pretty JSON.
+            ///
+            /// # Errors
+            /// When serde_json cannot serialise the config (rather than writing an empty file).
+            pub fn config_json(&self) -> Result<String> {
+                self.config_text()
+            }
+        }
+    };
+}
+
 // ---------------------------------------------------------------------------------------------
 // D
 
@@ -327,30 +357,9 @@ impl Model for Discriminator {
     }
 }
 
+model_files!(Discriminator, DiscriminatorConfig);
+
 impl Discriminator {
-    /// A freshly initialised D (seeded).
-    pub fn init(config: DiscriminatorConfig, seed: u64) -> Result<Self> {
-        Self::fresh(config, seed)
-    }
-
-    /// Loads D from its JSON config and safetensors weights.
-    pub fn from_bytes(config_json: &str, safetensors: &[u8]) -> Result<Self> {
-        Self::load(config_json, safetensors)
-    }
-
-    /// The weights as safetensors bytes.
-    pub fn to_safetensors(&self) -> Result<Vec<u8>> {
-        self.weights_bytes()
-    }
-
-    /// The config as pretty JSON.
-    ///
-    /// # Errors
-    /// When serde_json cannot serialise the config (rather than writing an empty file).
-    pub fn config_json(&self) -> Result<String> {
-        self.config_text()
-    }
-
     /// Normalised input tensors of a batch.
     pub(crate) fn inputs(&self, rows: &[&DFeatures]) -> Result<[Tensor; 4]> {
         let mut out = Vec::with_capacity(4);
@@ -439,7 +448,10 @@ pub struct Embedder {
     pub bank: EmbeddingBank,
     pub(crate) params: Params,
     body: Mlp,
+    /// The training heads: loaded and saved with E, used only by the `train` feature.
+    #[cfg_attr(not(feature = "train"), allow(dead_code))]
     pub(crate) success_head: Linear,
+    #[cfg_attr(not(feature = "train"), allow(dead_code))]
     pub(crate) mode_head: Linear,
 }
 
@@ -492,30 +504,9 @@ impl Model for Embedder {
     }
 }
 
+model_files!(Embedder, EmbedderConfig);
+
 impl Embedder {
-    /// A freshly initialised E with an empty bank (seeded).
-    pub fn init(config: EmbedderConfig, seed: u64) -> Result<Self> {
-        Self::fresh(config, seed)
-    }
-
-    /// Loads E and its bank from its JSON config and safetensors bytes.
-    pub fn from_bytes(config_json: &str, safetensors: &[u8]) -> Result<Self> {
-        Self::load(config_json, safetensors)
-    }
-
-    /// Weights and bank as safetensors bytes.
-    pub fn to_safetensors(&self) -> Result<Vec<u8>> {
-        self.weights_bytes()
-    }
-
-    /// The config as pretty JSON.
-    ///
-    /// # Errors
-    /// When serde_json cannot serialise the config (rather than writing an empty file).
-    pub fn config_json(&self) -> Result<String> {
-        self.config_text()
-    }
-
     /// Unit-length embeddings of normalised inputs.
     pub(crate) fn embed_tensor(&self, x: &Tensor) -> candle_core::Result<Tensor> {
         let h = self.body.forward(x)?;
@@ -664,30 +655,9 @@ impl Model for RiskHead {
     }
 }
 
+model_files!(RiskHead, RiskHeadConfig);
+
 impl RiskHead {
-    /// A freshly initialised head (seeded).
-    pub fn init(config: RiskHeadConfig, seed: u64) -> Result<Self> {
-        Self::fresh(config, seed)
-    }
-
-    /// Loads the head from its JSON config and safetensors weights.
-    pub fn from_bytes(config_json: &str, safetensors: &[u8]) -> Result<Self> {
-        Self::load(config_json, safetensors)
-    }
-
-    /// The weights as safetensors bytes.
-    pub fn to_safetensors(&self) -> Result<Vec<u8>> {
-        self.weights_bytes()
-    }
-
-    /// The config as pretty JSON.
-    ///
-    /// # Errors
-    /// When serde_json cannot serialise the config (rather than writing an empty file).
-    pub fn config_json(&self) -> Result<String> {
-        self.config_text()
-    }
-
     /// Logits `(batch × 1)` of normalised inputs.
     pub(crate) fn logits(&self, x: &Tensor) -> candle_core::Result<Tensor> {
         self.net.forward(x)

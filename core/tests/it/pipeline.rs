@@ -46,9 +46,10 @@ fn a_geometry_failure_is_never_kept_whatever_the_prior() {
             assert!(!s.eligible() && !f.ranked.contains(&i) && !f.kept(false).contains(&i));
         }
         assert_eq!(f.counts.geometry_fail, fails.len());
-        let json: serde_json::Value =
-            serde_json::from_str(&FilterReport { scene: "t", gripper: "panda", prior: &prior, filtered: &f }.to_json().unwrap())
-                .unwrap();
+        let json: serde_json::Value = serde_json::from_str(
+            &FilterReport { scene: "t", gripper: "panda", prior: &prior, filtered: &f }.to_json().unwrap(),
+        )
+        .unwrap();
         assert_eq!(json["version"], FILTER_REPORT_VERSION);
         let rows = json["candidates"].as_array().unwrap();
         let mut by_verdict: BTreeMap<String, usize> = BTreeMap::new();

@@ -236,7 +236,9 @@ fn iteration(
         return bad(format!("{}: row {r} is not a candidate", pool_path.display()));
     }
     if pool.rows.is_empty() {
-        return bad(format!("iteration {it}: no geometry-passing candidate left for the pool; sample more (--candidates)"));
+        return bad(format!(
+            "iteration {it}: no geometry-passing candidate left for the pool; sample more (--candidates)"
+        ));
     }
     state.used.extend(pool.rows.iter().copied());
     let note = if on_disk { "on disk" } else { "picked" };
@@ -435,7 +437,12 @@ fn select(
 }
 
 /// The evaluation rollouts: every selected grasp on the same trial seeds.
-fn evaluate(ctx: &Ctx<'_>, selection: &Selection, eval_grasps: &[Grasp], st: &mut Stages) -> Result<Vec<EpisodeRecord>> {
+fn evaluate(
+    ctx: &Ctx<'_>,
+    selection: &Selection,
+    eval_grasps: &[Grasp],
+    st: &mut Stages,
+) -> Result<Vec<EpisodeRecord>> {
     let cfg = &ctx.run.config;
     let rows = selection.union();
     st.begin(&format!("evaluation rollouts ({} grasps x {} trials, shared seeds)", rows.len(), cfg.eval_trials));

@@ -86,4 +86,3 @@ pub fn run(a: &Args) -> Result<()> {
     }
     Ok(())
 }
-

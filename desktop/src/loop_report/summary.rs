@@ -211,4 +211,3 @@ pub fn headline(s: &Summary) -> String {
 pub fn last_metrics(s: &Summary) -> Option<(usize, &MetricsFile)> {
     s.iterations.iter().rev().find_map(|i| i.attribution.as_ref().map(|m| (i.iter, m)))
 }
-

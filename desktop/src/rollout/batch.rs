@@ -82,6 +82,8 @@ pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
     if b.k == 0 {
         return bad("-k: need at least one trial per grasp");
     }
+    // Checked before anything is written (an unknown --set key, a bad value).
+    let config = b.sim.worker_config()?;
     let conditions: Vec<(usize, GraspCondition)> =
         b.rows.iter().map(|&i| (i, GraspCondition::from_grasp(&b.grasps[i]))).collect();
     let (mut writer, existing) = RecordWriter::open(b.out, b.resume)?;
@@ -139,7 +141,7 @@ pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
         workers,
         timeout: b.sim.timeout(),
         startup: b.sim.startup(),
-        config: b.sim.worker_config()?,
+        config,
     };
     let pb = progress::bar(todo, 1, "episodes");
     pb.enable_steady_tick(Duration::from_millis(500));

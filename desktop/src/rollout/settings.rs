@@ -86,7 +86,8 @@ fn set_help() -> &'static str {
             .map(|(k, v)| format!("{k} ({v})"))
             .collect();
         format!(
-            "Other worker settings, KEY=VALUE (default in brackets): {}; the five perturbation keys too",
+            "Other worker settings, KEY=VALUE (default in brackets): {}. The perturbation options' keys \
+             (object_xy_sigma, ...) work too and win over the options",
             keys.join(", ")
         )
     });
@@ -249,6 +250,13 @@ mod tests {
 
     #[test]
     fn recorded_config_keeps_its_old_keys() {
+        // A loop.json written before the worker needed every setting holds exactly this for the
+        // default options; a rerun must compare equal to it.
+        let old = serde_json::json!({
+            "object_xy_sigma": 0.005, "object_yaw_sigma": 0.05, "grasp_pos_sigma": 0.002,
+            "grasp_rot_sigma": 0.02, "action_noise": 0.002
+        });
+        assert_eq!(Value::Object(sim(&[]).config().expect("config")), old);
         // What loop.json records: the five perturbations and the --set pairs, as before.
         let m = sim(&["--no-perturb", "--set", "drop_steps=5", "--set", "fault_kind=hang"]).config().expect("config");
         let keys: Vec<&str> = m.keys().map(String::as_str).collect();

@@ -10,12 +10,12 @@ use gtpfa::sampler::AntipodalSampler;
 
 fn tmp(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("gtpfa-embed");
-    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::create_dir_all(&dir).expect("cannot create the test folder");
     dir.join(name)
 }
 
 fn run(bin: &str, args: &[&str]) -> Output {
-    Command::new(bin).args(args).output().unwrap()
+    Command::new(bin).args(args).output().expect("cannot run the example")
 }
 
 fn text(b: &[u8]) -> String {
