@@ -10,34 +10,14 @@
 // - CANDS.npy opened through the page's file input at λ = LAMBDA: counts, g* and the top
 //   ranking (indices and S) equal `gtpfa filter`'s (CLI_REPORT.json, --report at the same λ);
 // - a bad file shows a message naming it and leaves the tables as they were.
-import { chromium } from "playwright-core";
-import { readFileSync, writeFileSync, mkdirSync } from "node:fs";
+import { start, run } from "./harness.mjs";
+import { readFileSync, writeFileSync } from "node:fs";
 import { join } from "node:path";
 
-const [url, candsPath, cliReportPath, lambdaText, outDir] = process.argv.slice(2);
-if (!outDir) {
-  console.error("usage: node example_web.mjs URL CANDS.npy CLI_REPORT.json LAMBDA OUT_DIR");
-  process.exit(2);
-}
-const lambda = Number(lambdaText);
-mkdirSync(outDir, { recursive: true });
-const failures = [];
-const check = (ok, what) => {
-  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
-  if (!ok) failures.push(what);
-};
+const t = await start({ usage: "node example_web.mjs URL CANDS.npy CLI_REPORT.json LAMBDA OUT_DIR", extraArgs: [], viewport: { width: 1100, height: 900 } });
+const { url, candsPath, cliReportPath, lambda, outDir, check, page, logs } = t;
 const BUCKETS = ["total", "geometry_fail", "keep", "buffer", "drop"];
 const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
-
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync"],
-});
-const page = await browser.newPage({ viewport: { width: 1100, height: 900 } });
-const logs = [];
-page.on("console", (m) => logs.push(`[${m.type()}] ${m.text()}`));
-page.on("pageerror", (e) => logs.push(`[pageerror] ${e.message}`));
 
 // What the page shows: counts, g*, the ranking rows, the message.
 const tables = () => page.evaluate(() => {
@@ -54,7 +34,7 @@ const tables = () => page.evaluate(() => {
 const waitFor = (key, above) => page.waitForFunction(
   ([key, above]) => Number(document.body.dataset[key] || 0) > above, [key, above], { timeout: 60000 });
 
-try {
+await run(t, "example-web-console.log", "example page: all checks passed", async () => {
   const n = 1000, seed = 5;
   await page.goto(`${url}examples/web/?task=pull-cube-tool&n=${n}&seed=${seed}&lambda=${lambda}&beta=1`);
   await page.waitForFunction(() => window.example && (window.example.ready || window.example.error), null, { timeout: 60000 });
@@ -105,16 +85,4 @@ try {
   check(same(afterBad.counts, fromFile.counts) && same(afterBad.rows, fromFile.rows), "bad file: the tables are as they were");
 
   await page.screenshot({ path: join(outDir, "example-web.png"), fullPage: true });
-} catch (e) {
-  failures.push(String(e && e.stack ? e.stack : e));
-  console.error(e);
-} finally {
-  writeFileSync(join(outDir, "example-web-console.log"), logs.join("\n"));
-  await browser.close();
-}
-if (failures.length) {
-  console.error(`\n${failures.length} check(s) failed; page console in ${join(outDir, "example-web-console.log")}`);
-  console.error(logs.slice(-20).join("\n"));
-  process.exit(1);
-}
-console.log("example page: all checks passed");
+});

@@ -9,34 +9,15 @@
 // (dropped) gripper pixels. With BENCH.npy (10k candidates) it also measures the frame time of
 // re-score + redraw after a λ change and the wasm time of the whole filtering pipeline, and
 // writes them to OUT_DIR/bench.json.
-import { chromium } from "playwright-core";
-import { readFileSync, writeFileSync, mkdirSync } from "node:fs";
+import { start, run } from "./harness.mjs";
+import { readFileSync, writeFileSync } from "node:fs";
 import { basename, join } from "node:path";
 
-const [url, candsPath, cliReportPath, lambdaText, outDir, benchPath] = process.argv.slice(2);
-if (!outDir) {
-  console.error("usage: node inspector.mjs URL CANDS.npy CLI_REPORT.json LAMBDA OUT_DIR [BENCH.npy]");
-  process.exit(2);
-}
-const lambda = Number(lambdaText);
-mkdirSync(outDir, { recursive: true });
-const failures = [];
-const check = (ok, what) => {
-  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
-  if (!ok) failures.push(what);
-};
+const t = await start({ usage: "node inspector.mjs URL CANDS.npy CLI_REPORT.json LAMBDA OUT_DIR [BENCH.npy]", extraArgs: ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"], viewport: { width: 1280, height: 800 } });
+const { url, candsPath, cliReportPath, lambda, outDir, check, page, logs } = t;
+const benchPath = t.argv[5];
 
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
-});
-const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
-const logs = [];
-page.on("console", (m) => logs.push(`[${m.type()}] ${m.text()}`));
-page.on("pageerror", (e) => logs.push(`[pageerror] ${e.message}`));
-
-try {
+await run(t, "console.log", "e2e: all checks passed", async () => {
   await page.goto(url);
   await page.waitForFunction(() => window.gtpfa && (window.gtpfa.ready || window.gtpfa.error), null, { timeout: 60000 });
   const startError = await page.evaluate(() => window.gtpfa.error || null);
@@ -156,16 +137,4 @@ try {
     console.log(`bench: ${JSON.stringify(bench)}`);
     writeFileSync(join(outDir, "bench.json"), JSON.stringify(bench, null, 2));
   }
-} catch (e) {
-  failures.push(String(e && e.stack ? e.stack : e));
-  console.error(e);
-} finally {
-  writeFileSync(join(outDir, "console.log"), logs.join("\n"));
-  await browser.close();
-}
-if (failures.length) {
-  console.error(`\n${failures.length} check(s) failed; page console in ${join(outDir, "console.log")}`);
-  console.error(logs.slice(-20).join("\n"));
-  process.exit(1);
-}
-console.log("e2e: all checks passed");
+});

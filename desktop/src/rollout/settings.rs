@@ -146,6 +146,17 @@ impl SimArgs {
         Duration::from_secs(300.max(self.timeout_s))
     }
 
+    /// The five perturbation standard deviations by their worker key (before `--no-perturb`).
+    pub fn perturbations(&self) -> [(&'static str, f64); 5] {
+        [
+            ("object_xy_sigma", self.object_xy_sigma),
+            ("object_yaw_sigma", self.object_yaw_sigma),
+            ("grasp_pos_sigma", self.grasp_pos_sigma),
+            ("grasp_rot_sigma", self.grasp_rot_sigma),
+            ("action_noise", self.action_noise),
+        ]
+    }
+
     /// What the options chose: the perturbation standard deviations (zero with --no-perturb)
     /// and the `--set` pairs, checked (known keys, values of the setting's type). This is what
     /// `gtpfa loop` records in `loop.json` and compares on a rerun; it has the same keys as
@@ -154,13 +165,7 @@ impl SimArgs {
         let a = self;
         let mut m = Map::new();
         let s = if a.no_perturb { 0.0 } else { 1.0 };
-        for (k, v) in [
-            ("object_xy_sigma", a.object_xy_sigma),
-            ("object_yaw_sigma", a.object_yaw_sigma),
-            ("grasp_pos_sigma", a.grasp_pos_sigma),
-            ("grasp_rot_sigma", a.grasp_rot_sigma),
-            ("action_noise", a.action_noise),
-        ] {
+        for (k, v) in a.perturbations() {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(format!("--{}: must be a finite number >= 0, got {v}", k.replace('_', "-")));
             }
@@ -237,13 +242,7 @@ mod tests {
         // ... and the clap defaults of the perturbation options are the file's.
         let a = sim(&[]);
         let f = file();
-        for (k, v) in [
-            ("object_xy_sigma", a.object_xy_sigma),
-            ("object_yaw_sigma", a.object_yaw_sigma),
-            ("grasp_pos_sigma", a.grasp_pos_sigma),
-            ("grasp_rot_sigma", a.grasp_rot_sigma),
-            ("action_noise", a.action_noise),
-        ] {
+        for (k, v) in a.perturbations() {
             assert_eq!(f[k].as_f64(), Some(v), "{k}");
         }
     }

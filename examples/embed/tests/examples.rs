@@ -37,8 +37,7 @@ fn rank_graspnet_ranks_a_sampled_file() {
     let counts = out.lines().find_map(|l| l.strip_prefix("counts: ")).unwrap();
     let sum: usize = counts.split(", ").map(|kv| kv.rsplit(' ').next().unwrap().parse::<usize>().unwrap()).sum();
     assert_eq!(sum, 120, "{counts}");
-    let rows: Vec<&str> =
-        out.lines().skip_while(|l| !l.starts_with("rank")).skip(1).take_while(|l| !l.starts_with("g*")).collect();
+    let rows: Vec<&str> = out.lines().filter(|l| l.starts_with('#')).collect();
     assert!(!rows.is_empty() && rows.len() <= 5, "{out}");
     assert!(rows.iter().all(|r| r.ends_with("keep") || r.ends_with("buffer")), "only eligible candidates rank: {out}");
     assert!(out.contains("g* = candidate "), "{out}");

@@ -154,19 +154,10 @@ fn run(a: &Args, grasps: &[Grasp]) -> Result<()> {
         let why: Vec<String> = f.reasons.iter().map(|(k, n)| format!("{k} {n}")).collect();
         println!("not kept by the prior: {}", why.join(", "));
     }
-    println!("{:>4} {:>6} {:>7} {:>7} {:>6} {:>7}  verdict", "rank", "index", "s_base", "s_prior", "risk", "S");
     for (rank, &i) in f.ranked.iter().take(a.top).enumerate() {
         let s = &f.scored[i];
-        println!(
-            "{:>4} {:>6} {:>7.3} {:>7.3} {:>6.3} {:>7.3}  {}",
-            rank + 1,
-            s.index,
-            s.s_base,
-            s.s_prior,
-            s.risk,
-            s.score,
-            s.verdict().name()
-        );
+        let terms = format!("s_base {:.3} + λ·s_prior {:.3} − β·risk {:.3}", s.s_base, s.s_prior, s.risk);
+        println!("#{:<3} candidate {:>5}: S = {:.3} ({terms}), {}", rank + 1, s.index, s.score, s.verdict().name());
     }
     match f.selected() {
         Some(g) => println!("g* = candidate {g}: {}", f.scored[g].reason),
