@@ -450,16 +450,22 @@ pub fn analyse(a: &Settings, recs: &[EpisodeRecord], sweep: bool, out: Option<&P
             .map_err(degenerate("training the risk head"))?;
             let pred = head.predict(&z).map_err(degenerate("risk head"))?;
             metrics.risk_reliability = Some(reliability(&pred, &y, 10).map_err(degenerate("risk head calibration"))?);
-            inputs::write_atomic(&out.join("risk.safetensors"), &head.to_safetensors().map_err(other)?)?;
-            inputs::write_atomic(&out.join("risk.json"), head.config_json().map_err(other)?.as_bytes())?;
+            crate::output::write_file(&out.join("risk.safetensors"), &head.to_safetensors().map_err(other)?)?;
+            crate::output::write_file(&out.join("risk.json"), head.config_json().map_err(other)?.as_bytes())?;
         }
     }
-    inputs::write_atomic(&out.join("d.safetensors"), &m.d.to_safetensors().map_err(other)?)?;
-    inputs::write_atomic(&out.join("d.json"), m.d.config_json().map_err(other)?.as_bytes())?;
-    inputs::write_atomic(&out.join("e.safetensors"), &m.e.to_safetensors().map_err(other)?)?;
-    inputs::write_atomic(&out.join("e.json"), m.e.config_json().map_err(other)?.as_bytes())?;
-    inputs::write_atomic(&out.join("routing.json"), serde_json::to_string_pretty(&routing).map_err(other)?.as_bytes())?;
+    crate::output::write_file(&out.join("d.safetensors"), &m.d.to_safetensors().map_err(other)?)?;
+    crate::output::write_file(&out.join("d.json"), m.d.config_json().map_err(other)?.as_bytes())?;
+    crate::output::write_file(&out.join("e.safetensors"), &m.e.to_safetensors().map_err(other)?)?;
+    crate::output::write_file(&out.join("e.json"), m.e.config_json().map_err(other)?.as_bytes())?;
+    crate::output::write_file(
+        &out.join("routing.json"),
+        serde_json::to_string_pretty(&routing).map_err(other)?.as_bytes(),
+    )?;
     // metrics.json last: its presence means the folder is complete.
-    inputs::write_atomic(&out.join("metrics.json"), serde_json::to_string_pretty(&metrics).map_err(other)?.as_bytes())?;
+    crate::output::write_file(
+        &out.join("metrics.json"),
+        serde_json::to_string_pretty(&metrics).map_err(other)?.as_bytes(),
+    )?;
     Ok(metrics)
 }

@@ -130,15 +130,5 @@ pub fn write_candidates(path: &Path, grasps: &[Grasp]) -> Result<()> {
     } else {
         return bad(format!("{}: unknown candidates format (use .npy or .json)", path.display()));
     };
-    write_atomic(path, &bytes)
-}
-
-/// Writes a file through a temporary sibling and a rename, so a crash never leaves half a file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().map_or(String::new(), |e| e.to_string_lossy().into_owned())
-    ));
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+    crate::output::write_file(path, &bytes)
 }

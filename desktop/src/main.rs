@@ -6,6 +6,7 @@ mod cmd;
 mod inputs;
 mod loop_report;
 mod mask_file;
+mod output;
 mod plots;
 mod progress;
 mod rollout;

@@ -215,6 +215,22 @@ fn filter_keeps_no_hook_grasp_and_reports_every_term() {
 }
 
 #[test]
+fn filter_refuses_weights_that_are_not_finite() {
+    for (flag, value) in [("--lambda", "nan"), ("--lambda", "inf"), ("--beta", "inf"), ("--beta=-1", "")] {
+        let mut cmd = gtpfa();
+        cmd.args(["filter", "--task", "pick-cube", "-n", "20", flag]);
+        if !value.is_empty() {
+            cmd.arg(value);
+        }
+        let out = cmd.output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}: {}", stderr(&out));
+        let name = flag.split('=').next().unwrap();
+        assert!(stderr(&out).contains(name), "{flag} {value}: {}", stderr(&out));
+        assert!(!stdout(&out).contains("g* ="), "{flag} {value}: no selection is printed");
+    }
+}
+
+#[test]
 fn filter_with_an_ungroundable_reply_exits_2() {
     let dir = tempfile::tempdir().unwrap();
     let reply = dir.path().join("reply.txt");

@@ -23,7 +23,7 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<Option<T>> {
 
 /// Writes pretty-printed JSON atomically.
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
-    inputs::write_atomic(path, serde_json::to_string_pretty(value)?.as_bytes())
+    crate::output::write_file(path, serde_json::to_string_pretty(value)?.as_bytes())
 }
 
 /// The stage output at `path` if an earlier run wrote it (and `valid` accepts it), else
@@ -47,7 +47,7 @@ pub fn cached_as<T: Serialize + DeserializeOwned>(
         Some(v) if valid(&v) => Ok((v, true)),
         _ => {
             let v = compute()?;
-            inputs::write_atomic(path, &encode(&v)?)?;
+            crate::output::write_file(path, &encode(&v)?)?;
             Ok((v, false))
         }
     }

@@ -81,7 +81,7 @@ pub fn run(a: &Args) -> Result<()> {
             summary: &summary,
             candidates: &reports,
         };
-        inputs::write_atomic(path, serde_json::to_string_pretty(&file)?.as_bytes())?;
+        crate::output::write_file(path, serde_json::to_string_pretty(&file)?.as_bytes())?;
         println!("report: {}", path.display());
     }
     if let Some(path) = &a.kept {

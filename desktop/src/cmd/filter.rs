@@ -67,6 +67,13 @@ fn read_marks(path: &std::path::Path) -> Result<BTreeMap<u32, Region>> {
 
 /// Runs `gtpfa filter`.
 pub fn run(a: &Args) -> Result<()> {
+    // A NaN or infinite weight makes every S NaN and g* arbitrary: refuse it up front.
+    if !a.lambda.is_finite() {
+        return inputs::bad(format!("--lambda: must be a finite number, got {}", a.lambda));
+    }
+    if !(a.beta.is_finite() && a.beta >= 0.0) {
+        return inputs::bad(format!("--beta: must be a finite number >= 0, got {}", a.beta));
+    }
     let (scene, target, name) = a.scene.load()?;
     let gripper = inputs::gripper(&a.scene.gripper)?;
     let placed = &scene.objects[target];
@@ -155,7 +162,7 @@ pub fn run(a: &Args) -> Result<()> {
     }
     if let Some(path) = &a.report {
         let file = FilterReport { scene: &name, gripper: &gripper.name, prior: &prior, filtered: &f };
-        inputs::write_atomic(path, file.to_json()?.as_bytes())?;
+        crate::output::write_file(path, file.to_json()?.as_bytes())?;
         println!("report → {}", path.display());
     }
     Ok(())

@@ -167,9 +167,9 @@ pub fn run(a: &Args) -> Result<()> {
     if marks_path == a.image || marks_path == a.out || a.out == a.image {
         return inputs::bad("--out, --image and --marks-json must be three different files");
     }
-    inputs::write_atomic(&a.out, p.prompt.as_bytes())?;
-    inputs::write_atomic(&a.image, &p.png)?;
-    inputs::write_atomic(&marks_path, p.marks.to_json().as_bytes())?;
+    crate::output::write_file(&a.out, p.prompt.as_bytes())?;
+    crate::output::write_file(&a.image, &p.png)?;
+    crate::output::write_file(&marks_path, p.marks.to_json().as_bytes())?;
     println!("{} candidates, {} pass the geometry checks, {} marked", p.counts.0, p.counts.1, p.marks.marks.len());
     println!("prompt: {} ({} characters)", a.out.display(), p.prompt.chars().count());
     println!(

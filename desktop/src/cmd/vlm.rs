@@ -99,12 +99,12 @@ pub fn run(a: &Args) -> Result<()> {
     if marks_path == a.out {
         return inputs::bad("--out and --marks-json must be different files");
     }
-    inputs::write_atomic(&marks_path, p.marks.to_json().as_bytes())?;
+    crate::output::write_file(&marks_path, p.marks.to_json().as_bytes())?;
     if let Some(path) = &a.save_prompt {
-        inputs::write_atomic(path, p.prompt.as_bytes())?;
+        crate::output::write_file(path, p.prompt.as_bytes())?;
     }
     if let Some(path) = &a.save_image {
-        inputs::write_atomic(path, &p.png)?;
+        crate::output::write_file(path, &p.png)?;
     }
     eprintln!(
         "asking {} ({}) with a {}-character prompt and a {}×{} image with {} marks…",
@@ -116,7 +116,7 @@ pub fn run(a: &Args) -> Result<()> {
         p.marks.marks.len()
     );
     let reply = vlm::complete(&endpoint, &config, &p.prompt, &p.png)?;
-    inputs::write_atomic(&a.out, reply.content.as_bytes())?;
+    crate::output::write_file(&a.out, reply.content.as_bytes())?;
     println!(
         "reply: {} (model {}, {} attempt(s))",
         a.out.display(),

@@ -13,7 +13,7 @@ pub use summary::{
     method_results, selection_detail, success_rate,
 };
 
-use crate::{inputs, plots};
+use crate::plots;
 
 /// Writes `summary.json`, the plots under `plots/` and `report.md` into `dir`; returns how
 /// many plots were written.
@@ -25,7 +25,7 @@ pub fn write(
     command: &str,
     timings: &[(String, f64)],
 ) -> Result<usize> {
-    inputs::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(s)?.as_bytes())?;
+    crate::output::write_file(&dir.join("summary.json"), serde_json::to_string_pretty(s)?.as_bytes())?;
     let pdir = dir.join("plots");
     std::fs::create_dir_all(&pdir).with_context(|| format!("creating {}", pdir.display()))?;
     let mut written: Vec<(&str, &str)> = Vec::new();
@@ -37,12 +37,12 @@ pub fn write(
         &groups,
         &[("success_once".into(), val(|m| m.success_once)), ("success_at_end".into(), val(|m| m.success_at_end))],
     )?;
-    inputs::write_atomic(&pdir.join("success.png"), &png)?;
+    crate::output::write_file(&pdir.join("success.png"), &png)?;
     written.push(("success", "plots/success.png"));
     if let Some((i, m)) = last_metrics(s) {
         if let Some(r) = &m.risk_reliability {
             let png = plots::reliability(&format!("risk head (iteration {i}): ECE {:.3}", r.ece), &r.bins)?;
-            inputs::write_atomic(&pdir.join("reliability.png"), &png)?;
+            crate::output::write_file(&pdir.join("reliability.png"), &png)?;
             written.push(("reliability", "plots/reliability.png"));
         }
         if !m.sweep.is_empty() {
@@ -55,12 +55,12 @@ pub fn write(
                 &names,
                 &[("unseen-grasp fused macro-F1".into(), f1), ("label coverage".into(), cov)],
             )?;
-            inputs::write_atomic(&pdir.join("sweep.png"), &png)?;
+            crate::output::write_file(&pdir.join("sweep.png"), &png)?;
             written.push(("sweep", "plots/sweep.png"));
         }
     }
     let md = markdown::markdown(s, detail, config, command, timings, &written);
-    inputs::write_atomic(&dir.join("report.md"), md.as_bytes())?;
+    crate::output::write_file(&dir.join("report.md"), md.as_bytes())?;
     Ok(written.len())
 }
 

@@ -1,0 +1,144 @@
+//! Every file the CLI writes goes through [`write_file`]: nothing at the path is clobbered that
+//! should not be, and no half-written or stale file is left behind.
+//!
+//! - A regular file (or a path that does not exist yet) is replaced atomically: the bytes go to
+//!   a uniquely named temporary file in the target's directory (so concurrent runs never share
+//!   one), which is synced and renamed over the target, and the directory is synced. A killed
+//!   run leaves either the old file or the new one (and at most an unnamed-looking `.gtpfa-*`
+//!   temporary that no later run reuses).
+//! - A symlink is followed: its target is replaced, the link stays.
+//! - Anything else that exists (a device such as `/dev/null`, a FIFO, a terminal) is written
+//!   through, never replaced.
+
+use std::fs::{File, OpenOptions};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+/// Writes `bytes` to `path` as described in the module docs.
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    let target = resolve(path);
+    match std::fs::metadata(&target) {
+        Ok(meta) if !meta.is_file() && !meta.is_dir() => {
+            // A device or FIFO: write through, never rename over it.
+            let mut f = OpenOptions::new()
+                .write(true)
+                .open(&target)
+                .with_context(|| format!("{}: cannot open for writing", path.display()))?;
+            f.write_all(bytes).with_context(|| format!("writing {}", path.display()))
+        }
+        Ok(meta) if meta.is_dir() => {
+            Err(crate::inputs::BadInput(format!("{}: is a directory; give a file name", path.display())).into())
+        }
+        _ => replace(&target, bytes).with_context(|| format!("writing {}", path.display())),
+    }
+}
+
+/// The path a write lands on: a symlink's target (followed to the end), else the path itself.
+fn resolve(path: &Path) -> PathBuf {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::read_link(&p) {
+            Ok(next) => p = if next.is_absolute() { next } else { p.parent().unwrap_or(Path::new("")).join(next) },
+            Err(_) => break,
+        }
+    }
+    p
+}
+
+/// Atomic replacement through a unique temporary sibling, synced before and after the rename.
+fn replace(target: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".gtpfa-")
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
+    tmp.write_all(bytes)?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(target).map_err(|e| e.error)?;
+    // The rename is durable once the directory is synced (not every platform can open one).
+    if let Ok(d) = File::open(&dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn replaces_regular_files_and_leaves_no_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.json");
+        write_file(&p, b"one").unwrap();
+        write_file(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("out.json")], "only the output is left");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn follows_symlinks_and_keeps_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let real = dir.path().join("real.npy");
+        let link = dir.path().join("link.npy");
+        std::fs::write(&real, b"old").unwrap();
+        std::os::unix::fs::symlink("real.npy", &link).unwrap();
+        write_file(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "the link is still a link");
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn writes_through_a_fifo_instead_of_replacing_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("pipe");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status().map(|s| s.success());
+        if made.ok() != Some(true) {
+            eprintln!("mkfifo unavailable; skipped");
+            return;
+        }
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(fifo).unwrap())
+        };
+        write_file(&fifo, b"through").unwrap();
+        assert_eq!(reader.join().unwrap(), b"through");
+        use std::os::unix::fs::FileTypeExt as _;
+        assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo(), "the FIFO was not replaced");
+    }
+
+    #[test]
+    fn concurrent_writers_each_land_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("race.txt");
+        let handles: Vec<_> = (0..8u8)
+            .map(|k| {
+                let p = p.clone();
+                std::thread::spawn(move || write_file(&p, &vec![b'a' + k; 100_000]))
+            })
+            .collect();
+        for h in handles {
+            h.join().unwrap().unwrap();
+        }
+        let got = std::fs::read(&p).unwrap();
+        assert_eq!(got.len(), 100_000);
+        assert!(got.iter().all(|&b| b == got[0]), "one writer's bytes, whole");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no temporary left");
+    }
+
+    #[test]
+    fn a_directory_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = write_file(dir.path(), b"x").unwrap_err();
+        assert!(e.to_string().contains("is a directory"), "{e}");
+    }
+}
