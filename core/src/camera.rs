@@ -146,10 +146,16 @@ impl Camera {
         if !(view.margin.is_finite() && (0.0..0.45).contains(&view.margin)) {
             return Err(Error::invalid(field("margin"), format!("margin must be in [0, 0.45) (got {})", view.margin)));
         }
-        if !(view.azimuth_deg.is_finite() && view.elevation_deg.is_finite() && view.elevation_deg.abs() <= 90.0) {
+        if !view.azimuth_deg.is_finite() {
+            return Err(Error::invalid(
+                field("azimuth_deg"),
+                format!("azimuth must be a finite number of degrees (got {})", view.azimuth_deg),
+            ));
+        }
+        if !(view.elevation_deg.is_finite() && view.elevation_deg.abs() <= 90.0) {
             return Err(Error::invalid(
                 field("elevation_deg"),
-                format!("view angles must be finite, elevation within ±90° (got {})", view.elevation_deg),
+                format!("elevation must be finite and within ±90° (got {})", view.elevation_deg),
             ));
         }
         let (lo, hi) = points.iter().fold((points[0], points[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)));

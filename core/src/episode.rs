@@ -379,7 +379,9 @@ pub struct RecordsFile {
 
 /// Parses a JSON Lines records file. Blank lines are skipped. A last line without a newline that
 /// does not parse is what an interrupted writer leaves: it is ignored and reported in
-/// [`RecordsFile::truncated_tail`]. Any other bad line is an error naming its row.
+/// [`RecordsFile::truncated_tail`]. Any other bad line is an error naming its row. A leading
+/// UTF-8 byte order mark is skipped (and counted in `valid_len`, which is a byte offset into
+/// `text`).
 ///
 /// ```
 /// use gtpfa::episode::{EpisodeRecord, parse_records};
@@ -394,8 +396,9 @@ pub struct RecordsFile {
 /// ```
 pub fn parse_records(text: &str) -> Result<RecordsFile> {
     let mut out = RecordsFile::default();
-    let mut offset = 0usize;
-    for (row, chunk) in text.split_inclusive('\n').enumerate() {
+    let body = crate::io::strip_bom(text);
+    let mut offset = text.len() - body.len();
+    for (row, chunk) in body.split_inclusive('\n').enumerate() {
         let complete = chunk.ends_with('\n');
         let line = chunk.trim_end_matches(['\n', '\r']);
         if line.trim().is_empty() {

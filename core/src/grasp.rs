@@ -52,6 +52,10 @@ pub struct Grasp {
     pub object_id: i32,
 }
 
+/// The largest size of a grasp's `depth` and `height`, metres: a bigger number is a unit
+/// mistake (millimetres written as metres), not a parallel-jaw grasp.
+pub const MAX_REACH: f32 = 1.0;
+
 fn default_depth() -> f32 {
     0.02
 }
@@ -101,7 +105,9 @@ impl Grasp {
         Self { pose: *new_from_parent * self.pose, ..*self }
     }
 
-    /// Checks that all fields are finite and sensible. `row` is used in the error location.
+    /// Checks that all fields are finite and sensible: a unit rotation, `width` and `height` not
+    /// negative, `depth` and `height` (which the checks use to place the fingers) at most
+    /// [`MAX_REACH`] in size. `row` is used in the error location.
     pub fn validate(&self, row: usize) -> Result<()> {
         finite_vec(self.pose.translation, Location::field(row, "translation"))?;
         let q = self.pose.rotation;
@@ -121,6 +127,15 @@ impl Grasp {
                 Location::field(row, "height"),
                 format!("height is negative ({} m)", self.height),
             ));
+        }
+        // A negative depth is allowed (graspnetAPI's rules take it: tips short of the centre).
+        for (name, v) in [("depth", self.depth), ("height", self.height)] {
+            if v.abs() > MAX_REACH {
+                return Err(Error::invalid(
+                    Location::field(row, name),
+                    format!("{name} = {v} m is larger than {MAX_REACH} m (values are in metres, not millimetres)"),
+                ));
+            }
         }
         if !self.score.is_finite() {
             return Err(Error::invalid(Location::field(row, "score"), format!("score is {}", self.score)));

@@ -135,6 +135,10 @@ pub enum GripperBody {
 /// Names of the built-in presets.
 pub const PRESETS: [&str; 3] = ["panda", "robotiq-2f85", "graspnet"];
 
+/// The largest size a gripper file may give any dimension, metres: a bigger number is a unit
+/// mistake (millimetres written as metres), not a parallel-jaw gripper.
+pub const MAX_DIMENSION: f32 = 1.0;
+
 impl Gripper {
     /// A built-in preset by name: `panda`, `robotiq-2f85` or `graspnet`.
     ///
@@ -201,19 +205,21 @@ impl Gripper {
 
     /// Parses a custom gripper from TOML and validates it.
     pub fn from_toml_str(s: &str) -> Result<Self> {
-        let g: Self = toml::from_str(s).map_err(|e| Error::parse("TOML", e))?;
+        let g: Self = toml::from_str(crate::io::strip_bom(s)).map_err(|e| Error::parse("TOML", e))?;
         g.validate()?;
         Ok(g)
     }
 
     /// Parses a custom gripper from JSON and validates it.
     pub fn from_json_str(s: &str) -> Result<Self> {
-        let g: Self = serde_json::from_str(s).map_err(|e| Error::parse("JSON", e))?;
+        let g: Self = serde_json::from_str(crate::io::strip_bom(s)).map_err(|e| Error::parse("JSON", e))?;
         g.validate()?;
         Ok(g)
     }
 
-    /// Checks that all dimensions are finite and positive where they must be.
+    /// Checks that all dimensions are finite, positive where they must be and at most
+    /// [`MAX_DIMENSION`], that the TCP and the pads lie on the fingers (`tcp_depth` and
+    /// `pad_length` at most `finger.length`) and that `min_width <= max_width`.
     pub fn validate(&self) -> Result<()> {
         let dims = [
             ("max_width", self.max_width, true),
@@ -227,15 +233,37 @@ impl Gripper {
             ("palm.extra_width", self.palm.extra_width, false),
             ("pad_length", self.pad_length, false),
         ];
+        let at = |field: &str| Location { row: None, field: Some(field.into()) };
         for (field, v, strictly) in dims {
             let bad = !v.is_finite() || v < 0.0 || (strictly && v == 0.0);
             if bad {
                 return Err(Error::invalid(
-                    Location { row: None, field: Some(field.into()) },
+                    at(field),
                     format!(
                         "gripper `{}`: {field} must be {} (got {v})",
                         self.name,
                         if strictly { "> 0" } else { ">= 0" }
+                    ),
+                ));
+            }
+            if v > MAX_DIMENSION {
+                return Err(Error::invalid(
+                    at(field),
+                    format!(
+                        "gripper `{}`: {field} = {v} m is larger than {MAX_DIMENSION} m (sizes are in metres, not millimetres)",
+                        self.name
+                    ),
+                ));
+            }
+        }
+        for (field, v) in [("tcp_depth", self.tcp_depth), ("pad_length", self.pad_length)] {
+            if v > self.finger.length {
+                return Err(Error::invalid(
+                    at(field),
+                    format!(
+                        "gripper `{}`: {field} = {v} m is beyond the finger length (finger.length = {} m); \
+                         it must lie on the fingers",
+                        self.name, self.finger.length
                     ),
                 ));
             }
@@ -254,6 +282,18 @@ impl Gripper {
                     Location::field(i, "extras.half_extents"),
                     format!("gripper `{}`: extra box {i} needs finite, positive half extents", self.name),
                 ));
+            }
+            for (field, values) in [("extras.half_extents", &e.half_extents), ("extras.centre", &e.centre)] {
+                if let Some(v) = values.iter().find(|v| v.abs() > MAX_DIMENSION) {
+                    return Err(Error::invalid(
+                        Location::field(i, field),
+                        format!(
+                            "gripper `{}`: extra box {i}: {field} has {v} m, larger than {MAX_DIMENSION} m \
+                             (sizes are in metres, not millimetres)",
+                            self.name
+                        ),
+                    ));
+                }
             }
         }
         Ok(())

@@ -2,6 +2,12 @@
 //!
 //! The core reads bytes, never files: callers pass the file's content (and, for OBJ files that
 //! use several objects, may pick one by name).
+//!
+//! Errors say where: an OBJ syntax error names its line, a binary STL whose triangle count does
+//! not match its size says how many bytes it should have. A leading UTF-8 byte order mark is
+//! skipped. A closed mesh must be consistently oriented; one that is inside out (all triangles
+//! facing inwards, a negative signed volume) is flipped by [`Mesh::orient_outward`], which the
+//! object builder calls and reports as a warning.
 
 use crate::error::{Error, Location, Result};
 use crate::math::Vec3;
@@ -56,6 +62,8 @@ impl Mesh {
     }
 
     fn parse_obj(bytes: &[u8]) -> Result<Self> {
+        let bytes = crate::io::strip_bom_bytes(bytes);
+        check_obj_lines(bytes)?;
         let mut reader = std::io::BufReader::new(bytes);
         let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
         let (models, _) =
@@ -81,8 +89,21 @@ impl Mesh {
     }
 
     fn parse_stl(bytes: &[u8]) -> Result<Self> {
-        let mut cursor = std::io::Cursor::new(bytes);
-        let stl = stl_io::read_stl(&mut cursor).map_err(|e| Error::parse("STL", e))?;
+        // stl_io takes a file whose first line starts with `solid ` for ASCII, anything else for
+        // binary. Some exporters start binary headers with `solid ` too: such a file is read as
+        // binary when the ASCII reading fails and its size is exactly what its count says.
+        let text = crate::io::strip_bom_bytes(bytes);
+        let stl = if text.starts_with(b"solid ") {
+            match stl_io::read_stl(&mut std::io::Cursor::new(text)) {
+                Ok(stl) => stl,
+                Err(e) if binary_stl_size(bytes).is_err() => {
+                    return Err(Error::parse("STL", format!("ASCII STL: {e}")));
+                }
+                Err(_) => read_binary_stl(bytes)?,
+            }
+        } else {
+            read_binary_stl(bytes)?
+        };
         let vertices = stl.vertices.iter().map(|v| Vec3::new(v[0], v[1], v[2])).collect();
         let mut triangles = Vec::with_capacity(stl.faces.len());
         for f in &stl.faces {
@@ -93,7 +114,9 @@ impl Mesh {
     }
 
     /// Checks the mesh: non-empty, finite vertices, indices in range, non-zero area, and that it
-    /// is closed (every edge shared by exactly two triangles), which volume and inside tests need.
+    /// is closed (every edge shared by exactly two triangles) and consistently oriented (the two
+    /// triangles at an edge run along it in opposite directions), which volume and inside tests
+    /// need.
     pub fn validate(&self) -> Result<()> {
         if self.triangles.is_empty() || self.vertices.len() < 3 {
             return Err(Error::invalid(Location::default(), "mesh is empty (no triangles)"));
@@ -135,18 +158,22 @@ impl Mesh {
                 *ids.entry(key(v)).or_insert(next)
             })
             .collect();
-        let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
+        // Per undirected edge: how many triangles use it, and the sum of their directions along
+        // it (+1 from the lower to the higher vertex id, -1 back), 0 when consistently oriented.
+        let mut edges: HashMap<(u32, u32), (u32, i32)> = HashMap::new();
         for t in &self.triangles {
             let c = t.map(|i| canon[i as usize]);
             if c[0] == c[1] || c[1] == c[2] || c[0] == c[2] {
                 continue; // degenerate triangle, ignored
             }
             for (a, b) in [(c[0], c[1]), (c[1], c[2]), (c[2], c[0])] {
-                *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+                let e = edges.entry((a.min(b), a.max(b))).or_default();
+                e.0 += 1;
+                e.1 += if a < b { 1 } else { -1 };
             }
         }
-        let open = edges.values().filter(|&&k| k == 1).count();
-        let non_manifold = edges.values().filter(|&&k| k > 2).count();
+        let open = edges.values().filter(|e| e.0 == 1).count();
+        let non_manifold = edges.values().filter(|e| e.0 > 2).count();
         if open > 0 || non_manifold > 0 {
             return Err(Error::invalid(
                 Location::default(),
@@ -155,7 +182,67 @@ impl Mesh {
                 ),
             ));
         }
+        let same_way = edges.values().filter(|e| e.1 != 0).count();
+        if same_way > 0 {
+            return Err(Error::invalid(
+                Location::default(),
+                format!(
+                    "mesh is not consistently oriented: at {same_way} edge(s) both triangles run the same way \
+                     (some triangles are flipped against their neighbours)"
+                ),
+            ));
+        }
         Ok(())
+    }
+
+    /// The signed volume enclosed by the triangles, m³: positive when they wind
+    /// counter-clockwise seen from outside (normals pointing out), negative for an inside-out
+    /// mesh. Meaningful for closed, consistently oriented meshes (what [`Mesh::validate`]
+    /// accepts).
+    pub fn signed_volume(&self) -> f64 {
+        let Some(&o) = self.vertices.first() else { return 0.0 };
+        let v = |i: u32| {
+            let p = self.vertices.get(i as usize).copied().unwrap_or(o) - o;
+            [f64::from(p.x), f64::from(p.y), f64::from(p.z)]
+        };
+        let six_v: f64 = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(v);
+                let cross = [b[1] * c[2] - b[2] * c[1], b[2] * c[0] - b[0] * c[2], b[0] * c[1] - b[1] * c[0]];
+                a[0] * cross[0] + a[1] * cross[1] + a[2] * cross[2]
+            })
+            .sum();
+        six_v / 6.0
+    }
+
+    /// Flips every triangle of an inside-out mesh (negative [`Mesh::signed_volume`]) so that the
+    /// normals point outwards; returns the signed volume found when it flipped, `None` when the
+    /// mesh was already outward-facing.
+    ///
+    /// ```
+    /// use gtpfa::mesh::Mesh;
+    /// use gtpfa::math::Vec3;
+    /// let v = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z];
+    /// let outward = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+    /// let inward: Vec<[u32; 3]> = outward.iter().map(|&[a, b, c]| [a, c, b]).collect();
+    /// let mut m = Mesh::new(v, inward).unwrap();
+    /// assert!(m.signed_volume() < 0.0);
+    /// assert!(m.orient_outward().is_some());
+    /// assert!((m.signed_volume() - 1.0 / 6.0).abs() < 1e-9);
+    /// assert_eq!(m.orient_outward(), None);
+    /// ```
+    pub fn orient_outward(&mut self) -> Option<f64> {
+        let v = self.signed_volume();
+        if v < 0.0 {
+            for t in &mut self.triangles {
+                t.swap(1, 2);
+            }
+            Some(v)
+        } else {
+            None
+        }
     }
 
     /// Scales every vertex.
@@ -166,4 +253,131 @@ impl Mesh {
         }
         self
     }
+}
+
+/// The size a binary STL must have by its triangle count: `Ok(count)` when it has exactly that,
+/// else the message.
+fn binary_stl_size(bytes: &[u8]) -> Result<u32> {
+    const HEADER: usize = 84;
+    if bytes.len() < HEADER {
+        return Err(Error::parse(
+            "STL",
+            format!(
+                "binary STL is {} bytes, shorter than its {HEADER}-byte header (80 bytes of text and the triangle count)",
+                bytes.len()
+            ),
+        ));
+    }
+    let count = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]);
+    let expected = HEADER as u64 + 50 * u64::from(count);
+    let actual = bytes.len() as u64;
+    if actual != expected {
+        let what = if actual < expected { "truncated" } else { "trailing bytes, or a wrong triangle count" };
+        return Err(Error::parse(
+            "STL",
+            format!(
+                "binary STL header says {count} triangles, which take {expected} bytes (84 + 50 x {count}), \
+                 but the file has {actual} bytes ({what})"
+            ),
+        ));
+    }
+    Ok(count)
+}
+
+fn read_binary_stl(bytes: &[u8]) -> Result<stl_io::IndexedMesh> {
+    binary_stl_size(bytes)?;
+    stl_io::read_stl(&mut std::io::Cursor::new(bytes)).map_err(|e| Error::parse("STL", format!("binary STL: {e}")))
+}
+
+/// Checks the lines of an OBJ file that tobj reads (vertices, texture coordinates, normals,
+/// faces) the way tobj reads them, so that a syntax error names its line (tobj's errors do not)
+/// and nothing tobj would accept is refused. Face vertex indices must exist in the file.
+fn check_obj_lines(bytes: &[u8]) -> Result<()> {
+    let err = |line: usize, msg: String| Error::parse("OBJ", format!("line {line}: {msg}"));
+    let lines = || bytes.split(|&b| b == b'\n').enumerate().map(|(i, l)| (i + 1, l));
+    let total =
+        lines().filter(|(_, l)| l.split(|b| b.is_ascii_whitespace()).find(|w| !w.is_empty()) == Some(b"v")).count();
+    let mut seen = 0usize;
+    for (n, raw) in lines() {
+        let line = std::str::from_utf8(raw).map_err(|e| err(n, format!("not UTF-8 text ({e})")))?;
+        let mut words = line.split_whitespace();
+        let numbers = |words: &mut std::str::SplitWhitespace<'_>, k: usize, what: &str| -> Result<Vec<f32>> {
+            let mut out = Vec::with_capacity(k);
+            for _ in 0..k {
+                let Some(w) = words.next() else {
+                    return Err(err(n, format!("{what} needs {k} numbers, found {}", out.len())));
+                };
+                let x: f32 = w.parse().map_err(|_| err(n, format!("{what}: `{w}` is not a number")))?;
+                if !x.is_finite() {
+                    return Err(err(n, format!("{what}: `{w}` is not a finite number")));
+                }
+                out.push(x);
+            }
+            Ok(out)
+        };
+        match words.next() {
+            Some("v") => {
+                numbers(&mut words, 3, "vertex (v x y z)")?;
+                let rest: Vec<&str> = words.collect();
+                match rest.as_slice() {
+                    [] => {}
+                    [w] => {
+                        let x: f32 = w.parse().map_err(|_| err(n, format!("vertex weight `{w}` is not a number")))?;
+                        if !x.is_finite() || x == 0.0 {
+                            return Err(err(n, format!("vertex weight w = {w} must be finite and not 0")));
+                        }
+                    }
+                    [_, _, _] => {}
+                    more => {
+                        return Err(err(
+                            n,
+                            format!(
+                                "a vertex is `v x y z`, `v x y z w` or `v x y z r g b`; found {} numbers",
+                                3 + more.len()
+                            ),
+                        ));
+                    }
+                }
+                seen += 1;
+            }
+            Some("vt") => drop(numbers(&mut words, 2, "texture coordinate (vt u v)")?),
+            Some("vn") => drop(numbers(&mut words, 3, "normal (vn x y z)")?),
+            Some(kind @ ("f" | "l")) => {
+                let mut k = 0;
+                for w in words {
+                    k += 1;
+                    let parts: Vec<&str> = w.split('/').collect();
+                    if parts.len() > 3 {
+                        return Err(err(n, format!("face entry `{w}` has more than v/vt/vn")));
+                    }
+                    for p in parts.iter().skip(1).filter(|p| !p.is_empty()) {
+                        p.parse::<isize>().map_err(|_| err(n, format!("face entry `{w}`: `{p}` is not an index")))?;
+                    }
+                    let i: isize = parts[0]
+                        .parse()
+                        .map_err(|_| err(n, format!("face entry `{w}`: `{}` is not a vertex index", parts[0])))?;
+                    let ok = match i {
+                        0 => return Err(err(n, format!("face entry `{w}`: vertex index 0 (OBJ indices start at 1)"))),
+                        i if i < 0 => i.unsigned_abs() <= seen,
+                        i => i.unsigned_abs() <= total,
+                    };
+                    if !ok {
+                        return Err(err(
+                            n,
+                            format!(
+                                "face entry `{w}`: vertex index {i} is out of range ({} vertices {})",
+                                if i < 0 { seen } else { total },
+                                if i < 0 { "so far" } else { "in the file" }
+                            ),
+                        ));
+                    }
+                }
+                if kind == "f" && k < 3 {
+                    return Err(err(n, format!("a face needs at least 3 vertices, found {k}")));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }

@@ -258,18 +258,21 @@ pub struct ObjectModel {
     pub mass: MassProperties,
     /// Surface meshes of the pieces in the object frame (for sampling and drawing).
     pub surfaces: Arc<Vec<Mesh>>,
+    /// Non-fatal problems met while building (an inside-out mesh that was flipped, …), for the
+    /// caller to show.
+    pub warnings: Vec<String>,
 }
 
 impl ObjectModel {
     /// Parses and builds an object from TOML; `resolve` supplies the bytes of mesh files.
     pub fn from_toml_str(s: &str, resolve: &mut dyn FnMut(&str) -> Result<Vec<u8>>) -> Result<Self> {
-        let spec: ObjectSpec = toml::from_str(s).map_err(|e| Error::parse("TOML", e))?;
+        let spec: ObjectSpec = toml::from_str(crate::io::strip_bom(s)).map_err(|e| Error::parse("TOML", e))?;
         Self::from_spec(spec, resolve)
     }
 
     /// Parses and builds an object from JSON; `resolve` supplies the bytes of mesh files.
     pub fn from_json_str(s: &str, resolve: &mut dyn FnMut(&str) -> Result<Vec<u8>>) -> Result<Self> {
-        let spec: ObjectSpec = serde_json::from_str(s).map_err(|e| Error::parse("JSON", e))?;
+        let spec: ObjectSpec = serde_json::from_str(crate::io::strip_bom(s)).map_err(|e| Error::parse("JSON", e))?;
         Self::from_spec(spec, resolve)
     }
 
@@ -310,6 +313,7 @@ impl ObjectModel {
         let mut surfaces = Vec::with_capacity(spec.pieces.len());
         let mut mass: Option<MassProperties> = None;
         let mut aabb = Aabb::new_invalid();
+        let mut warnings = Vec::new();
         for (i, p) in spec.pieces.iter().enumerate() {
             if p.part.trim().is_empty() {
                 return Err(Error::invalid(Location::field(i, "part"), "piece has an empty part name"));
@@ -322,7 +326,7 @@ impl ObjectModel {
                 }
             };
             let pose = p.pose.to_pose(Location::field(i, "pose"))?;
-            let (shape, surface) = build_shape(&p.shape, i, resolve)?;
+            let (shape, surface) = build_shape(&p.shape, i, resolve, &mut warnings)?;
             let piece_aabb = shape.compute_aabb(&pose);
             aabb.merge(&piece_aabb);
             let mp = shape.mass_properties(spec.density).transform_by(&pose);
@@ -351,6 +355,7 @@ impl ObjectModel {
             aabb,
             mass: mass.unwrap_or_else(|| MassProperties::new(Vec3::ZERO, 0.0, Vec3::ZERO)),
             surfaces: Arc::new(surfaces),
+            warnings,
         })
     }
 
@@ -439,6 +444,7 @@ fn build_shape(
     spec: &ShapeSpec,
     row: usize,
     resolve: &mut dyn FnMut(&str) -> Result<Vec<u8>>,
+    warnings: &mut Vec<String>,
 ) -> Result<(SharedShape, Mesh)> {
     let oriented = |local: Pose, s: SharedShape| -> SharedShape {
         if local == Pose::IDENTITY { s } else { SharedShape::compound(vec![(local, s)]) }
@@ -499,7 +505,7 @@ fn build_shape(
                     ));
                 }
             };
-            let mesh = match scale {
+            let mut mesh = match scale {
                 Some(s) => {
                     for (k, v) in s.iter().enumerate() {
                         positive(*v, row, &format!("shape.scale[{k}]"))?;
@@ -508,6 +514,14 @@ fn build_shape(
                 }
                 None => mesh,
             };
+            // An inside-out mesh would make every inside test, volume and contact normal wrong.
+            if let Some(v) = mesh.orient_outward() {
+                let what = file.as_deref().map_or_else(|| "inline mesh".to_owned(), |f| format!("mesh `{f}`"));
+                warnings.push(format!(
+                    "piece {row} ({what}): the mesh is inside out (signed volume {v:.3e} m³, triangles facing \
+                     inwards); its triangles were flipped to face outwards"
+                ));
+            }
             let tm = TriMesh::with_flags(
                 mesh.vertices.clone(),
                 mesh.triangles.clone(),

@@ -12,6 +12,16 @@ use crate::gripper::Gripper;
 use crate::math::{Pose, Quat, Vec3, pose_from_axes};
 use crate::object::ObjectModel;
 
+/// The most candidates or points the command line asks a sampler for in one call (ten million:
+/// about half a gigabyte of grasps). The samplers themselves take any count and grow their
+/// output as they go, so a huge count costs time, never a huge allocation up front.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// Capacity reserved up front for `n` samples: at most a chunk, the rest grows as it comes.
+fn initial_capacity(n: usize) -> usize {
+    n.min(1 << 16)
+}
+
 /// A point on an object's surface with its outward normal, in the object frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfacePoint {
@@ -58,12 +68,12 @@ impl<'a> SurfaceSampler<'a> {
     /// result may hold fewer than `n` points for objects whose pieces overlap.
     pub fn sample(&self, n: usize, seed: u64) -> Vec<SurfacePoint> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut out = Vec::with_capacity(n);
+        let mut out = Vec::with_capacity(initial_capacity(n));
         if self.cumulative.is_empty() {
             return out;
         }
         let mut tries = 0;
-        while out.len() < n && tries < n * 4 {
+        while out.len() < n && tries < n.saturating_mul(4) {
             tries += 1;
             if let Some(p) = self.sample_one(&mut rng) {
                 out.push(p);
@@ -167,7 +177,7 @@ impl<'a> AntipodalSampler<'a> {
     /// gripper), deterministic in `seed`.
     pub fn sample(&self, n: usize, seed: u64) -> Vec<Grasp> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut out = Vec::with_capacity(n);
+        let mut out = Vec::with_capacity(initial_capacity(n));
         let rotations = self.config.rotations.max(1);
         let max_tries = n.saturating_mul(50).max(1000);
         let mut tries = 0;
@@ -243,4 +253,15 @@ fn sample_cone(axis: Vec3, half_angle: f32, rng: &mut (impl Rng + ?Sized)) -> Ve
 /// Places object-frame grasps into the world: `world_from_object * grasp`.
 pub fn to_world(grasps: &[Grasp], world_from_object: &Pose) -> Vec<Grasp> {
     grasps.iter().map(|g| g.transformed(world_from_object)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_huge_count_reserves_a_chunk_not_the_count() {
+        // `sample(10^12, seed)` must not ask the allocator for 10^12 grasps up front.
+        assert_eq!(super::initial_capacity(usize::MAX), 1 << 16);
+        assert_eq!(super::initial_capacity(1_000_000_000_000), 1 << 16);
+        assert_eq!(super::initial_capacity(10), 10);
+    }
 }

@@ -258,7 +258,7 @@ fn run_splits(
     let rows = rows_of(recs, labels, vocab, parts);
     if rows.len() < 10 {
         return Err(AttributionError::NotEnoughData(format!(
-            "only {} labelled failures (counts {:?}); attribution needs more rollouts",
+            "only {} labelled failures (labels: {}); attribution needs at least 10: run more rollouts",
             rows.len(),
             labels.counts
         )));

@@ -1,6 +1,17 @@
 //! Loading the inputs of a command: task, object, gripper and candidate files, with the file
 //! name in every error.
+//!
+//! Every file the CLI reads goes through [`read`] (or [`read_text`], [`read_if_exists`]):
+//!
+//! - only regular files (symlinks followed) are read: a FIFO would block forever and a device
+//!   such as `/dev/zero` never ends, so both are refused with a message (exit code 2);
+//! - each [`Kind`] of input has a size limit (see [`Kind::default_limit_mb`]); a larger file is
+//!   refused with a message naming the limit and [`MAX_INPUT_ENV`], which raises (or lowers) the
+//!   limit of every kind. The bytes are read through `Read::take(limit + 1)`, so memory never
+//!   grows past the limit, whatever the file system says about the size;
+//! - text is UTF-8, with a leading byte order mark dropped.
 
+use std::io::Read as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -23,19 +34,205 @@ pub fn bad<T>(msg: impl Into<String>) -> Result<T> {
     Err(BadInput(msg.into()).into())
 }
 
-fn read(path: &Path) -> Result<Vec<u8>> {
-    match std::fs::read(path) {
-        Ok(b) => Ok(b),
-        Err(e) => bad(format!("{}: cannot read: {e}", path.display())),
+/// The environment variable that sets the size limit of every input file, in MB (2^20 bytes).
+pub const MAX_INPUT_ENV: &str = "GTPFA_MAX_INPUT_MB";
+
+/// What an input file holds, for its size limit and its messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// Grasp candidates (`.npy`, `.json`).
+    Candidates,
+    /// Episode records (JSON Lines).
+    Records,
+    /// An object file (TOML/JSON, may embed meshes).
+    Object,
+    /// A mesh (OBJ/STL).
+    Mesh,
+    /// A gripper file.
+    Gripper,
+    /// A prior file or reply.
+    Prior,
+    /// A mark table (`marks.json`).
+    Marks,
+    /// An image-mask file (JSON).
+    Mask,
+    /// The label PNG of an image mask.
+    LabelImage,
+    /// What an earlier `gtpfa loop` wrote into its folder (stage outputs, models).
+    LoopState,
+}
+
+impl Kind {
+    /// The name used in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Candidates => "candidates",
+            Self::Records => "records",
+            Self::Object => "object",
+            Self::Mesh => "mesh",
+            Self::Gripper => "gripper",
+            Self::Prior => "prior",
+            Self::Marks => "mark table",
+            Self::Mask => "image mask",
+            Self::LabelImage => "label image",
+            Self::LoopState => "loop stage",
+        }
+    }
+
+    /// The size limit without [`MAX_INPUT_ENV`], MB: generous for data (2048 MB of candidates
+    /// is 15 million float64 rows), small for hand-written settings files.
+    pub fn default_limit_mb(self) -> u64 {
+        match self {
+            Self::Candidates | Self::Records | Self::LoopState => 2048,
+            Self::Mesh => 1024,
+            Self::Object | Self::LabelImage => 256,
+            Self::Marks => 64,
+            Self::Gripper | Self::Prior | Self::Mask => 16,
+        }
+    }
+
+    /// The limit in force, MB: [`MAX_INPUT_ENV`] when set, else the default.
+    pub fn limit_mb(self) -> Result<u64> {
+        match std::env::var(MAX_INPUT_ENV) {
+            Ok(v) => match v.trim().parse::<u64>() {
+                Ok(mb) if (1..=1 << 40).contains(&mb) => Ok(mb),
+                _ => bad(format!("{MAX_INPUT_ENV}=`{v}`: expected a whole number of megabytes (at least 1)")),
+            },
+            Err(_) => Ok(self.default_limit_mb()),
+        }
     }
 }
 
-fn read_text(path: &Path) -> Result<String> {
-    let bytes = read(path)?;
+/// What a non-regular file is, in words.
+fn file_kind(meta: &std::fs::Metadata) -> &'static str {
+    let t = meta.file_type();
+    if t.is_dir() {
+        return "a directory";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt as _;
+        if t.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    "not a regular file"
+}
+
+fn too_large(path: &Path, kind: Kind, limit_mb: u64, size: Option<u64>) -> anyhow::Error {
+    let size = size.map_or_else(|| "more bytes than that".to_owned(), |s| format!("{s} bytes"));
+    BadInput(format!(
+        "{}: {size} is over the {limit_mb} MB limit for {} files; set {MAX_INPUT_ENV} to a larger number of MB \
+         to read it (e.g. {MAX_INPUT_ENV}={})",
+        path.display(),
+        kind.name(),
+        limit_mb.saturating_mul(2)
+    ))
+    .into()
+}
+
+/// Reads at most `limit` bytes from `reader`: `None` when it has more.
+fn read_capped(reader: impl std::io::Read, limit: u64, hint: u64) -> std::io::Result<Option<Vec<u8>>> {
+    let cap = usize::try_from(hint.min(limit)).unwrap_or(0);
+    let mut buf = Vec::with_capacity(cap);
+    reader.take(limit.saturating_add(1)).read_to_end(&mut buf)?;
+    Ok((buf.len() as u64 <= limit).then_some(buf))
+}
+
+/// Reads an input file of `kind`: a regular file (symlinks followed) within the kind's size
+/// limit, or a message naming the file (exit code 2).
+pub fn read(path: &Path, kind: Kind) -> Result<Vec<u8>> {
+    match read_if_exists(path, kind)? {
+        Some(b) => Ok(b),
+        None => bad(format!("{}: cannot read: no such file", path.display())),
+    }
+}
+
+/// [`read`], with `None` for a path that does not exist.
+pub fn read_if_exists(path: &Path, kind: Kind) -> Result<Option<Vec<u8>>> {
+    let name = path.display();
+    let meta = match std::fs::metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return bad(format!("{name}: cannot read: {e}")),
+    };
+    if !meta.is_file() {
+        return bad(format!(
+            "{name}: is {}, not a regular file; give the {} input as a regular file (save the data to a file first)",
+            file_kind(&meta),
+            kind.name()
+        ));
+    }
+    let limit_mb = kind.limit_mb()?;
+    let limit = limit_mb.saturating_mul(1 << 20);
+    if meta.len() > limit {
+        return Err(too_large(path, kind, limit_mb, Some(meta.len())));
+    }
+    let file = match std::fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) => return bad(format!("{name}: cannot read: {e}")),
+    };
+    // The path may have been swapped between the check and the open: check what was opened.
+    match file.metadata() {
+        Ok(m) if m.is_file() => {}
+        Ok(m) => return bad(format!("{name}: is {}, not a regular file", file_kind(&m))),
+        Err(e) => return bad(format!("{name}: cannot read: {e}")),
+    }
+    match read_capped(file, limit, meta.len()) {
+        Ok(Some(b)) => Ok(Some(b)),
+        Ok(None) => Err(too_large(path, kind, limit_mb, None)),
+        Err(e) => bad(format!("{name}: cannot read: {e}")),
+    }
+}
+
+/// [`read`] as UTF-8 text, without a leading byte order mark.
+pub fn read_text(path: &Path, kind: Kind) -> Result<String> {
+    let bytes = read(path, kind)?;
     match String::from_utf8(bytes) {
-        Ok(s) => Ok(s),
+        Ok(mut s) => {
+            if s.starts_with(gtpfa::io::UTF8_BOM) {
+                s.drain(..gtpfa::io::UTF8_BOM.len());
+            }
+            Ok(s)
+        }
         Err(e) => bad(format!("{}: not UTF-8 text: {e}", path.display())),
     }
+}
+
+/// `v` when it lies in `range` (so NaN and infinities never pass a finite range), else
+/// [`BadInput`] naming `flag`; `unit` follows the numbers in the message (e.g. `" m"`).
+pub fn in_range<T: PartialOrd + std::fmt::Display + Copy>(
+    flag: &str,
+    v: T,
+    range: std::ops::RangeInclusive<T>,
+    unit: &str,
+) -> Result<T> {
+    if range.contains(&v) {
+        Ok(v)
+    } else {
+        bad(format!("{flag}: must be {}..={}{unit}, got {v}", range.start(), range.end()))
+    }
+}
+
+/// `v` when it is finite, else [`BadInput`] naming `flag`.
+pub fn finite(flag: &str, v: f32) -> Result<f32> {
+    if v.is_finite() { Ok(v) } else { bad(format!("{flag}: must be a finite number, got {v}")) }
+}
+
+/// Fails with [`BadInput`] for a sample count above [`gtpfa::sampler::MAX_SAMPLES`]; `flag` is
+/// the option that set it.
+pub fn sample_count(flag: &str, n: usize) -> Result<usize> {
+    let max = gtpfa::sampler::MAX_SAMPLES;
+    if n > max {
+        return bad(format!("{flag}: {n} is more than the {max} candidates one run may sample; ask for at most {max}"));
+    }
+    Ok(n)
 }
 
 /// A gripper: a preset name or a TOML/JSON file.
@@ -45,7 +242,7 @@ pub fn gripper(spec: &str) -> Result<Gripper> {
     if !is_file {
         return Ok(Gripper::preset(spec)?);
     }
-    let text = read_text(path)?;
+    let text = read_text(path, Kind::Gripper)?;
     let g = if spec.ends_with(".json") { Gripper::from_json_str(&text) } else { Gripper::from_toml_str(&text) };
     g.with_context(|| format!("{}: bad gripper file", path.display()))
 }
@@ -58,22 +255,22 @@ pub fn object(path: &Path) -> Result<ObjectModel> {
     let dir: PathBuf = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let mut resolve = |file: &str| -> gtpfa::Result<Vec<u8>> {
         let p = dir.join(file);
-        std::fs::read(&p).or_else(|e| {
+        let invalid =
+            |msg: String| gtpfa::Error::invalid(gtpfa::error::Location { row: None, field: Some("file".into()) }, msg);
+        match read_if_exists(&p, Kind::Mesh) {
+            Ok(Some(bytes)) => Ok(bytes),
             // Fall back to the built-in meshes (so copies of built-in objects work anywhere).
-            gtpfa::assets::mesh_bytes(file).map_err(|_| {
-                gtpfa::Error::invalid(
-                    gtpfa::error::Location { row: None, field: Some("file".into()) },
-                    format!("mesh file {}: {e}", p.display()),
-                )
-            })
-        })
+            Ok(None) => gtpfa::assets::mesh_bytes(file)
+                .map_err(|_| invalid(format!("mesh file {}: no such file (nor a built-in mesh)", p.display()))),
+            Err(e) => Err(invalid(format!("mesh file {e}"))),
+        }
     };
     let model = if lower.ends_with(".toml") {
-        ObjectModel::from_toml_str(&read_text(path)?, &mut resolve)
+        ObjectModel::from_toml_str(&read_text(path, Kind::Object)?, &mut resolve)
     } else if lower.ends_with(".json") {
-        ObjectModel::from_json_str(&read_text(path)?, &mut resolve)
+        ObjectModel::from_json_str(&read_text(path, Kind::Object)?, &mut resolve)
     } else if let Some(fmt) = gtpfa::mesh::MeshFormat::from_name(&lower) {
-        let bytes = read(path)?;
+        let bytes = read(path, Kind::Mesh)?;
         gtpfa::mesh::Mesh::parse(&bytes, fmt).and_then(|m| {
             let stem = path.file_stem().map_or("mesh".into(), |s| s.to_string_lossy().into_owned());
             ObjectModel::from_mesh(&stem, "body", &m)
@@ -81,7 +278,11 @@ pub fn object(path: &Path) -> Result<ObjectModel> {
     } else {
         return bad(format!("{name}: unknown object format (use .toml, .json, .obj or .stl)"));
     };
-    model.with_context(|| format!("{name}: bad object"))
+    let model = model.with_context(|| format!("{name}: bad object"))?;
+    for w in &model.warnings {
+        eprintln!("warning: {name}: {w}");
+    }
+    Ok(model)
 }
 
 /// The task scene, with the target object replaced by a custom object when given.
@@ -106,10 +307,10 @@ pub fn candidates(path: &Path) -> Result<Vec<Grasp>> {
     let name = path.display().to_string();
     let lower = name.to_ascii_lowercase();
     if lower.ends_with(".npy") {
-        let bytes = read(path)?;
+        let bytes = read(path, Kind::Candidates)?;
         gtpfa::io::npy::read_graspnet_npy(&bytes).with_context(|| format!("{name}: bad GraspNet .npy"))
     } else if lower.ends_with(".json") {
-        let list = gtpfa::io::json::read_grasps_json(&read_text(path)?)
+        let list = gtpfa::io::json::read_grasps_json(&read_text(path, Kind::Candidates)?)
             .with_context(|| format!("{name}: bad candidates JSON"))?;
         if list.frame == Some(GraspFrame::World) {
             bail!(BadInput(format!("{name}: candidates are in the world frame; gtpfa check expects the object frame")));
@@ -131,4 +332,18 @@ pub fn write_candidates(path: &Path, grasps: &[Grasp]) -> Result<()> {
         return bad(format!("{}: unknown candidates format (use .npy or .json)", path.display()));
     };
     crate::output::write_file(path, &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_endless_source_is_cut_at_the_limit() {
+        // `std::io::repeat` never ends, like /dev/zero: the read stops one byte past the limit.
+        assert_eq!(read_capped(std::io::repeat(0), 1 << 20, u64::MAX).unwrap(), None);
+        let got = read_capped(&b"abc"[..], 3, 0).unwrap();
+        assert_eq!(got.as_deref(), Some(&b"abc"[..]));
+        assert_eq!(read_capped(&b"abcd"[..], 3, 4).unwrap(), None);
+    }
 }

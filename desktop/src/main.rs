@@ -1,5 +1,8 @@
 //! `gtpfa`: grasp-then-plan with failure attribution, from the command line.
 
+// Everything printed to stdout goes through `stdout::outln!`, which returns write errors.
+#![deny(clippy::print_stdout)]
+
 mod attribution;
 mod closed_loop;
 mod cmd;
@@ -10,6 +13,7 @@ mod output;
 mod plots;
 mod progress;
 mod rollout;
+mod stdout;
 #[cfg(feature = "vlm")]
 mod vlm;
 
@@ -27,7 +31,9 @@ Conventions:
   out. Candidates of built-in tasks are in the target object's frame; transforms are named
   `world_from_object` and applied on the left.
 
-Exit codes: 0 success, 1 internal error, 2 bad input (the message names file, row and field).";
+Exit codes: 0 success, 1 internal error, 2 bad input (the message names file, row and field).
+  Results files are written before anything is printed to stdout: a closed stdout (`gtpfa check |
+  head -1`) stops the printing quietly with 0; any other error writing stdout (a full disk) is 1.";
 
 /// Task-oriented grasp-then-plan with failure attribution.
 #[derive(Debug, Parser)]
@@ -67,6 +73,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    stdout::init();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sample(a) => cmd::sample::run(&a),
@@ -82,9 +89,14 @@ fn main() -> ExitCode {
         Command::Attribute(a) => cmd::attribute::run(&a),
         Command::Loop(a) => cmd::closed_loop::run(&a),
     };
+    // A last line without a newline is still buffered; an error writing it is an error too.
+    let result = result.and_then(|()| stdout::flush().map_err(anyhow::Error::from));
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader went away (`| head`): the results files are already written; stop quietly.
+        Err(e) if stdout_closed(&e) => ExitCode::SUCCESS,
         Err(e) => {
+            let _ = stdout::flush();
             eprintln!("error: {e:#}");
             if e.downcast_ref::<inputs::BadInput>().is_some()
                 || e.chain().any(|c| c.downcast_ref::<gtpfa::Error>().is_some())
@@ -95,4 +107,9 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// Whether `e` is a write to a stdout whose reader has gone away.
+fn stdout_closed(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.downcast_ref::<stdout::StdoutError>().is_some_and(stdout::StdoutError::is_closed))
 }

@@ -36,7 +36,7 @@ struct MaskFile {
 /// Reads a mask file and its label image.
 pub fn read(path: &Path) -> Result<ImageMaskPrior> {
     let name = path.display();
-    let text = std::fs::read_to_string(path).map_err(|e| BadInput(format!("{name}: cannot read: {e}")))?;
+    let text = crate::inputs::read_text(path, crate::inputs::Kind::Mask)?;
     let f: MaskFile = serde_json::from_str(&text).map_err(|e| BadInput(format!("{name}: bad mask file: {e}")))?;
     if f.format != "gtpfa.image-mask" || f.version != 1 {
         return Err(BadInput(format!(
@@ -62,8 +62,8 @@ pub fn read(path: &Path) -> Result<ImageMaskPrior> {
 
 fn read_labels(path: &Path) -> Result<(Vec<u32>, (u32, u32))> {
     let name = path.display();
-    let file = std::fs::File::open(path).map_err(|e| BadInput(format!("{name}: cannot read: {e}")))?;
-    let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
+    let bytes = crate::inputs::read(path, crate::inputs::Kind::LabelImage)?;
+    let mut decoder = png::Decoder::new(std::io::Cursor::new(bytes));
     decoder.set_transformations(png::Transformations::IDENTITY);
     let mut reader = decoder.read_info().map_err(|e| BadInput(format!("{name}: not a PNG: {e}")))?;
     let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];

@@ -2,10 +2,18 @@
 //! should not be, and no half-written or stale file is left behind.
 //!
 //! - A regular file (or a path that does not exist yet) is replaced atomically: the bytes go to
-//!   a uniquely named temporary file in the target's directory (so concurrent runs never share
-//!   one), which is synced and renamed over the target, and the directory is synced. A killed
-//!   run leaves either the old file or the new one (and at most an unnamed-looking `.gtpfa-*`
-//!   temporary that no later run reuses).
+//!   a uniquely named temporary file `.gtpfa-XXXXXX.tmp` in the target's directory (so
+//!   concurrent runs never share one), which is synced and renamed over the target, and the
+//!   directory is synced. A killed run (even `SIGKILL`) leaves either the old file or the new
+//!   one at the target, never a partial one.
+//! - A temporary a killed run left behind is removed by the next write into the same directory
+//!   ([`remove_stale_temporaries`]). The rule: a regular file named `.gtpfa-*.tmp`, last
+//!   modified at least [`STALE_AFTER`] ago, that no process holds locked. Every write holds an
+//!   exclusive advisory lock (`flock` on Unix) on its temporary from creating it to renaming
+//!   it, and the system drops the lock when the process ends however it ends, so a lock that
+//!   can be taken means nobody is writing that file; the age rule also spares the temporaries
+//!   of writers that do not lock (older gtpfa versions, file systems without locks: there a
+//!   temporary is never removed, since no lock can be taken).
 //! - A symlink is followed: its target is replaced, the link stays.
 //! - Anything else that exists (a device such as `/dev/null`, a FIFO, a terminal) is written
 //!   through, never replaced.
@@ -13,6 +21,7 @@
 use std::fs::{File, OpenOptions};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime};
 
 use anyhow::{Context, Result};
 
@@ -53,11 +62,15 @@ fn replace(target: &Path, bytes: &[u8]) -> Result<()> {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
+    remove_stale_temporaries(&dir, SystemTime::now());
     let mut tmp = tempfile::Builder::new()
-        .prefix(".gtpfa-")
-        .suffix(".tmp")
+        .prefix(TMP_PREFIX)
+        .suffix(TMP_SUFFIX)
         .tempfile_in(&dir)
         .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
+    // Held until the file is renamed and closed: other runs' sweeps leave a locked temporary
+    // alone. Where the file system has no locks, the age rule alone protects it.
+    let _ = tmp.as_file().lock();
     tmp.write_all(bytes)?;
     tmp.as_file().sync_all()?;
     tmp.persist(target).map_err(|e| e.error)?;
@@ -66,6 +79,44 @@ fn replace(target: &Path, bytes: &[u8]) -> Result<()> {
         let _ = d.sync_all();
     }
     Ok(())
+}
+
+/// The names of the temporaries: `.gtpfa-XXXXXX.tmp`.
+const TMP_PREFIX: &str = ".gtpfa-";
+const TMP_SUFFIX: &str = ".tmp";
+
+/// How long an unlocked temporary must have been left untouched before a write removes it.
+pub const STALE_AFTER: Duration = Duration::from_secs(5 * 60);
+
+/// Removes the temporaries that killed runs left in `dir` (the rule is in the module docs) and
+/// returns how many. Best effort: whatever cannot be read, locked or removed is left as it is,
+/// and no error fails the write that called it.
+pub fn remove_stale_temporaries(dir: &Path, now: SystemTime) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        if !(name.starts_with(TMP_PREFIX)
+            && name.ends_with(TMP_SUFFIX)
+            && name.len() > TMP_PREFIX.len() + TMP_SUFFIX.len())
+        {
+            continue;
+        }
+        let path = entry.path();
+        // Not followed: a link or directory with such a name is not ours.
+        let Ok(meta) = std::fs::symlink_metadata(&path) else { continue };
+        let age = meta.modified().ok().and_then(|m| now.duration_since(m).ok());
+        if !meta.is_file() || age.is_none_or(|a| a < STALE_AFTER) {
+            continue;
+        }
+        // A live writer holds the lock; the lock is dropped (with `f`) after the removal.
+        let Ok(f) = File::open(&path) else { continue };
+        if f.try_lock().is_ok() && std::fs::remove_file(&path).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 #[cfg(test)]
@@ -133,6 +184,40 @@ mod tests {
         assert_eq!(got.len(), 100_000);
         assert!(got.iter().all(|&b| b == got[0]), "one writer's bytes, whole");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no temporary left");
+    }
+
+    /// A file in `dir` named `name`, last modified `age` ago.
+    fn aged(dir: &Path, name: &str, age: Duration) -> PathBuf {
+        let p = dir.join(name);
+        let f = File::create(&p).unwrap();
+        f.set_modified(SystemTime::now() - age).unwrap();
+        p
+    }
+
+    #[test]
+    fn stale_temporaries_are_removed_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let hour = Duration::from_secs(3600);
+        let stale = aged(dir.path(), ".gtpfa-AbC123.tmp", hour);
+        let young = aged(dir.path(), ".gtpfa-young1.tmp", Duration::ZERO);
+        let held = aged(dir.path(), ".gtpfa-held00.tmp", hour);
+        let holder = File::open(&held).unwrap();
+        holder.lock().unwrap();
+        let others: Vec<PathBuf> = [".gtpfa-a.json", "keep.tmp", ".gtpfa-.tmp", "x.gtpfa-b.tmp"]
+            .iter()
+            .map(|n| aged(dir.path(), n, hour))
+            .collect();
+        std::fs::create_dir(dir.path().join(".gtpfa-dir000.tmp")).unwrap();
+
+        write_file(&dir.path().join("out.json"), b"new").unwrap();
+        assert!(!stale.exists(), "an old temporary nobody holds is removed");
+        assert!(young.exists(), "a recent one may belong to a writer that does not lock");
+        assert!(held.exists(), "a locked one belongs to a running write");
+        assert!(others.iter().all(|p| p.exists()), "other names are not ours");
+        assert!(dir.path().join(".gtpfa-dir000.tmp").is_dir());
+        drop(holder);
+        assert_eq!(remove_stale_temporaries(dir.path(), SystemTime::now()), 1, "unlocked now");
+        assert!(!held.exists());
     }
 
     #[test]

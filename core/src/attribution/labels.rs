@@ -188,6 +188,18 @@ pub struct LabelCounts {
     pub skipped: usize,
 }
 
+/// In words, for messages: `G1 1, G2 0, P 0, soft 0, success 3, ambiguous 4, no evidence 0,
+/// no outcome 0`.
+impl std::fmt::Display for LabelCounts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "G1 {}, G2 {}, P {}, soft {}, success {}, ambiguous {}, no evidence {}, no outcome {}",
+            self.g1, self.g2, self.p, self.soft, self.success, self.ambiguous, self.no_evidence, self.skipped
+        )
+    }
+}
+
 impl LabelCounts {
     /// Failures with a usable (hard or soft) target.
     pub fn labelled_failures(&self) -> usize {

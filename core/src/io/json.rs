@@ -88,7 +88,7 @@ pub struct GraspList {
 /// assert!(err.to_string().starts_with("row 0, field `width`"), "{err}");
 /// ```
 pub fn read_grasps_json(s: &str) -> Result<GraspList> {
-    let root: Value = serde_json::from_str(s).map_err(|e| Error::parse(FORMAT, e))?;
+    let root: Value = serde_json::from_str(super::strip_bom(s)).map_err(|e| Error::parse(FORMAT, e))?;
     let (frame, items) = match root {
         Value::Array(items) => (None, items),
         Value::Object(mut map) => {

@@ -25,3 +25,22 @@ pub mod npy;
 
 pub use json::{GRASPS_FORMAT, GRASPS_VERSION, GraspFrame, GraspList, read_grasps_json, write_grasps_json};
 pub use npy::{GRASPNET_COLUMN_FIELDS, GRASPNET_COLUMNS, read_graspnet_npy, write_graspnet_npy};
+
+/// The UTF-8 byte order mark some editors (Notepad, Excel exports) put before text.
+pub const UTF8_BOM: &str = "\u{feff}";
+
+/// `text` without a leading UTF-8 byte order mark. Every text parser of the core calls it, so a
+/// file saved "with BOM" reads like the same file without.
+///
+/// ```
+/// assert_eq!(gtpfa::io::strip_bom("\u{feff}name = 1"), "name = 1");
+/// assert_eq!(gtpfa::io::strip_bom("name = 1"), "name = 1");
+/// ```
+pub fn strip_bom(text: &str) -> &str {
+    text.strip_prefix(UTF8_BOM).unwrap_or(text)
+}
+
+/// [`strip_bom`] for bytes.
+pub fn strip_bom_bytes(bytes: &[u8]) -> &[u8] {
+    bytes.strip_prefix(UTF8_BOM.as_bytes()).unwrap_or(bytes)
+}

@@ -84,6 +84,7 @@ impl TaskPrior {
     /// `.txt`, `.md`, `.yaml` or `.yml`.
     pub fn from_file_text(name: &str, text: &str, object: &ObjectModel, marks: &BTreeMap<u32, Region>) -> Result<Self> {
         let lower = name.to_ascii_lowercase();
+        let text = crate::io::strip_bom(text);
         let file: PriorFile = if lower.ends_with(".toml") {
             toml::from_str(text).map_err(|e| Error::parse("TOML", e))?
         } else if lower.ends_with(".json") && !text.contains("preferred_grasp_region\":") {

@@ -346,7 +346,8 @@ impl MarkFile {
     /// assert!(e.to_string().contains("JSON"));
     /// ```
     pub fn from_json_str(s: &str) -> Result<Self> {
-        let f: Self = serde_json::from_str(s).map_err(|e| Error::parse("JSON", format!("mark file: {e}")))?;
+        let f: Self = serde_json::from_str(crate::io::strip_bom(s))
+            .map_err(|e| Error::parse("JSON", format!("mark file: {e}")))?;
         let field = |name: &str| Location { row: None, field: Some(name.into()) };
         if f.format != MARK_FILE_FORMAT {
             return Err(Error::invalid(

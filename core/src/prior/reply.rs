@@ -63,7 +63,7 @@ pub struct ParsedReply {
 /// assert!(e.to_string().contains("forbidden_grasp_region"));
 /// ```
 pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
-    let body = strip_fence(reply.trim());
+    let body = strip_fence(crate::io::strip_bom(reply).trim());
     if body.trim_start().starts_with('{') {
         return parse_json(body);
     }

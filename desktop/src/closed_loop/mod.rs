@@ -363,8 +363,8 @@ fn load_risk(dir: &Path) -> Result<Option<RiskHead>> {
     if !json.exists() || !st.exists() {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(&json).with_context(|| format!("reading {}", json.display()))?;
-    let bytes = std::fs::read(&st).with_context(|| format!("reading {}", st.display()))?;
+    let text = inputs::read_text(&json, inputs::Kind::LoopState)?;
+    let bytes = inputs::read(&st, inputs::Kind::LoopState)?;
     Ok(Some(RiskHead::from_bytes(&text, &bytes).with_context(|| format!("{}: bad risk head", dir.display()))?))
 }
 

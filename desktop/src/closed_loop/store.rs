@@ -8,16 +8,15 @@ use anyhow::Result;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::inputs::{self, bad};
+use crate::inputs;
 
 /// Reads a JSON file written by an earlier run, if it is there.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<Option<T>> {
-    match std::fs::read_to_string(path) {
-        Ok(text) => serde_json::from_str(&text).map(Some).map_err(|e| {
+    match inputs::read_if_exists(path, inputs::Kind::LoopState)? {
+        Some(bytes) => serde_json::from_slice(gtpfa::io::strip_bom_bytes(&bytes)).map(Some).map_err(|e| {
             inputs::BadInput(format!("{}: not what an earlier `gtpfa loop` wrote: {e}", path.display())).into()
         }),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => bad(format!("{}: cannot read: {e}", path.display())),
+        None => Ok(None),
     }
 }
 

@@ -8,6 +8,7 @@ use gtpfa::episode::parse_records;
 
 use crate::attribution::{self, AttributionError, Settings, SplitMetrics, splits_markdown, sweep_markdown};
 use crate::inputs;
+use crate::stdout::{StdoutError, out, outln};
 
 /// Arguments of `gtpfa attribute`.
 #[derive(Debug, clap::Args)]
@@ -29,20 +30,20 @@ pub struct Args {
     pub out: Option<PathBuf>,
 }
 
-fn print_metrics(m: &[SplitMetrics]) {
-    print!("\n{}", splits_markdown(m));
+fn print_metrics(m: &[SplitMetrics]) -> Result<(), StdoutError> {
+    out!("\n{}", splits_markdown(m))?;
     for s in m {
         let f = &s.fused_switch_g2p_top2;
-        println!("\n{} — fused per-mode F1: G1 {:.3}, G2 {:.3}, P {:.3}", s.split, f.f1[0], f.f1[1], f.f1[2]);
-        print!("{}", f.confusion.to_markdown());
+        outln!("\n{} — fused per-mode F1: G1 {:.3}, G2 {:.3}, P {:.3}", s.split, f.f1[0], f.f1[1], f.f1[2])?;
+        out!("{}", f.confusion.to_markdown())?;
     }
+    Ok(())
 }
 
 /// Runs `gtpfa attribute`.
 pub fn run(a: &Args) -> Result<()> {
     a.settings.validate()?;
-    let text = std::fs::read_to_string(&a.records)
-        .map_err(|e| inputs::BadInput(format!("{}: cannot read: {e}", a.records.display())))?;
+    let text = inputs::read_text(&a.records, inputs::Kind::Records)?;
     let file = parse_records(&text).with_context(|| format!("{}: bad records", a.records.display()))?;
     if let Some(t) = &file.truncated_tail {
         eprintln!("warning: {}: line {}: {}", a.records.display(), t.line, t.message);
@@ -59,7 +60,7 @@ pub fn run(a: &Args) -> Result<()> {
         AttributionError::Other(e) => e.context(format!("{}: attribution", a.records.display())),
     })?;
     let c = m.labels;
-    println!(
+    outln!(
         "{} records, {} grasp conditions; labels: G1 {}, G2 {}, P {}, soft {}, success {}; left out: ambiguous {}, no evidence {}, no outcome {} (coverage {:.2})",
         m.records,
         m.conditions,
@@ -72,17 +73,17 @@ pub fn run(a: &Args) -> Result<()> {
         c.no_evidence,
         c.skipped,
         c.coverage()
-    );
-    print_metrics(&m.splits);
+    )?;
+    print_metrics(&m.splits)?;
     if a.sweep {
-        print!("\n{}", sweep_markdown(&m.sweep));
+        out!("\n{}", sweep_markdown(&m.sweep))?;
     }
     if let Some(out) = &a.out {
-        println!("\nhard-P starts: {} of {} conditions", m.hard_p, m.conditions);
+        outln!("\nhard-P starts: {} of {} conditions", m.hard_p, m.conditions)?;
         if let Some(rel) = &m.risk_reliability {
-            println!("risk head: ECE {:.3}", rel.ece);
+            outln!("risk head: ECE {:.3}", rel.ece)?;
         }
-        println!("wrote models, metrics.json and routing.json to {}", out.display());
+        outln!("wrote models, metrics.json and routing.json to {}", out.display())?;
     }
     Ok(())
 }

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::SceneArgs;
+use crate::stdout::{StdoutError, outln};
 use crate::{inputs, progress};
 
 /// Arguments of `gtpfa check`.
@@ -48,6 +49,7 @@ struct ReportFile<'a> {
 
 /// Runs `gtpfa check`.
 pub fn run(a: &Args) -> Result<()> {
+    inputs::in_range("--standoff", a.standoff, 0.0..=1.0, " m")?;
     let (scene, target, name) = a.scene.load()?;
     let gripper = inputs::gripper(&a.scene.gripper)?;
     let grasps: Vec<Grasp> = a.cands.load(&scene.objects[target].model, &gripper)?;
@@ -69,8 +71,8 @@ pub fn run(a: &Args) -> Result<()> {
         .collect();
     bar.finish_and_clear();
     let summary = Summary::of(&reports);
-    print_summary(&summary, &name, &gripper.name, &reports);
 
+    // The results files first: a closed stdout stops the printing, never the writing.
     if let Some(path) = &a.out {
         let file = ReportFile {
             format: "gtpfa.check-report",
@@ -82,35 +84,41 @@ pub fn run(a: &Args) -> Result<()> {
             candidates: &reports,
         };
         crate::output::write_file(path, serde_json::to_string_pretty(&file)?.as_bytes())?;
-        println!("report: {}", path.display());
     }
     if let Some(path) = &a.kept {
         let kept: Vec<Grasp> = reports.iter().filter(|r| r.pass).map(|r| grasps[r.index]).collect();
         inputs::write_candidates(path, &kept)?;
-        println!("kept candidates: {}", path.display());
+    }
+    print_summary(&summary, &name, &gripper.name, &reports)?;
+    if let Some(path) = &a.out {
+        outln!("report: {}", path.display())?;
+    }
+    if let Some(path) = &a.kept {
+        outln!("kept candidates: {}", path.display())?;
     }
     Ok(())
 }
 
-fn print_summary(s: &Summary, scene: &str, gripper: &str, reports: &[GraspReport]) {
+fn print_summary(s: &Summary, scene: &str, gripper: &str, reports: &[GraspReport]) -> Result<(), StdoutError> {
     let pct = |k: usize| if s.total == 0 { 0.0 } else { 100.0 * k as f64 / s.total as f64 };
-    println!("{scene}, gripper {gripper}: {} candidates, {} pass ({:.1}%)", s.total, s.passed, pct(s.passed));
+    outln!("{scene}, gripper {gripper}: {} candidates, {} pass ({:.1}%)", s.total, s.passed, pct(s.passed))?;
     if !s.reason_counts.is_empty() {
-        println!("failed checks (a candidate can fail several):");
+        outln!("failed checks (a candidate can fail several):")?;
         for reason in Reason::ALL {
             if let Some(&k) = s.reason_counts.get(&reason) {
-                println!("  {:<18} {k:>7} ({:>5.1}%)  {}", reason.code(), pct(k), reason.describe());
+                outln!("  {:<18} {k:>7} ({:>5.1}%)  {}", reason.code(), pct(k), reason.describe())?;
             }
         }
     }
     if let Some(best) = reports.iter().filter(|r| r.pass).max_by(|a, b| a.s_base.total_cmp(&b.s_base)) {
         let parts: Vec<&str> = best.contacts.iter().map(|c| c.part.as_str()).collect();
-        println!(
+        outln!(
             "best s_base {:.3}: candidate {} (μ_min {:.2}, contacts on {})",
             best.s_base,
             best.index,
             best.mu_min.unwrap_or(f32::NAN),
             parts.join(" + ")
-        );
+        )?;
     }
+    Ok(())
 }

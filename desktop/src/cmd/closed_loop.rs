@@ -10,6 +10,7 @@ use crate::closed_loop::{self, LoopConfig, LoopRun};
 use crate::inputs::{self, bad};
 use crate::loop_report;
 use crate::rollout::SimArgs;
+use crate::stdout::outln;
 
 /// Arguments of `gtpfa loop`.
 #[derive(Debug, clap::Args)]
@@ -79,6 +80,7 @@ pub struct Args {
 }
 
 fn validate(a: &Args) -> Result<()> {
+    inputs::sample_count("--candidates", a.count)?;
     let checks: [(bool, &str); 8] = [
         (a.iters >= 1, "--iters: need at least 1"),
         (a.count >= 1, "--candidates: need at least 1"),
@@ -135,8 +137,8 @@ pub fn run(a: &Args) -> Result<()> {
         maniskill_obb: !a.no_maniskill_obb,
         command: command.join(" "),
     })?;
-    println!("{}", loop_report::headline(&summary));
-    println!("report: {}", a.out.join("report.md").display());
+    outln!("{}", loop_report::headline(&summary))?;
+    outln!("report: {}", a.out.join("report.md").display())?;
     Ok(())
 }
 

@@ -11,6 +11,7 @@ use gtpfa::prior::{Region, TaskPrior};
 
 use super::SceneArgs;
 use crate::inputs;
+use crate::stdout::outln;
 
 /// Arguments of `gtpfa filter`.
 #[derive(Debug, clap::Args)]
@@ -58,8 +59,7 @@ pub struct Args {
 
 /// Reads a mark table written by `gtpfa prompt` (`marks.json`, format `gtpfa.marks`).
 fn read_marks(path: &std::path::Path) -> Result<BTreeMap<u32, Region>> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| inputs::BadInput(format!("{}: cannot read: {e}", path.display())))?;
+    let text = inputs::read_text(path, inputs::Kind::Marks)?;
     let file =
         gtpfa::prior::MarkFile::from_json_str(&text).with_context(|| format!("{}: bad mark file", path.display()))?;
     Ok(file.regions)
@@ -85,8 +85,7 @@ pub fn run(a: &Args) -> Result<()> {
     };
     let mut prior = match &a.prior {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| inputs::BadInput(format!("{}: cannot read: {e}", path.display())))?;
+            let text = inputs::read_text(path, inputs::Kind::Prior)?;
             TaskPrior::from_file_text(&path.display().to_string(), &text, object, &marks)
                 .with_context(|| format!("{}: bad prior", path.display()))?
         }
@@ -121,24 +120,37 @@ pub fn run(a: &Args) -> Result<()> {
     f.score(&grasps, weights, &NoRisk);
     let (counts, reports) = (f.counts, &f.reports);
 
-    println!("{name}, gripper {}: {} candidates (λ = {}, β = {})", gripper.name, grasps.len(), a.lambda, a.beta);
-    println!(
+    // The results files first: a closed stdout stops the printing, never the writing.
+    let kept_grasps: Vec<Grasp> = f.kept(a.no_buffer).into_iter().map(|i| grasps[i]).collect();
+    if let Some(path) = &a.out {
+        inputs::write_candidates(path, &kept_grasps)?;
+    }
+    if let Some(path) = &a.report {
+        let file = FilterReport { scene: &name, gripper: &gripper.name, prior: &prior, filtered: &f };
+        crate::output::write_file(path, file.to_json()?.as_bytes())?;
+    }
+
+    outln!("{name}, gripper {}: {} candidates (λ = {}, β = {})", gripper.name, grasps.len(), a.lambda, a.beta)?;
+    outln!(
         "  geometry fails {:>6}   prior keeps {:>6}   buffer {:>6}   drops {:>6}",
-        counts.geometry_fail, counts.keep, counts.buffer, counts.drop
-    );
+        counts.geometry_fail,
+        counts.keep,
+        counts.buffer,
+        counts.drop
+    )?;
     if !f.reasons.is_empty() {
-        println!("prior decisions on geometry-passing candidates:");
+        outln!("prior decisions on geometry-passing candidates:")?;
         for (code, k) in &f.reasons {
-            println!("  {code:<24} {k:>6}");
+            outln!("  {code:<24} {k:>6}")?;
         }
     }
     if let Some(first) = f.scored.iter().find(|s| s.verdict() == Bucket::Drop) {
-        println!("e.g. {}", f.verdicts[first.index].reason);
+        outln!("e.g. {}", f.verdicts[first.index].reason)?;
     }
-    println!("\n  rank  cand   s_base  s_prior   risk       S  verdict  contacts");
+    outln!("\n  rank  cand   s_base  s_prior   risk       S  verdict  contacts")?;
     for (rank, s) in f.ranked.iter().map(|&i| &f.scored[i]).take(a.top).enumerate() {
         let parts: Vec<&str> = reports[s.index].contacts.iter().map(|c| c.part.as_str()).collect();
-        println!(
+        outln!(
             "  {:>4} {:>5}  {:>7.3}  {:>7.2}  {:>5.2}  {:>6.3}  {:<7}  {}",
             rank + 1,
             s.index,
@@ -148,22 +160,17 @@ pub fn run(a: &Args) -> Result<()> {
             s.score,
             s.verdict().name(),
             parts.join(" + ")
-        );
+        )?;
     }
     match f.selected().map(|i| &f.scored[i]) {
-        Some(best) => println!("g* = candidate {} (S = {:.3})", best.index, best.score),
-        None => println!("no candidate passes both the geometry checks and the prior"),
+        Some(best) => outln!("g* = candidate {} (S = {:.3})", best.index, best.score)?,
+        None => outln!("no candidate passes both the geometry checks and the prior")?,
     }
-
     if let Some(path) = &a.out {
-        let kept_grasps: Vec<Grasp> = f.kept(a.no_buffer).into_iter().map(|i| grasps[i]).collect();
-        inputs::write_candidates(path, &kept_grasps)?;
-        println!("kept {} candidates → {}", kept_grasps.len(), path.display());
+        outln!("kept {} candidates → {}", kept_grasps.len(), path.display())?;
     }
     if let Some(path) = &a.report {
-        let file = FilterReport { scene: &name, gripper: &gripper.name, prior: &prior, filtered: &f };
-        crate::output::write_file(path, file.to_json()?.as_bytes())?;
-        println!("report → {}", path.display());
+        outln!("report → {}", path.display())?;
     }
     Ok(())
 }

@@ -3,6 +3,8 @@
 use anyhow::Result;
 use gtpfa::gripper::{Gripper, PRESETS};
 
+use crate::stdout::{out, outln};
+
 /// Arguments of `gtpfa tasks`.
 #[derive(Debug, clap::Args)]
 pub struct TasksArgs {}
@@ -22,9 +24,9 @@ pub fn tasks(_: &TasksArgs) -> Result<()> {
         let target = &t.target_object().model;
         let parts: Vec<String> =
             target.parts().iter().map(|p| if target.is_functional(p) { format!("{p}*") } else { p.clone() }).collect();
-        println!("{name:<18} {:<20} target `{}` parts: {}", t.spec.env_id, target.name, parts.join(", "));
+        outln!("{name:<18} {:<20} target `{}` parts: {}", t.spec.env_id, target.name, parts.join(", "))?;
     }
-    println!("(* = functional part the task needs free)");
+    outln!("(* = functional part the task needs free)")?;
     Ok(())
 }
 
@@ -32,12 +34,12 @@ pub fn tasks(_: &TasksArgs) -> Result<()> {
 pub fn grippers(a: &GrippersArgs) -> Result<()> {
     if let Some(name) = &a.show {
         let g = Gripper::preset(name)?;
-        print!("{}", toml::to_string_pretty(&g)?);
+        out!("{}", toml::to_string_pretty(&g)?)?;
         return Ok(());
     }
     for name in PRESETS {
         let g = Gripper::preset(name)?;
-        println!(
+        outln!(
             "{name:<14} opening {:.3}–{:.3} m, fingers {:.0}×{:.0}×{:.0} mm, tcp depth {:.1} mm",
             g.min_width,
             g.max_width,
@@ -45,8 +47,8 @@ pub fn grippers(a: &GrippersArgs) -> Result<()> {
             g.finger.thickness * 1e3,
             g.finger.height * 1e3,
             g.tcp_depth * 1e3
-        );
+        )?;
     }
-    println!("custom: `gtpfa grippers --show panda > my.toml`, edit, then pass `--gripper my.toml`");
+    outln!("custom: `gtpfa grippers --show panda > my.toml`, edit, then pass `--gripper my.toml`")?;
     Ok(())
 }

@@ -69,6 +69,7 @@ impl CandidateArgs {
         object: &gtpfa::object::ObjectModel,
         gripper: &gtpfa::gripper::Gripper,
     ) -> anyhow::Result<Vec<gtpfa::grasp::Grasp>> {
+        crate::inputs::sample_count("-n", self.count)?;
         match &self.candidates {
             Some(path) => crate::inputs::candidates(path),
             None => Ok(gtpfa::sampler::AntipodalSampler::new(object, gripper).sample(self.count, self.seed)),

@@ -13,6 +13,7 @@ use rayon::prelude::*;
 
 use super::SceneArgs;
 use crate::inputs;
+use crate::stdout::outln;
 
 /// What the prompt is built from (shared by `gtpfa prompt` and `gtpfa vlm`).
 #[derive(Debug, clap::Args)]
@@ -70,6 +71,13 @@ pub struct Prepared {
 
 /// Builds the prompt, the image and the mark table.
 pub fn prepare(a: &PromptInputs) -> Result<Prepared> {
+    inputs::in_range("--width", a.width, 16..=4096, " pixels")?;
+    inputs::in_range("--height", a.height, 16..=4096, " pixels")?;
+    inputs::finite("--azimuth", a.azimuth)?;
+    inputs::in_range("--elevation", a.elevation, -90.0..=90.0, " degrees")?;
+    if let Some(fov) = a.fov {
+        inputs::in_range("--fov", fov, 1.0..=170.0, " degrees")?;
+    }
     let (scene, target, name) = a.scene.load()?;
     let instruction = match (&a.instruction, a.scene.alone) {
         (Some(s), _) => s.clone(),
@@ -170,16 +178,16 @@ pub fn run(a: &Args) -> Result<()> {
     crate::output::write_file(&a.out, p.prompt.as_bytes())?;
     crate::output::write_file(&a.image, &p.png)?;
     crate::output::write_file(&marks_path, p.marks.to_json().as_bytes())?;
-    println!("{} candidates, {} pass the geometry checks, {} marked", p.counts.0, p.counts.1, p.marks.marks.len());
-    println!("prompt: {} ({} characters)", a.out.display(), p.prompt.chars().count());
-    println!(
+    outln!("{} candidates, {} pass the geometry checks, {} marked", p.counts.0, p.counts.1, p.marks.marks.len())?;
+    outln!("prompt: {} ({} characters)", a.out.display(), p.prompt.chars().count())?;
+    outln!(
         "image:  {} ({}×{}, {} KiB, rendered in {:.0} ms)",
         a.image.display(),
         p.size.0,
         p.size.1,
         p.png.len().div_ceil(1024),
         p.render_ms
-    );
-    println!("marks:  {}", marks_path.display());
+    )?;
+    outln!("marks:  {}", marks_path.display())?;
     Ok(())
 }

@@ -7,6 +7,7 @@ use gtpfa::episode::grasp_stats;
 
 use crate::inputs::{self, bad};
 use crate::rollout::{Batch, Seeds, SimArgs, run_batch};
+use crate::stdout::outln;
 
 /// Arguments of `gtpfa rollout`.
 #[derive(Debug, clap::Args)]
@@ -99,9 +100,9 @@ pub fn run(a: &Args) -> Result<()> {
         a.out.display()
     );
     let wanted: std::collections::BTreeSet<usize> = rows.into_iter().collect();
-    println!("grasp      n   q_end  q_once  unstable  grasped  drop  slip  planfail  blocked  goal_err");
+    outln!("grasp      n   q_end  q_once  unstable  grasped  drop  slip  planfail  blocked  goal_err")?;
     for s in grasp_stats(&done.records).iter().filter(|s| wanted.contains(&s.grasp_index)) {
-        println!(
+        outln!(
             "{:>5} {:>6} {:>7.2} {:>7.2} {:>9.2} {:>8.2} {:>5.2} {:>5.2} {:>9.2} {:>8.2} {:>9.3}",
             s.grasp_index,
             s.n,
@@ -114,7 +115,7 @@ pub fn run(a: &Args) -> Result<()> {
             s.planner_fail_rate,
             s.functional_blocked_rate,
             s.mean_goal_error
-        );
+        )?;
     }
     Ok(())
 }

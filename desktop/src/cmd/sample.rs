@@ -37,6 +37,9 @@ pub struct Args {
 
 /// Runs `gtpfa sample`.
 pub fn run(a: &Args) -> Result<()> {
+    inputs::sample_count("-n", a.count)?;
+    inputs::in_range("--friction", a.friction, 0.0..=10.0, "")?;
+    inputs::in_range("--rotations", a.rotations, 1..=1000, "")?;
     let (scene, target, name) = a.scene.load()?;
     let gripper = inputs::gripper(&a.scene.gripper)?;
     let model = &scene.objects[target].model;

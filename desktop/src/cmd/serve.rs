@@ -10,6 +10,7 @@ use std::path::{Component, Path, PathBuf};
 use anyhow::{Context, Result};
 
 use crate::inputs;
+use crate::stdout::outln;
 
 /// Arguments of `gtpfa serve`.
 #[derive(Debug, clap::Args)]
@@ -99,8 +100,8 @@ pub fn run(a: &Args) -> Result<()> {
     let listener = TcpListener::bind((a.bind.as_str(), a.port))
         .with_context(|| format!("cannot listen on {}:{}", a.bind, a.port))?;
     let addr = listener.local_addr()?;
-    println!("serving {} at http://{addr}/  (Ctrl-C to stop)", a.dir.display());
-    std::io::stdout().flush()?;
+    outln!("serving {} at http://{addr}/  (Ctrl-C to stop)", a.dir.display())?;
+    crate::stdout::flush()?;
     let root = a.dir.clone();
     for stream in listener.incoming() {
         let Ok(stream) = stream else { continue };

@@ -8,6 +8,7 @@ use gtpfa::prior::parse_reply;
 
 use super::prompt::{PromptInputs, prepare, sibling};
 use crate::inputs;
+use crate::stdout::outln;
 use crate::vlm::{self, ClientConfig};
 
 /// Arguments of `gtpfa vlm`.
@@ -86,6 +87,11 @@ pub fn run(a: &Args) -> Result<()> {
     if !(a.temperature.is_finite() && (0.0..=2.0).contains(&a.temperature)) {
         return inputs::bad(format!("--temperature must be in [0, 2] (got {})", a.temperature));
     }
+    inputs::in_range("--retries", a.retries, 0..=100, "")?;
+    inputs::in_range("--backoff-ms", a.backoff_ms, 0..=600_000, " ms")?;
+    if let Some(n) = a.max_tokens {
+        inputs::in_range("--max-tokens", n, 1..=1_000_000, "")?;
+    }
     let config = ClientConfig {
         timeout: Duration::from_secs_f64(a.timeout),
         connect_timeout: Duration::from_secs_f64(a.timeout.min(10.0)),
@@ -117,13 +123,13 @@ pub fn run(a: &Args) -> Result<()> {
     );
     let reply = vlm::complete(&endpoint, &config, &p.prompt, &p.png)?;
     crate::output::write_file(&a.out, reply.content.as_bytes())?;
-    println!(
+    outln!(
         "reply: {} (model {}, {} attempt(s))",
         a.out.display(),
         reply.model.as_deref().unwrap_or(&endpoint.model),
         reply.attempts
-    );
-    println!("marks: {}", marks_path.display());
+    )?;
+    outln!("marks: {}", marks_path.display())?;
     let parsed = parse_reply(&reply.content)
         .with_context(|| format!("the reply saved to {} is not a task prior", a.out.display()))?;
     let t = &parsed.text;
@@ -134,10 +140,10 @@ pub fn run(a: &Args) -> Result<()> {
         &t.geometric_rule,
         &t.explanation,
     ]) {
-        println!("  {k}: {v}");
+        outln!("  {k}: {v}")?;
     }
     if parsed.grounded.is_some() {
-        println!("  (the reply carries a grounded prior)");
+        outln!("  (the reply carries a grounded prior)")?;
     }
     for w in &parsed.warnings {
         eprintln!("warning: {w}");

@@ -101,6 +101,17 @@ pub struct Existing {
     pub warning: Option<String>,
 }
 
+#[cfg(unix)]
+fn is_fifo(m: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::FileTypeExt as _;
+    m.file_type().is_fifo()
+}
+
+#[cfg(not(unix))]
+fn is_fifo(_: &std::fs::Metadata) -> bool {
+    false
+}
+
 impl RecordWriter {
     /// Opens `path` for appending. With `resume`, reads what is there (cutting a truncated last
     /// line); without, refuses a non-empty existing file.
@@ -109,10 +120,17 @@ impl RecordWriter {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         let mut existing = Existing::default();
-        let text = match std::fs::read(path) {
-            Ok(b) => b,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-            Err(e) => return Err(BadInput(format!("{}: cannot read: {e}", path.display())).into()),
+        let text = match std::fs::metadata(path) {
+            Ok(m) if is_fifo(&m) => {
+                return Err(BadInput(format!(
+                    "{}: is a FIFO (named pipe); --out must be a regular file (records are appended to it and read back by --resume)",
+                    path.display()
+                ))
+                .into());
+            }
+            // A device such as /dev/null is written through and holds nothing to resume.
+            Ok(m) if !resume && !m.is_file() && !m.is_dir() => Vec::new(),
+            _ => crate::inputs::read_if_exists(path, crate::inputs::Kind::Records)?.unwrap_or_default(),
         };
         if !text.is_empty() && !resume {
             return Err(BadInput(format!(

@@ -163,6 +163,12 @@ impl SimArgs {
     /// before the worker needed every setting, so folders made then still resume.
     pub fn config(&self) -> Result<Map<String, Value>> {
         let a = self;
+        if a.workers == Some(0) {
+            return bad("--workers: need at least one");
+        }
+        if a.timeout_s == 0 {
+            return bad("--timeout-s: must be at least 1 second, got 0");
+        }
         let mut m = Map::new();
         let s = if a.no_perturb { 0.0 } else { 1.0 };
         for (k, v) in a.perturbations() {
