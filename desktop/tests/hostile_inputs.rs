@@ -76,16 +76,15 @@ fn cube_obj(s: f32, inward: bool) -> String {
     text
 }
 
-/// A label PNG and an image-mask file referring to it (as in cli.rs).
+/// An image-mask file referring to the label PNG `labels` (the format cli.rs tests in full).
 fn write_mask(dir: &Path, labels: &str) -> PathBuf {
-    let json = serde_json::json!({
-        "format": "gtpfa.image-mask", "version": 1, "labels": labels,
-        "camera": { "fx": 600.0, "fy": 600.0, "cx": 320.0, "cy": 240.0, "width": 640, "height": 480 },
-        "world_from_camera": { "translation": [0.0, 0.0, 1.0], "rotation": { "quat_xyzw": [1.0, 0.0, 0.0, 0.0] } },
-        "roles": { "1": "preferred" }
-    });
+    let camera = r#"{"fx": 600, "fy": 600, "cx": 320, "cy": 240, "width": 640, "height": 480}"#;
+    let pose = r#"{"translation": [0, 0, 1], "rotation": {"quat_xyzw": [1, 0, 0, 0]}}"#;
+    let text = format!(
+        r#"{{"format": "gtpfa.image-mask", "version": 1, "labels": "{labels}", "camera": {camera}, "world_from_camera": {pose}, "roles": {{"1": "preferred"}}}}"#
+    );
     let path = dir.join("mask.json");
-    std::fs::write(&path, json.to_string()).unwrap();
+    std::fs::write(&path, text).unwrap();
     path
 }
 
@@ -170,30 +169,23 @@ fn files_over_the_size_limit_name_the_limit_and_the_variable() {
     let reply =
         format!("preferred_grasp_region: body\nforbidden_grasp_region: none\nexplanation: {}\n", "x".repeat(2 << 20));
     std::fs::write(d.join("long.txt"), reply).unwrap();
-    let out = gtpfa()
-        .current_dir(d)
-        .env("GTPFA_MAX_INPUT_MB", "1")
-        .args(["filter", "--task", "pick-cube", "-n", "5", "--prior", "long.txt"])
-        .output()
-        .unwrap();
+    let filter_with_limit = |limit: &str| {
+        gtpfa()
+            .current_dir(d)
+            .env("GTPFA_MAX_INPUT_MB", limit)
+            .args(["filter", "--task", "pick-cube", "-n", "5", "--prior", "long.txt"])
+            .output()
+            .unwrap()
+    };
+    let out = filter_with_limit("1");
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("long.txt") && err.contains("1 MB limit for prior files"), "{err}");
     assert!(err.contains("GTPFA_MAX_INPUT_MB"), "{err}");
     // Within the limit it reads; a limit that is not a number is refused.
-    let out = gtpfa()
-        .current_dir(d)
-        .env("GTPFA_MAX_INPUT_MB", "3")
-        .args(["filter", "--task", "pick-cube", "-n", "5", "--prior", "long.txt"])
-        .output()
-        .unwrap();
+    let out = filter_with_limit("3");
     assert!(out.status.success(), "{}", stderr(&out));
-    let out = gtpfa()
-        .current_dir(d)
-        .env("GTPFA_MAX_INPUT_MB", "lots")
-        .args(["filter", "--task", "pick-cube", "-n", "5", "--prior", "long.txt"])
-        .output()
-        .unwrap();
+    let out = filter_with_limit("lots");
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("GTPFA_MAX_INPUT_MB=`lots`"), "{}", stderr(&out));
 }
