@@ -267,9 +267,7 @@ fn parse_completion(url: &str, text: &str, attempts: u32) -> Result<Completion, 
             }));
         }
     };
-    if content.trim().is_empty() {
-        return Err(bad("`choices[0].message.content` is empty".into()));
-    }
+    // An empty content is still a reply: the caller saves it and reports that it does not parse.
     Ok(Completion { content, model: v.get("model").and_then(Value::as_str).map(str::to_owned), attempts })
 }
 

@@ -243,6 +243,31 @@ fn a_reply_that_does_not_parse_exits_2_and_is_kept() {
 }
 
 #[test]
+fn an_empty_reply_exits_2_and_is_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let (base, server) = serve(vec![(200, completion(""))]);
+    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m", "--out", "empty.txt"]).output().unwrap();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("empty reply") && stderr.contains("empty.txt"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(dir.path().join("empty.txt")).unwrap(), "", "the empty reply is saved");
+    server.join().unwrap();
+}
+
+#[test]
+fn a_garbage_reply_exits_2_and_is_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let garbage = "\u{fffd}\u{0}@@ preferred: ???\n{not json\n\t```";
+    let (base, server) = serve(vec![(200, completion(garbage))]);
+    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m", "--out", "junk.txt"]).output().unwrap();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("not a task prior") && stderr.contains("junk.txt"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(dir.path().join("junk.txt")).unwrap(), garbage, "the reply is saved as is");
+    server.join().unwrap();
+}
+
+#[test]
 fn an_answer_that_is_not_a_chat_completion_exits_1() {
     let dir = tempfile::tempdir().unwrap();
     let (base, server) = serve(vec![(200, "<html>proxy login</html>".into()), (200, r#"{"choices": []}"#.into())]);

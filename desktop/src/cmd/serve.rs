@@ -3,7 +3,8 @@
 //! GET and HEAD only, one thread per connection, no directory listings, nothing outside the
 //! served folder. Enough to open the page locally; any static server works as well.
 
-use std::io::{BufRead, BufReader, Write};
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::path::{Component, Path, PathBuf};
 
@@ -42,21 +43,71 @@ fn content_type(path: &Path) -> &'static str {
     }
 }
 
+/// How long a connection may sit idle (reading the request or taking the response) before it is dropped.
+const IO_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+/// The most request-head bytes (request line and headers) read from a client.
+const MAX_HEAD: u64 = 16 * 1024;
+
+/// Why a request path maps to no file.
+#[derive(Debug, PartialEq, Eq)]
+enum Refusal {
+    /// A malformed `%` escape, a decoded path that is not UTF-8, or a NUL byte: 400.
+    BadRequest,
+    /// A `..`, root or drive component that would leave the served folder: 403.
+    Forbidden,
+}
+
+/// Percent-decodes `s` (`%XX` to the byte XX; multi-byte UTF-8 is a run of escapes). A `%` not
+/// followed by two hex digits, or bytes that are not UTF-8 once decoded, give `None`.
+fn percent_decode(s: &str) -> Option<String> {
+    fn hex(b: u8) -> Option<u8> {
+        match b {
+            b'0'..=b'9' => Some(b - b'0'),
+            b'a'..=b'f' => Some(b - b'a' + 10),
+            b'A'..=b'F' => Some(b - b'A' + 10),
+            _ => None,
+        }
+    }
+    let bytes = s.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' {
+            let hi = hex(*bytes.get(i + 1)?)?;
+            let lo = hex(*bytes.get(i + 2)?)?;
+            out.push(hi << 4 | lo);
+            i += 3;
+        } else {
+            out.push(bytes[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8(out).ok()
+}
+
 /// Maps a request path to a file under `root`, refusing anything that leaves it.
-fn resolve(root: &Path, request_path: &str) -> Option<PathBuf> {
+///
+/// The path is decoded first and checked after, so encoded `%2e%2e` and `%2f` are refused as
+/// plainly written `..` and `/` are. Containment is by components, not by resolving links: a
+/// symbolic link placed inside the folder (as scripts/e2e.sh does) is followed.
+fn resolve(root: &Path, request_path: &str) -> Result<PathBuf, Refusal> {
     let path = request_path.split(['?', '#']).next().unwrap_or("/");
+    let path = percent_decode(path).ok_or(Refusal::BadRequest)?;
+    if path.contains('\0') {
+        return Err(Refusal::BadRequest);
+    }
     let mut out = root.to_path_buf();
     for c in Path::new(path.trim_start_matches('/')).components() {
         match c {
             Component::Normal(part) => out.push(part),
             Component::CurDir => {}
-            _ => return None,
+            Component::ParentDir | Component::RootDir | Component::Prefix(_) => return Err(Refusal::Forbidden),
         }
     }
     if out.is_dir() {
         out.push("index.html");
     }
-    Some(out)
+    Ok(out)
 }
 
 fn respond(stream: &mut TcpStream, status: &str, kind: &str, body: &[u8], head: bool) -> std::io::Result<()> {
@@ -71,18 +122,60 @@ fn respond(stream: &mut TcpStream, status: &str, kind: &str, body: &[u8], head: 
     stream.flush()
 }
 
+/// Sends `file` (of `len` bytes) in chunks, never holding more than one chunk in memory.
+fn respond_file(stream: &mut TcpStream, kind: &str, file: File, len: u64, head: bool) -> std::io::Result<()> {
+    write!(
+        stream,
+        "HTTP/1.1 200 OK\r\nContent-Type: {kind}\r\nContent-Length: {len}\r\nCache-Control: no-cache\r\nConnection: close\r\n\r\n"
+    )?;
+    if !head {
+        let mut file = file.take(len);
+        let mut buf = vec![0u8; 64 * 1024];
+        loop {
+            let n = file.read(&mut buf)?;
+            if n == 0 {
+                break;
+            }
+            stream.write_all(&buf[..n])?;
+        }
+    }
+    stream.flush()
+}
+
+/// Opens the regular file at `path` with its length, or `None` when there is none.
+fn open_file(path: &Path) -> Option<(File, u64)> {
+    let file = File::open(path).ok()?;
+    let meta = file.metadata().ok()?;
+    meta.is_file().then_some((file, meta.len()))
+}
+
 fn handle(root: &Path, mut stream: TcpStream) -> std::io::Result<()> {
+    stream.set_read_timeout(Some(IO_TIMEOUT))?;
+    stream.set_write_timeout(Some(IO_TIMEOUT))?;
+    let mut reader = BufReader::new((&stream).take(MAX_HEAD));
     let mut line = String::new();
-    BufReader::new(&stream).read_line(&mut line)?;
+    reader.read_line(&mut line)?;
+    // Read the rest of the head, so that closing the socket does not reset it under the response.
+    let mut header = String::new();
+    while reader.read_line(&mut header)? > 0 && !header.trim().is_empty() {
+        header.clear();
+    }
+    drop(reader);
     let mut words = line.split_whitespace();
     let (method, path) = (words.next().unwrap_or(""), words.next().unwrap_or("/"));
     let head = method == "HEAD";
     if method != "GET" && !head {
         return respond(&mut stream, "405 Method Not Allowed", "text/plain", b"only GET and HEAD\n", false);
     }
-    match resolve(root, path).and_then(|p| std::fs::read(&p).ok().map(|b| (p, b))) {
-        Some((p, body)) => respond(&mut stream, "200 OK", content_type(&p), &body, head),
-        None => respond(&mut stream, "404 Not Found", "text/plain", format!("not found: {path}\n").as_bytes(), head),
+    match resolve(root, path) {
+        Err(Refusal::BadRequest) => respond(&mut stream, "400 Bad Request", "text/plain", b"bad request path\n", head),
+        Err(Refusal::Forbidden) => respond(&mut stream, "403 Forbidden", "text/plain", b"forbidden\n", head),
+        Ok(p) => match open_file(&p) {
+            Some((file, len)) => respond_file(&mut stream, content_type(&p), file, len, head),
+            None => {
+                respond(&mut stream, "404 Not Found", "text/plain", format!("not found: {path}\n").as_bytes(), head)
+            }
+        },
     }
 }
 
@@ -122,8 +215,25 @@ mod tests {
     #[test]
     fn paths_stay_inside_the_root() {
         let root = Path::new("/srv/page");
-        assert_eq!(resolve(root, "/pkg/a.js?v=1"), Some(PathBuf::from("/srv/page/pkg/a.js")));
-        assert_eq!(resolve(root, "/../etc/passwd"), None, "a parent component escaped the root");
+        assert_eq!(resolve(root, "/pkg/a.js?v=1"), Ok(PathBuf::from("/srv/page/pkg/a.js")));
+        assert_eq!(resolve(root, "/../etc/passwd"), Err(Refusal::Forbidden), "a parent component escaped the root");
+        assert_eq!(resolve(root, "/%2e%2e/etc/passwd"), Err(Refusal::Forbidden));
+        assert_eq!(resolve(root, "/a/..%2f..%2fetc"), Err(Refusal::Forbidden));
+        assert_eq!(resolve(root, "/%2fetc/passwd"), Ok(PathBuf::from("/srv/page/etc/passwd")));
+        assert_eq!(resolve(root, "/a%00b"), Err(Refusal::BadRequest));
         assert_eq!(content_type(Path::new("x.wasm")), "application/wasm");
+    }
+
+    #[test]
+    fn percent_decoding() {
+        assert_eq!(percent_decode("/a%20b.txt").as_deref(), Some("/a b.txt"));
+        assert_eq!(percent_decode("/%C3%BC.txt").as_deref(), Some("/\u{fc}.txt"));
+        assert_eq!(percent_decode("/%c3%bc").as_deref(), Some("/\u{fc}"));
+        assert_eq!(percent_decode("/plain+text").as_deref(), Some("/plain+text"));
+        assert_eq!(percent_decode("/%zz"), None);
+        assert_eq!(percent_decode("/%4"), None);
+        assert_eq!(percent_decode("/%"), None);
+        assert_eq!(percent_decode("/%C3"), None, "a lone UTF-8 lead byte");
+        assert_eq!(percent_decode("/%FF"), None);
     }
 }

@@ -130,6 +130,12 @@ pub fn run(a: &Args) -> Result<()> {
         reply.attempts
     )?;
     outln!("marks: {}", marks_path.display())?;
+    if reply.content.trim().is_empty() {
+        return inputs::bad(format!(
+            "the VLM returned an empty reply (saved to {}), not a task prior: no `preferred_grasp_region` to read",
+            a.out.display()
+        ));
+    }
     let parsed = parse_reply(&reply.content)
         .with_context(|| format!("the reply saved to {} is not a task prior", a.out.display()))?;
     let t = &parsed.text;

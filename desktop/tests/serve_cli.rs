@@ -1,0 +1,92 @@
+//! `gtpfa serve`: decoded paths, no way out of the served folder, whole large files.
+
+#![allow(clippy::unwrap_used)]
+
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The server process, killed when dropped (also when a test fails).
+struct Server(Child, u16);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+fn start(dir: &std::path::Path) -> Server {
+    let port = free_port();
+    let child = Command::new(assert_cmd::cargo::cargo_bin("gtpfa"))
+        .args(["serve", "--port", &port.to_string(), "--dir"])
+        .arg(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let server = Server(child, port);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(Instant::now() < deadline, "gtpfa serve never accepted on port {port}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    server
+}
+
+/// One HTTP/1.0 GET: the status code and the body.
+fn get(server: &Server, path: &str) -> (u16, Vec<u8>) {
+    let mut s = TcpStream::connect(("127.0.0.1", server.1)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    write!(s, "GET {path} HTTP/1.0\r\nHost: localhost\r\n\r\n").unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("a response head");
+    let head = String::from_utf8_lossy(&raw[..split]).into_owned();
+    let code = head.split_whitespace().nth(1).unwrap().parse().unwrap();
+    let body = raw[split + 4..].to_vec();
+    if code == 200 {
+        let len: usize =
+            head.lines().find_map(|l| l.strip_prefix("Content-Length: ")).expect("a Content-Length").parse().unwrap();
+        assert_eq!(len, body.len(), "Content-Length disagrees with the body");
+    }
+    (code, body)
+}
+
+#[test]
+fn serves_decoded_paths_and_nothing_outside() {
+    let outer = tempfile::tempdir().unwrap();
+    let secret = b"top secret";
+    std::fs::write(outer.path().join("secret"), secret).unwrap();
+    let dir = outer.path().join("site");
+    std::fs::create_dir(&dir).unwrap();
+    std::fs::write(dir.join("index.html"), "<p>hi</p>").unwrap();
+    std::fs::write(dir.join("a b.txt"), "spaced").unwrap();
+    std::fs::write(dir.join("ü.txt"), "umlaut").unwrap();
+    let big: Vec<u8> = (0..5 * 1024 * 1024u32).map(|i| (i % 251) as u8).collect();
+    std::fs::write(dir.join("big.bin"), &big).unwrap();
+
+    let server = start(&dir);
+    assert_eq!(get(&server, "/a%20b.txt"), (200, b"spaced".to_vec()));
+    assert_eq!(get(&server, "/%C3%BC.txt"), (200, "umlaut".as_bytes().to_vec()));
+    assert_eq!(get(&server, "/%c3%bc.txt?v=1"), (200, "umlaut".as_bytes().to_vec()));
+    assert_eq!(get(&server, "/"), (200, b"<p>hi</p>".to_vec()));
+    for path in ["/../secret", "/%2e%2e/secret", "/..%2fsecret", "/%2E%2E%2Fsecret", "/a/../../secret"] {
+        let (code, body) = get(&server, path);
+        assert!([400, 403, 404].contains(&code), "{path}: status {code}");
+        assert_ne!(body, secret, "{path} served the secret");
+    }
+    assert_eq!(get(&server, "/%zz").0, 400);
+    assert_eq!(get(&server, "/%C3").0, 400, "not UTF-8 once decoded");
+    assert_eq!(get(&server, "/a%00b").0, 400);
+    assert_eq!(get(&server, "/missing.txt").0, 404);
+    let (code, body) = get(&server, "/big.bin");
+    assert_eq!(code, 200);
+    assert!(body == big, "the 5 MB file came back as {} bytes, or altered", body.len());
+    drop(server);
+}
