@@ -216,7 +216,17 @@ mod tests {
         assert!(others.iter().all(|p| p.exists()), "other names are not ours");
         assert!(dir.path().join(".gtpfa-dir000.tmp").is_dir());
         drop(holder);
-        assert_eq!(remove_stale_temporaries(dir.path(), SystemTime::now()), 1, "unlocked now");
+        // A child process that another test spawns can hold a copy of `holder`'s descriptor
+        // (and so its lock) for the moment between its fork and its exec: retry briefly.
+        let mut removed = 0;
+        for _ in 0..100 {
+            removed += remove_stale_temporaries(dir.path(), SystemTime::now());
+            if removed > 0 {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert_eq!(removed, 1, "unlocked now");
         assert!(!held.exists());
     }
 
