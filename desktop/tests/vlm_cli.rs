@@ -229,42 +229,32 @@ fn unauthorised_is_not_retried() {
     assert_eq!(server.join().unwrap().len(), 1);
 }
 
-#[test]
-fn a_reply_that_does_not_parse_exits_2_and_is_kept() {
+/// A reply that is not a task prior: exit 2, a message with `wanted` and the file name, and the
+/// reply saved in `file` exactly as it came.
+fn reply_exits_2_and_is_kept(reply: &str, file: &str, wanted: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let prose = "I would grasp the handle, away from the hook.";
-    let (base, server) = serve(vec![(200, completion(prose))]);
-    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m", "--out", "r.txt"]).output().unwrap();
+    let (base, server) = serve(vec![(200, completion(reply))]);
+    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m", "--out", file]).output().unwrap();
     let stderr = text(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("preferred_grasp_region") && stderr.contains("r.txt"), "{stderr}");
-    assert_eq!(std::fs::read_to_string(dir.path().join("r.txt")).unwrap(), prose);
+    assert!(stderr.contains(wanted) && stderr.contains(file), "{stderr}");
+    assert_eq!(std::fs::read_to_string(dir.path().join(file)).unwrap(), reply, "the reply is saved as is");
     server.join().unwrap();
+}
+
+#[test]
+fn a_reply_that_does_not_parse_exits_2_and_is_kept() {
+    reply_exits_2_and_is_kept("I would grasp the handle, away from the hook.", "r.txt", "preferred_grasp_region");
 }
 
 #[test]
 fn an_empty_reply_exits_2_and_is_kept() {
-    let dir = tempfile::tempdir().unwrap();
-    let (base, server) = serve(vec![(200, completion(""))]);
-    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m", "--out", "empty.txt"]).output().unwrap();
-    let stderr = text(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("empty reply") && stderr.contains("empty.txt"), "{stderr}");
-    assert_eq!(std::fs::read_to_string(dir.path().join("empty.txt")).unwrap(), "", "the empty reply is saved");
-    server.join().unwrap();
+    reply_exits_2_and_is_kept("", "empty.txt", "empty reply");
 }
 
 #[test]
 fn a_garbage_reply_exits_2_and_is_kept() {
-    let dir = tempfile::tempdir().unwrap();
-    let garbage = "\u{fffd}\u{0}@@ preferred: ???\n{not json\n\t```";
-    let (base, server) = serve(vec![(200, completion(garbage))]);
-    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m", "--out", "junk.txt"]).output().unwrap();
-    let stderr = text(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("not a task prior") && stderr.contains("junk.txt"), "{stderr}");
-    assert_eq!(std::fs::read_to_string(dir.path().join("junk.txt")).unwrap(), garbage, "the reply is saved as is");
-    server.join().unwrap();
+    reply_exits_2_and_is_kept("\u{fffd}\u{0}@@ preferred: ???\n{not json\n\t```", "junk.txt", "not a task prior");
 }
 
 #[test]

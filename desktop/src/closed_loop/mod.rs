@@ -111,7 +111,8 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
     check_folder(r)?;
     let mut st = Stages::new(3 + 4 * r.config.iters + 3);
     let ctx = prepare(r, task, &mut st)?;
-    let prior_scores = ctx.scores(&NoRisk);
+    // Stage 3 of `prepare` scored without risk: those are the prior scores.
+    let prior_scores = ctx.filtered.scored.clone();
     let mut state = State::default();
     let mut current = prior_scores.clone();
     for it in 0..r.config.iters {
