@@ -3,7 +3,9 @@
 #
 # Sets up a Python venv at .venv-peer with graspnetAPI (installed with --no-deps, plus the
 # packages its evaluation code really imports) and open3d, builds our comparison example, and
-# runs scripts/peer_graspnet.py, which prints timings, the speed ratio and the agreement.
+# runs scripts/peer_graspnet.py, which prints timings, the speed ratio and the agreement, and
+# checks that `gtpfa check --points` (the CLI, on .npy/.pcd/.ply scenes and GraspGroup /
+# Contact-GraspNet candidates) makes graspnetAPI's decisions.
 #
 #   scripts/bench-peer.sh            # full sizes (20k x 1k, 100k x 10k), takes minutes
 #   scripts/bench-peer.sh --quick    # small sizes, agreement only, seconds once installed
@@ -57,10 +59,14 @@ fi
 # The agreement check (--quick, in CI) reuses the test build; timings need the release build.
 profile=release
 for a in "${args[@]+"${args[@]}"}"; do [[ $a == --quick ]] && profile=debug; done
+# `gtpfa check --points` (the CLI) is compared with graspnetAPI too.
 if [[ $profile == release ]]; then
     cargo build --release -q -p gtpfa-core --example pointcloud_check
+    cargo build --release -q -p gtpfa-desktop --bin gtpfa
 else
     cargo build -q -p gtpfa-core --example pointcloud_check
+    cargo build -q -p gtpfa-desktop --bin gtpfa
 fi
+target="${CARGO_TARGET_DIR:-$root/target}"
 exec "$venv/bin/python" "$root/scripts/peer_graspnet.py" \
-    --ours "$root/target/$profile/examples/pointcloud_check" "${args[@]+"${args[@]}"}"
+    --ours "$target/$profile/examples/pointcloud_check" --gtpfa "$target/$profile/gtpfa" "${args[@]+"${args[@]}"}"

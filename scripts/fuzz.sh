@@ -3,9 +3,10 @@
 #
 #   scripts/fuzz.sh [SECONDS] [TARGET...]
 #
-# SECONDS is per target (default 30); TARGET is any of `npy`, `object`, `grasps_json` (default:
-# all three). The targets live in fuzz/ (cargo-fuzz layout, its own workspace):
+# SECONDS is per target (default 30); TARGET is any of `npy`, `object`, `grasps_json`, `points` (default:
+# all four). The targets live in fuzz/ (cargo-fuzz layout, its own workspace):
 #   npy          gtpfa::io::read_graspnet_npy on arbitrary bytes (+ round trip of what it accepts)
+#   points       the point-cloud readers (.npy, PCD) and the Contact-GraspNet .npz reader (zip, pickles)
 #   object       ObjectModel::from_toml_str / from_json_str on the input as UTF-8, and Mesh::parse
 #                as OBJ and as STL
 #   grasps_json  gtpfa::io::read_grasps_json on arbitrary UTF-8 (+ round trip of what it accepts)
@@ -29,9 +30,9 @@ set -euo pipefail
 
 seconds=${1:-30}
 shift || true
-if [[ $# -gt 0 ]]; then targets=("$@"); else targets=(npy object grasps_json); fi
+if [[ $# -gt 0 ]]; then targets=("$@"); else targets=(npy object grasps_json points); fi
 if ! [[ $seconds =~ ^[0-9]+$ ]] || [[ $seconds -lt 1 ]]; then
-    echo "usage: $0 [SECONDS] [npy|object|grasps_json ...]" >&2
+    echo "usage: $0 [SECONDS] [npy|object|grasps_json|points ...]" >&2
     exit 2
 fi
 
@@ -59,7 +60,7 @@ jobs=${FUZZ_JOBS:-1}
 rss=${FUZZ_RSS_MB:-2048}
 
 # Seed the corpora (copies, so libFuzzer may add to and minimise them freely).
-for t in npy object grasps_json; do
+for t in npy object grasps_json points; do
     mkdir -p "corpus/$t"
     cp -f seeds/$t/* "corpus/$t/"
 done

@@ -12,7 +12,17 @@ cylinder), grasps around the box, writes them to .npy files and then:
   and the box-only collision);
 * times our model-free detector (graspnet-baseline's rule; graspnet-baseline is not a package on
   any registry we can reach, so it has no peer run here);
-* checks our voxel downsampling against open3d's ``voxel_down_sample`` (same set of points).
+* checks our voxel downsampling against open3d's ``voxel_down_sample`` (same set of points);
+* runs the real CLI, ``gtpfa check --points`` (``--gtpfa``), on the same scene written as ``.npy``,
+  as binary ``.pcd`` (with an extra ``rgb`` field and NaN points, which must be dropped) and as
+  binary ``.ply``, with the grasps as a GraspGroup ``.npy`` and graspnetAPI's crop (``--crop`` the
+  object's model points), and compares every decision of its JSON report with graspnetAPI's
+  ``collision_detection``: on the GraspGroup matrices as written, and on the matrices rebuilt from
+  the quaternions the CLI reports (bit-identical to the ones it used). The same grasps are also
+  written as Contact-GraspNet predictions (an ``np.savez`` of dicts of 4x4 poses, scores and
+  contact points) and must come back, through the CLI, with the same centres and axes and
+  graspnetAPI's decisions for the grasps the CLI reports; ``--rule model-free`` through the CLI
+  must match the example binary's model-free detector on the reported grasps.
 
 Inputs are float64 on the peer side (our rules compute in float64 from float32 inputs). The
 rotation matrices are built from each grasp's float32 quaternion with the same arithmetic as
@@ -189,7 +199,135 @@ def compare_voxel(binary, tmp, points_path, scene, voxel):
                     ours_s=info["build_s"], open3d_s=t_peer)
 
 
-def run_size(binary, tmp, n_points, n_grasps, seed, chunk, quick, repeat):
+def write_pcd_binary(path, pts):
+    """PCL binary PCD with fields x y z rgb (rgb a packed uint32, ignored by gtpfa)."""
+    n = len(pts)
+    rec = np.zeros(n, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgb", "<u4")])
+    rec["x"], rec["y"], rec["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
+    rec["rgb"] = 0x00808080
+    header = (
+        "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z rgb\nSIZE 4 4 4 4\n"
+        f"TYPE F F F U\nCOUNT 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
+    )
+    with open(path, "wb") as f:
+        f.write(header.encode("ascii"))
+        f.write(rec.tobytes())
+
+
+def write_ply_binary(path, pts):
+    """Binary little-endian PLY with one vertex element (x y z float)."""
+    header = (
+        "ply\nformat binary_little_endian 1.0\ncomment gtpfa peer check\n"
+        f"element vertex {len(pts)}\nproperty float x\nproperty float y\nproperty float z\nend_header\n"
+    )
+    with open(path, "wb") as f:
+        f.write(header.encode("ascii"))
+        f.write(np.ascontiguousarray(pts, dtype="<f4").tobytes())
+
+
+CGN_BASELINE = 0.1034  # Contact-GraspNet: gripper base to the pad line along the approach (m)
+
+
+def write_contact_graspnet(path, grasps_f32):
+    """The grasps as Contact-GraspNet saves predictions: dicts keyed by a numpy-integer segment
+    id of (K, 4, 4) poses (x closing, z approach, origin CGN_BASELINE behind the centre), scores
+    and contact points (the contact at centre - width/2 along x)."""
+    g = grasps_f32.astype(np.float64)
+    rot = graspnet_rotations(grasps_f32)  # columns approach, closing, -binormal
+    approach, closing = rot[:, :, 0], rot[:, :, 1]
+    centre, width = g[:, 4:7], g[:, 7]
+    poses = np.tile(np.eye(4), (len(g), 1, 1))
+    poses[:, :3, 0] = closing
+    poses[:, :3, 1] = np.cross(approach, closing)
+    poses[:, :3, 2] = approach
+    poses[:, :3, 3] = centre - CGN_BASELINE * approach
+    contacts = centre - width[:, None] / 2 * closing
+    key = np.uint8(1)
+    np.savez(path, pred_grasps_cam={key: poses}, scores={key: np.linspace(1.0, 0.0, len(g))},
+             contact_pts={key: contacts})
+
+
+def run_cli(gtpfa, points, cands, report, extra):
+    cmd = [gtpfa, "check", "--points", points, "--candidates", cands, "--out", report, *extra]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"gtpfa check --points failed ({out.returncode}):\n{' '.join(cmd)}\n{out.stderr}")
+    with open(report) as f:
+        rep = json.load(f)
+    rows = rep["candidates"]
+    coll = np.array(["collision_points" in r["reasons"] for r in rows])
+    empty = np.array(["empty" in r["reasons"] for r in rows])
+    return rep, coll, empty, out.stderr
+
+
+def reported_grasps(rep):
+    """(m, 10) float32 in the example binary's layout from the CLI report's grasps."""
+    return np.array([[*r["grasp"]["rotation_xyzw"], *r["grasp"]["translation"], r["grasp"]["width"],
+                      r["grasp"]["depth"], r["grasp"]["height"]] for r in rep["candidates"]], dtype=np.float32)
+
+
+def cli_checks(gtpfa, binary, tmp, tag, scene, model, grasps, chunk, peer_coll, peer_empty):
+    """Runs gtpfa check --points on every format and compares with graspnetAPI."""
+    rng = np.random.default_rng(len(scene))
+    paths = {fmt: os.path.join(tmp, f"scene_{tag}.{fmt}") for fmt in ("npy", "pcd", "ply")}
+    np.save(paths["npy"], scene)
+    # NaN points (missing depth pixels) spread through the PCD: gtpfa must drop and count them.
+    n_nan = 37
+    with_nan = np.insert(scene, rng.integers(0, len(scene), n_nan), np.nan, axis=0)
+    write_pcd_binary(paths["pcd"], with_nan)
+    write_ply_binary(paths["ply"], scene)
+    model_path = os.path.join(tmp, f"model_{tag}.npy")
+    np.save(model_path, model)
+    garr = graspnet_array(grasps)
+    gg_path = os.path.join(tmp, f"graspgroup_{tag}.npy")
+    np.save(gg_path, garr)
+    report = os.path.join(tmp, f"report_{tag}.json")
+    res = {}
+    exact_grasps = None
+    for fmt, path in paths.items():
+        rep, coll, empty, err = run_cli(gtpfa, path, gg_path, report, ["--crop", model_path])
+        if fmt == "pcd" and f"{n_nan} of {len(with_nan)} points" not in err:
+            raise SystemExit(f"gtpfa did not report the {n_nan} NaN points of the .pcd:\n{err}")
+        if exact_grasps is None:
+            exact_grasps = reported_grasps(rep)
+            # graspnetAPI on the matrices rebuilt from the reported quaternions (what gtpfa used).
+            ex_coll, ex_empty, _ = peer_eval(scene, model, graspnet_array(exact_grasps), chunk)
+        res[fmt] = dict(
+            dropped=rep["points"]["dropped_non_finite"],
+            mismatch_file_matrices=int(((coll | empty) != peer_coll).sum() + (empty != peer_empty).sum()),
+            mismatch_reported_matrices=int(((coll | empty) != ex_coll).sum() + (empty != ex_empty).sum()),
+        )
+    # Contact-GraspNet predictions of the same grasps.
+    npz_path = os.path.join(tmp, f"cgn_{tag}.npz")
+    write_contact_graspnet(npz_path, grasps)
+    rep, coll, empty, _ = run_cli(gtpfa, paths["npy"], npz_path, report, ["--crop", model_path])
+    back = reported_grasps(rep)
+    centre_err = float(np.abs(back[:, 4:7] - grasps[:, 4:7]).max())
+    rot_err = float(np.abs(graspnet_rotations(back)[:, :, :2] - graspnet_rotations(grasps)[:, :, :2]).max())
+    # Widths come back as min(w + 0.005, 0.08) (Contact-GraspNet's opening rule).
+    width_err = float(np.abs(back[:, 7] - np.minimum(grasps[:, 7].astype(np.float64) + 0.005, 0.08)).max())
+    c_coll, c_empty, _ = peer_eval(scene, model, graspnet_array(back), chunk)
+    res["contact_graspnet_npz"] = dict(
+        centre_max_err=centre_err, axes_max_err=rot_err, width_max_err=width_err,
+        mismatch_reported_matrices=int(((coll | empty) != c_coll).sum() + (empty != c_empty).sum()),
+    )
+    conversion_ok = centre_err < 1e-5 and rot_err < 1e-5 and width_err < 1e-6
+    # Model-free through the CLI against the example binary on the same (reported) grasps.
+    rep, coll, empty, _ = run_cli(gtpfa, paths["npy"], gg_path, report, ["--rule", "model-free", "--voxel", "0.005"])
+    g_path = os.path.join(tmp, f"reported_{tag}.npy")
+    np.save(g_path, reported_grasps(rep))
+    out_mf = os.path.join(tmp, f"mf_cli_{tag}.npy")
+    run_ours(binary, ["--rule", "model-free", "--points", paths["npy"], "--grasps", g_path, "--out", out_mf])
+    mf = np.load(out_mf)
+    res["model_free_vs_library"] = int(((mf[:, 0] > 0.5) != coll).sum() + ((mf[:, 1] > 0.5) != empty).sum())
+    ok = conversion_ok and res["model_free_vs_library"] == 0 and all(
+        v["mismatch_reported_matrices"] == 0 and v.get("mismatch_file_matrices", 0) == 0
+        for k, v in res.items() if isinstance(v, dict)
+    )
+    return ok, res
+
+
+def run_size(binary, tmp, n_points, n_grasps, seed, chunk, quick, repeat, gtpfa=None):
     rng = np.random.default_rng(seed)
     scene, model = make_scene(rng, n_points)
     grasps = make_grasps(rng, model, n_grasps)
@@ -252,12 +390,17 @@ def run_size(binary, tmp, n_points, n_grasps, seed, chunk, quick, repeat):
         vox.pop("open3d_s")
     res["voxel_downsample"] = vox
     res["voxel_agree"] = vox_ok
+    if gtpfa:
+        cli_ok, cli = cli_checks(gtpfa, binary, tmp, tag, scene, model, grasps, chunk, peer_coll, peer_empty)
+        res["cli"] = cli
+        res["cli_agree"] = cli_ok
     return res
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--ours", required=True, help="path of the pointcloud_check example binary")
+    ap.add_argument("--gtpfa", default=None, help="path of the gtpfa binary: also check gtpfa check --points")
     ap.add_argument("--quick", action="store_true", help="small sizes, agreement only")
     ap.add_argument("--seed", type=int, default=20261213)
     ap.add_argument("--chunk", type=int, default=250, help="grasps per graspnetAPI call (bounds its memory)")
@@ -273,11 +416,13 @@ def main():
     ok = True
     with tempfile.TemporaryDirectory(prefix="gtpfa-peer-") as tmp:
         for i, (n, m) in enumerate(sizes):
-            res = run_size(args.ours, tmp, n, m, args.seed + i, args.chunk, args.quick, 1 if args.quick else args.repeat)
-            ok &= res["agree"] and res["voxel_agree"]
+            res = run_size(args.ours, tmp, n, m, args.seed + i, args.chunk, args.quick, 1 if args.quick else args.repeat,
+                           args.gtpfa)
+            ok &= res["agree"] and res["voxel_agree"] and res.get("cli_agree", True)
             print(json.dumps(res, indent=2))
             sys.stdout.flush()
-    print("agreement: " + ("identical decisions and downsampled points" if ok else "DIFFERENCES FOUND"))
+    what = "identical decisions and downsampled points" + (", gtpfa check --points included" if args.gtpfa else "")
+    print("agreement: " + (what if ok else "DIFFERENCES FOUND"))
     return 0 if ok else 1
 
 

@@ -1,25 +1,77 @@
-//! Full geometry checks on 10k candidates: the PullCubeTool L-tool (primitives) and the cup
-//! (triangle meshes).
+//! Full geometry checks (`check_grasps`) on 10k candidates, as candidates per second:
+//!
+//! - `pull_cube_tool_l_tool`: the PullCubeTool L-tool (three boxes) in its task scene;
+//! - `cup_mesh`: the PourWater cup (three meshes, 1316 triangles) and its receiving cup;
+//! - `bumpy_10k_tri`: a 10 000-triangle closed mesh (a bumpy 8 × 6 × 10 cm ellipsoid, see
+//!   `common::bumpy_ellipsoid`) on a table.
+//!
+//! Each is timed on 1 thread and, with the `parallel` feature, on 2 threads (a rayon pool of that
+//! size around the call). Then the antipodal sampler.
+//!
+//! `nice cargo bench -p gtpfa-core --bench checks -- --sample-size 10`
 
-use criterion::{Criterion, criterion_group, criterion_main};
+mod common;
+
+use std::time::Duration;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use gtpfa::check::{CheckConfig, check_grasps};
 use gtpfa::gripper::Gripper;
 use gtpfa::sampler::AntipodalSampler;
+use gtpfa::scene::Scene;
 
-fn bench_task(c: &mut Criterion, task: &str, label: &str) {
-    let task = gtpfa::assets::task(task).expect("built-in task");
+/// Thread counts timed: 1, and 2 with the `parallel` feature.
+fn thread_counts() -> Vec<usize> {
+    if cfg!(feature = "parallel") { vec![1, 2] } else { vec![1] }
+}
+
+/// Runs `f` on a pool of `threads` threads (the current thread without the feature).
+#[cfg(feature = "parallel")]
+fn pool(threads: usize) -> impl Fn(&mut (dyn FnMut() + Send)) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+    move |f: &mut (dyn FnMut() + Send)| pool.install(&mut *f)
+}
+
+#[cfg(not(feature = "parallel"))]
+fn pool(_threads: usize) -> impl Fn(&mut (dyn FnMut() + Send)) {
+    |f: &mut (dyn FnMut() + Send)| f()
+}
+
+fn bench_scene(c: &mut Criterion, scene: &Scene, target: usize, label: &str) {
     let gripper = Gripper::panda();
-    let grasps = AntipodalSampler::new(&task.target_object().model, &gripper).sample(10_000, 0);
+    // Fixed candidates: the object-only antipodal sampler, seed 0, sampled once and kept for
+    // every run (`GTPFA_BENCH_CANDIDATES` changes their number, e.g. for callgrind).
+    let n = std::env::var("GTPFA_BENCH_CANDIDATES").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000);
+    let grasps = AntipodalSampler::new(&scene.objects[target].model, &gripper).sample(n, 0);
     let config = CheckConfig::default();
+    let passed = check_grasps(scene, target, &gripper, &grasps, &config).iter().filter(|r| r.pass).count();
+    eprintln!(
+        "{label}: {} candidates, {passed} pass ({:.1} %)",
+        grasps.len(),
+        100.0 * passed as f64 / grasps.len().max(1) as f64
+    );
     let mut group = c.benchmark_group("full_checks_10k");
-    group.sample_size(10);
-    group.bench_function(label, |b| b.iter(|| check_grasps(&task.scene, task.target, &gripper, &grasps, &config)));
+    group.sample_size(10).warm_up_time(Duration::from_millis(500));
+    group.throughput(Throughput::Elements(grasps.len() as u64));
+    for threads in thread_counts() {
+        let run = pool(threads);
+        group.bench_function(format!("{label}/{threads}_threads"), |b| {
+            b.iter(|| {
+                let mut out = Vec::new();
+                run(&mut || out = check_grasps(scene, target, &gripper, &grasps, &config));
+                out
+            })
+        });
+    }
     group.finish();
 }
 
 fn full_checks(c: &mut Criterion) {
-    bench_task(c, "pull-cube-tool", "pull_cube_tool_l_tool");
-    bench_task(c, "pour-water", "cup_mesh");
+    let task = gtpfa::assets::task("pull-cube-tool").expect("built-in task");
+    bench_scene(c, &task.scene, task.target, "pull_cube_tool_l_tool");
+    let task = gtpfa::assets::task("pour-water").expect("built-in task");
+    bench_scene(c, &task.scene, task.target, "cup_mesh");
+    bench_scene(c, &common::bumpy_scene(), 0, "bumpy_10k_tri");
 }
 
 fn sampling(c: &mut Criterion) {

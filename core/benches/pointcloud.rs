@@ -7,7 +7,7 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use gtpfa::grasp::Grasp;
 use gtpfa::math::{Pose, Quat, Vec3};
 use gtpfa::pointcloud::{
@@ -72,9 +72,18 @@ fn bench(c: &mut Criterion) {
             b.iter(|| PointCloudIndex::new(black_box(&pts), DEFAULT_CELL_SIZE).expect("valid"))
         });
         let index = PointCloudIndex::new(&pts, DEFAULT_CELL_SIZE).expect("valid");
+        group.throughput(Throughput::Elements(gs.len() as u64));
         group.bench_function(format!("eval_check/{label}"), |b| {
             b.iter(|| check_graspnet_eval(&index, black_box(&gs), &EvalParams::default()).expect("valid"))
         });
+        // The same on pools of 1 and 2 threads (the default pool uses every core).
+        #[cfg(feature = "parallel")]
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+            group.bench_function(format!("eval_check/{label}/{threads}_threads"), |b| {
+                b.iter(|| pool.install(|| check_graspnet_eval(&index, black_box(&gs), &EvalParams::default())))
+            });
+        }
 
         group.bench_function(format!("model_free_build/{label}"), |b| {
             b.iter(|| ModelFreeDetector::new(black_box(&pts), 0.005).expect("valid"))

@@ -4,7 +4,11 @@
 //! ```text
 //! pointcloud_check --rule eval|model-free|voxel --points P.npy [--grasps G.npy] --out OUT.npy
 //!                  [--crop C.npy] [--voxel 0.005] [--cell 0.01] [--empty-thresh N] [--repeat R]
+//!                  [--threads N]
 //! ```
+//!
+//! With the `parallel` feature (a default) the grasps are checked on `--threads` threads (default:
+//! `RAYON_NUM_THREADS`, else one per core); `--threads 1` is the single-threaded rule.
 //!
 //! - `P.npy`: `(N, 3)` float32 points.
 //! - `G.npy`: `(M, 10)` float32 grasps: quaternion `x y z w`, translation `x y z`, width, depth,
@@ -81,6 +85,7 @@ struct Args {
     cell: f64,
     empty_thresh: u32,
     repeat: usize,
+    threads: Option<usize>,
 }
 
 fn parse_args() -> AnyResult<Args> {
@@ -94,6 +99,7 @@ fn parse_args() -> AnyResult<Args> {
         cell: DEFAULT_CELL_SIZE,
         empty_thresh: 10,
         repeat: 1,
+        threads: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -108,6 +114,7 @@ fn parse_args() -> AnyResult<Args> {
             "--cell" => a.cell = value()?.parse()?,
             "--empty-thresh" => a.empty_thresh = value()?.parse()?,
             "--repeat" => a.repeat = value()?.parse::<usize>()?.max(1),
+            "--threads" => a.threads = Some(value()?.parse::<usize>()?.max(1)),
             other => return Err(format!("unknown argument {other}").into()),
         }
     }
@@ -128,8 +135,23 @@ fn load_grasps(path: &str) -> AnyResult<Vec<Grasp>> {
         .collect())
 }
 
+/// Sets the number of threads the checks run on; returns how many they use.
+#[cfg(feature = "parallel")]
+fn set_threads(threads: Option<usize>) -> AnyResult<usize> {
+    if let Some(n) = threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
+    }
+    Ok(rayon::current_num_threads())
+}
+
+#[cfg(not(feature = "parallel"))]
+fn set_threads(_threads: Option<usize>) -> AnyResult<usize> {
+    Ok(1)
+}
+
 fn run() -> AnyResult<()> {
     let args = parse_args()?;
+    let threads = set_threads(args.threads)?;
     let (raw, n) = read_npy::<f32>(&args.points, 3)?;
     let points: Vec<Vec3> = raw.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
     let grasps = match &args.grasps {
@@ -184,7 +206,7 @@ fn run() -> AnyResult<()> {
     }
     write_npy(&args.out, n_rows, cols, &rows)?;
     println!(
-        "{{\"rule\": \"{}\", \"points\": {n}, \"grasps\": {}, \"rows\": {n_rows}, \"build_s\": {best_build:.6}, \"check_s\": {best_check:.6}, \"repeat\": {}}}",
+        "{{\"rule\": \"{}\", \"points\": {n}, \"grasps\": {}, \"rows\": {n_rows}, \"build_s\": {best_build:.6}, \"check_s\": {best_check:.6}, \"repeat\": {}, \"threads\": {threads}}}",
         args.rule,
         grasps.len(),
         args.repeat

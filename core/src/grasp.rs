@@ -15,13 +15,25 @@
 //! This is ManiSkill's Panda TCP orientation (z approach, y closing), with the origin at the pad
 //! centres, which is where ManiSkill's TCP sits. GraspNet's `GraspGroup` uses x = approach,
 //! y = closing, z = height with the same centre point; [`Grasp::from_graspnet`] and
-//! [`Grasp::to_graspnet`] convert between the two, and [`Grasp::from_maniskill_tcp`] /
-//! [`Grasp::to_maniskill_tcp`] for ManiSkill TCP poses.
+//! [`Grasp::to_graspnet`] convert between the two, [`Grasp::from_maniskill_tcp`] /
+//! [`Grasp::to_maniskill_tcp`] for ManiSkill TCP poses, and [`Grasp::from_contact_graspnet`] for
+//! Contact-GraspNet's poses (z approach, x closing, origin at the hand's base).
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Location, Result};
 use crate::math::{Mat3, Pose, Quat, Vec3, finite_vec, rotation_from_matrix};
+
+/// Contact-GraspNet's distance from the origin of its gripper frame (the Panda hand's base) to
+/// the line between the finger pads along the approach axis, metres: `gripper_depth = 0.1034` of
+/// its `build_6d_grasp`, the `z` of the finger-centre control points in
+/// `gripper_control_points/panda_gripper_coords.yml`.
+pub const CONTACT_GRASPNET_BASELINE: f32 = 0.1034;
+
+/// How far the finger tips of Contact-GraspNet's Panda reach beyond the pad line, metres: the tip
+/// control points sit at `z = 0.112204`, the pad centres at `z = 0.1034`
+/// (`gripper_control_points/panda_gripper_coords.yml`). Used as the `depth` of converted grasps.
+pub const CONTACT_GRASPNET_TIP_DEPTH: f32 = 0.112_204 - 0.1034;
 
 /// A parallel-jaw grasp candidate.
 ///
@@ -185,6 +197,64 @@ impl Grasp {
     /// ([`crate::gripper::Gripper::tcp_depth`]).
     pub fn from_maniskill_tcp(world_from_tcp: Pose, width: f32, tip_depth: f32) -> Self {
         Self { depth: tip_depth, ..Self::new(world_from_tcp, width) }
+    }
+
+    /// Builds a grasp from a Contact-GraspNet pose (`pred_grasps_cam[k][i]`, a 4×4 matrix,
+    /// row-major, `parent_from_gripper`).
+    ///
+    /// Contact-GraspNet's gripper frame (`build_6d_grasp` in its `contact_graspnet.py`, the
+    /// control points in `gripper_control_points/`): origin at the gripper's base;
+    /// `+z` the approach; `+x` the "base" direction, the closing line from the predicted contact
+    /// point towards the other finger (its fingers sit at `x = ±opening/2`); `+y = z × x`; the
+    /// pad line at `z =` [`CONTACT_GRASPNET_BASELINE`]. So in ours: the centre is
+    /// `t + 0.1034·z`, the approach is `z`, the closing axis `+x`, the binormal `y × z = −y`, and
+    /// `depth` is [`CONTACT_GRASPNET_TIP_DEPTH`]; `height` keeps GraspNet's default (0.02 m).
+    ///
+    /// The rotation is checked (orthonormal, no reflection) and the bottom row must be
+    /// `0 0 0 1`; errors name `row` and the field `pred_grasps_cam`.
+    ///
+    /// ```
+    /// use gtpfa::grasp::Grasp;
+    /// // Top-down: approach −z, closing along x, hand base 0.5 m up.
+    /// let pose = [[1.0, 0.0, 0.0, 0.1], [0.0, -1.0, 0.0, 0.2], [0.0, 0.0, -1.0, 0.5], [0.0, 0.0, 0.0, 1.0]];
+    /// let g = Grasp::from_contact_graspnet(&pose, 0.04, 0.9, 3, 0).unwrap();
+    /// assert!((g.centre() - gtpfa::math::Vec3::new(0.1, 0.2, 0.3966)).length() < 1e-6);
+    /// assert!((g.approach() + gtpfa::math::Vec3::Z).length() < 1e-6);
+    /// ```
+    pub fn from_contact_graspnet(
+        pose: &[[f64; 4]; 4],
+        width: f32,
+        score: f32,
+        object_id: i32,
+        row: usize,
+    ) -> Result<Self> {
+        let field = || Location::field(row, "pred_grasps_cam");
+        if pose.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(Error::invalid(field(), "pose has a NaN or infinite entry"));
+        }
+        let bottom = pose[3];
+        if bottom[0].abs() > 1e-6 || bottom[1].abs() > 1e-6 || bottom[2].abs() > 1e-6 || (bottom[3] - 1.0).abs() > 1e-6
+        {
+            return Err(Error::invalid(field(), format!("pose's last row is {bottom:?}, not [0, 0, 0, 1]")));
+        }
+        let col = |j: usize| [pose[0][j], pose[1][j], pose[2][j]];
+        let (x, y, z, t) = (col(0), col(1), col(2), col(3));
+        let v32 = |v: [f64; 3]| Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
+        // Ours is theirs with the columns permuted as (−y, x, z): a rotation exactly when theirs is.
+        let ours = Mat3::from_cols(-v32(y), v32(x), v32(z));
+        let q = rotation_from_matrix(&ours, field())?;
+        let b = f64::from(CONTACT_GRASPNET_BASELINE);
+        let centre = [t[0] + b * z[0], t[1] + b * z[1], t[2] + b * z[2]];
+        let g = Self {
+            pose: Pose::from_parts(v32(centre), q),
+            width,
+            depth: CONTACT_GRASPNET_TIP_DEPTH,
+            height: default_height(),
+            score,
+            object_id,
+        };
+        g.validate(row)?;
+        Ok(g)
     }
 
     /// The ManiSkill TCP pose of this grasp (identical frame; see the module docs).

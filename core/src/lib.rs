@@ -84,7 +84,10 @@
 //! - [`mesh`] — OBJ / STL from bytes, closed-manifold validation.
 //! - [`grasp`] — [`grasp::Grasp`] and the grasp frame; GraspNet and ManiSkill conversions.
 //! - [`gripper`] — parallel-jaw gripper models: presets and TOML / JSON files.
-//! - [`sampler`] — seeded surface and antipodal grasp samplers.
+//! - [`rest`] — how an object rests on the table: lowest point down, or its quasi-static
+//!   stable poses with their probabilities.
+//! - [`sampler`] — seeded surface sampler; antipodal grasp sampler that places candidates in
+//!   the scene (table-aware approaches, fitted depth, back-off), with rejection counts.
 //! - [`io`] — candidate files: GraspNet `.npy` ([`io::npy`]) and JSON ([`io::json`]).
 //! - [`nms`] — grasp non-maximum suppression with GraspNet semantics.
 //!
@@ -92,6 +95,7 @@
 //! - [`check`] — geometry checks (width, collisions, approach corridor, contacts, force
 //!   closure), [`check::GraspReport`] with reason codes, `s_base`.
 //! - [`pointcloud`] — the same decisions on a point cloud (graspnetAPI's rules).
+//! - [`cloud_check`] — a batch's point-cloud verdicts as rows with reason codes and counts.
 //! - [`prior`] — task priors: the VLM reply ([`prior::PriorText`]), its grounded regions and
 //!   rules ([`prior::GroundedPrior`]), their evaluation ([`prior::CompiledPrior`]), prior files
 //!   and built-in priors ([`prior::TaskPrior`]), image masks, the prompt and Set-of-Mark marks.
@@ -122,6 +126,7 @@ pub mod assets;
 pub mod attribution;
 pub mod camera;
 pub mod check;
+pub mod cloud_check;
 pub mod episode;
 pub mod error;
 pub mod grasp;
@@ -135,6 +140,7 @@ pub mod palette;
 pub mod pipeline;
 pub mod pointcloud;
 pub mod prior;
+pub mod rest;
 pub mod sampler;
 pub mod scene;
 pub mod som;

@@ -3,14 +3,20 @@
 //! Every sampler takes a seed and is deterministic: the same object, gripper, count and seed
 //! give the same candidates on every platform (ChaCha8 random numbers, no clocks).
 
-use parry3d::query::Ray;
+use std::collections::BTreeMap;
+
+use parry3d::bounding_volume::BoundingVolume;
+use parry3d::query::{self, PointQuery, Ray};
+use parry3d::shape::{Cuboid, Shape};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use crate::grasp::Grasp;
-use crate::gripper::Gripper;
-use crate::math::{Pose, Quat, Vec3, pose_from_axes};
+use crate::gripper::{Gripper, GripperBox};
+use crate::math::{Mat3, Pose, Quat, Vec3};
 use crate::object::ObjectModel;
+use crate::scene::Scene;
 
 /// The most candidates or points the command line asks a sampler for in one call (ten million:
 /// about half a gigabyte of grasps). The samplers themselves take any count and grow their
@@ -127,43 +133,223 @@ pub struct AntipodalConfig {
     pub clearance: f32,
     /// Reach of the finger tips beyond the grasp centre; `None` uses the gripper's `tcp_depth`.
     pub depth: Option<f32>,
+    /// Place each candidate in the scene before returning it: approaches that lead the hand
+    /// through the table are skipped, the finger depth is fitted to the height of the contacts
+    /// above the table, and a hand that collides is backed off along its approach (a depth
+    /// search). When `false`, every approach is returned at the nominal depth, unchecked.
+    pub place: bool,
+    /// Step of the depth search, metres.
+    pub back_off_step: f32,
+    /// How far behind the finger tips' nominal position the hand may back off, as a fraction
+    /// of the finger length.
+    pub max_back_off: f32,
+    /// Length of the approach corridor kept free behind every gripper box, metres (the checks'
+    /// [`crate::check::CheckConfig::approach_standoff`]); 0 keeps none.
+    pub approach_standoff: f32,
 }
 
 impl Default for AntipodalConfig {
     fn default() -> Self {
-        Self { friction: 0.5, rotations: 8, clearance: 0.005, depth: None }
+        Self {
+            friction: 0.5,
+            rotations: 8,
+            clearance: 0.005,
+            depth: None,
+            place: true,
+            back_off_step: 0.004,
+            max_back_off: 0.6,
+            approach_standoff: 0.05,
+        }
     }
 }
 
-/// Antipodal grasp sampler over an object's surface.
+/// Why the antipodal sampler gave up a draw (a surface point or an approach direction).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rejection {
+    /// The drawn surface point lay inside another piece of the object, or its projection
+    /// onto the exact shape missed.
+    SurfaceMiss,
+    /// A contact lay on the face the object rests on: no finger fits between it and the table.
+    OnTable,
+    /// A ray closing from beyond the object met nothing opposite the first contact.
+    NoSecondContact,
+    /// The second contact's normal lies outside the friction cone of the closing axis.
+    NotAntipodal,
+    /// The contacts are further apart than the gripper opens.
+    TooWide,
+    /// The contacts are closer than the gripper's smallest opening.
+    TooNarrow,
+    /// Every depth puts a gripper box (or its approach corridor) through the table.
+    IntoTable,
+    /// At every depth the hand collides with the object or another scene object.
+    Collision,
+    /// At every collision-free depth something blocks the approach corridor.
+    ApproachBlocked,
+    /// Backed off far enough to be free, nothing was left between the fingers.
+    Empty,
+}
+
+impl Rejection {
+    /// Every rejection, in the order the sampler meets them.
+    pub const ALL: [Self; 10] = [
+        Self::SurfaceMiss,
+        Self::OnTable,
+        Self::NoSecondContact,
+        Self::NotAntipodal,
+        Self::TooWide,
+        Self::TooNarrow,
+        Self::IntoTable,
+        Self::Collision,
+        Self::ApproachBlocked,
+        Self::Empty,
+    ];
+
+    /// The reason's code, as in reports.
+    pub fn code(self) -> &'static str {
+        match self {
+            Self::SurfaceMiss => "surface_miss",
+            Self::OnTable => "on_table",
+            Self::NoSecondContact => "no_second_contact",
+            Self::NotAntipodal => "not_antipodal",
+            Self::TooWide => "too_wide",
+            Self::TooNarrow => "too_narrow",
+            Self::IntoTable => "into_table",
+            Self::Collision => "collision",
+            Self::ApproachBlocked => "approach_blocked",
+            Self::Empty => "empty",
+        }
+    }
+
+    /// The reason in words.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::SurfaceMiss => "surface point buried in another piece",
+            Self::OnTable => "contact on the face resting on the table",
+            Self::NoSecondContact => "no opposite contact",
+            Self::NotAntipodal => "opposite contact outside the friction cone",
+            Self::TooWide => "contacts wider than the gripper opens",
+            Self::TooNarrow => "contacts narrower than the smallest opening",
+            Self::IntoTable => "approach leads the hand through the table",
+            Self::Collision => "hand collides at every depth",
+            Self::ApproachBlocked => "approach corridor blocked at every free depth",
+            Self::Empty => "backed off until nothing was between the fingers",
+        }
+    }
+}
+
+/// What one sampling run did: draws, rejections by reason, and how candidates were placed.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SampleStats {
+    /// Surface points drawn as first contacts.
+    pub points_drawn: usize,
+    /// Antipodal contact pairs that fit the gripper.
+    pub pairs: usize,
+    /// Approach directions tried on those pairs.
+    pub approaches: usize,
+    /// Candidates returned.
+    pub returned: usize,
+    /// Returned candidates whose finger depth was reduced to clear the table.
+    pub depth_fitted: usize,
+    /// Returned candidates whose hand was backed off along the approach to clear a collision.
+    pub backed_off: usize,
+    /// Draws given up, per reason (a point or pair counts once; an approach once).
+    pub rejected: BTreeMap<Rejection, usize>,
+}
+
+impl SampleStats {
+    fn reject(&mut self, r: Rejection) {
+        *self.rejected.entry(r).or_default() += 1;
+    }
+
+    /// How many surface points were drawn per candidate that passed, given that count;
+    /// `None` when none passed.
+    pub fn draws_per(&self, passing: usize) -> Option<f64> {
+        (passing > 0).then(|| self.points_drawn as f64 / passing as f64)
+    }
+}
+
+/// Antipodal grasp sampler over an object's surface, aware of the scene it stands in.
 ///
-/// For each sample: a surface point `p1` with outward normal `n1`; a closing axis `d` drawn
+/// For each draw: a surface point `p1` with outward normal `n1`; a closing axis `d` drawn
 /// uniformly in the friction cone around `−n1`; the second contact `p2` where a finger closing
 /// along `−d` from beyond the object first meets it (a ray cast); the grasp centre at the
-/// midpoint; and `rotations` approach directions about `d`, evenly spaced from a random offset.
-/// Grasps are in the object frame. Checks decide later which are feasible.
+/// midpoint; and `rotations` approach directions about `d`, evenly spaced from a random offset
+/// (with a table, over the half circle of approaches that do not point up from below it).
+///
+/// With [`AntipodalConfig::place`] (the default) each approach is then placed: the finger tips
+/// start at the nominal depth, or higher where the table is nearer (the depth fitted to the
+/// contacts' height above it); an approach that cannot clear the table is skipped; a hand that
+/// collides with the object or the scene, or whose approach corridor is blocked, is backed off
+/// along its approach in [`AntipodalConfig::back_off_step`]s (a depth search), keeping the pads
+/// on the closing line as long as the tips still reach past it. Placing uses the same gripper
+/// boxes and corridor as [`crate::check`], so what it returns mostly passes the checks; the
+/// checks still decide (contacts and force closure are theirs alone).
+///
+/// Without a scene ([`AntipodalSampler::new`]) the object stands alone, with no table. Grasps
+/// are in the object frame.
 ///
 /// ```
-/// use gtpfa::{assets, gripper::Gripper, sampler::AntipodalSampler};
-/// let cube = assets::object("cube_pick").unwrap();
-/// let a = AntipodalSampler::new(&cube, &Gripper::panda()).sample(32, 1);
-/// let b = AntipodalSampler::new(&cube, &Gripper::panda()).sample(32, 1);
-/// assert_eq!(a, b, "same seed, same candidates");
+/// use gtpfa::{assets, check::{check_grasps, CheckConfig}, gripper::Gripper, sampler::AntipodalSampler};
+/// let task = assets::task("pick-cube").unwrap();
+/// let gripper = Gripper::panda();
+/// let sampler = AntipodalSampler::in_scene(&task.scene, task.target, &gripper);
+/// let (a, stats) = sampler.sample_with_stats(32, 1);
+/// assert_eq!(a, sampler.sample(32, 1), "same seed, same candidates");
 /// assert_eq!(a.len(), 32);
+/// assert!(stats.points_drawn >= stats.pairs);
+/// let passed = check_grasps(&task.scene, task.target, &gripper, &a, &CheckConfig::default())
+///     .iter().filter(|r| r.pass).count();
+/// assert!(passed > 16, "{passed}/32 pass");
 /// ```
 #[derive(Debug)]
 pub struct AntipodalSampler<'a> {
     object: &'a ObjectModel,
     gripper: &'a Gripper,
     surface: SurfaceSampler<'a>,
+    /// `world_from_object` of the target.
+    world_from_object: Pose,
+    /// Every object of the scene (target included) with its `world_from_object`.
+    obstacles: Vec<(&'a ObjectModel, Pose)>,
+    /// The table's height in the world frame, if there is a table.
+    table: Option<f32>,
     /// Settings.
     pub config: AntipodalConfig,
 }
 
+/// Finger tips nearer the table than this count as touching it, metres.
+const TABLE_MARGIN: f32 = 1e-4;
+
 impl<'a> AntipodalSampler<'a> {
-    /// A sampler with default settings.
+    /// A sampler with default settings for an object alone (no table, no other objects).
     pub fn new(object: &'a ObjectModel, gripper: &'a Gripper) -> Self {
-        Self { object, gripper, surface: SurfaceSampler::new(object), config: AntipodalConfig::default() }
+        Self {
+            object,
+            gripper,
+            surface: SurfaceSampler::new(object),
+            world_from_object: Pose::IDENTITY,
+            obstacles: vec![(object, Pose::IDENTITY)],
+            table: None,
+            config: AntipodalConfig::default(),
+        }
+    }
+
+    /// A sampler for `scene.objects[target]` that places candidates among the scene's other
+    /// objects and above its table.
+    ///
+    /// # Panics
+    /// If `target` is not an index of `scene.objects`.
+    pub fn in_scene(scene: &'a Scene, target: usize, gripper: &'a Gripper) -> Self {
+        let placed = &scene.objects[target];
+        Self {
+            object: &placed.model,
+            gripper,
+            surface: SurfaceSampler::new(&placed.model),
+            world_from_object: placed.world_from_object,
+            obstacles: scene.objects.iter().map(|o| (&*o.model, o.world_from_object)).collect(),
+            table: scene.table.map(|t| t.height),
+            config: AntipodalConfig::default(),
+        }
     }
 
     /// Replaces the settings.
@@ -174,40 +360,205 @@ impl<'a> AntipodalSampler<'a> {
     }
 
     /// Up to `n` grasps (fewer only if the object offers almost no antipodal pairs that fit the
-    /// gripper), deterministic in `seed`.
+    /// gripper and the scene), deterministic in `seed`.
     pub fn sample(&self, n: usize, seed: u64) -> Vec<Grasp> {
+        self.sample_with_stats(n, seed).0
+    }
+
+    /// [`AntipodalSampler::sample`], with what the sampler did.
+    pub fn sample_with_stats(&self, n: usize, seed: u64) -> (Vec<Grasp>, SampleStats) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut out = Vec::with_capacity(initial_capacity(n));
+        let mut stats = SampleStats::default();
         let rotations = self.config.rotations.max(1);
-        let max_tries = n.saturating_mul(50).max(1000);
-        let mut tries = 0;
-        while out.len() < n && tries < max_tries {
-            tries += 1;
-            let Some(g) = self.sample_pair(&mut rng) else { continue };
-            let (centre, axis, width) = g;
+        let max_draws = n.saturating_mul(50).max(1000);
+        while out.len() < n && stats.points_drawn < max_draws {
+            stats.points_drawn += 1;
+            let (centre, axis, width) = match self.sample_pair(&mut rng) {
+                Ok(pair) => pair,
+                Err(r) => {
+                    stats.reject(r);
+                    continue;
+                }
+            };
+            stats.pairs += 1;
             let u = axis.any_orthonormal_vector();
             let v = axis.cross(u);
-            let offset = rng.random::<f32>() * std::f32::consts::TAU;
+            let (start, arc) = self.approach_arc(u, v);
+            let offset = rng.random::<f32>();
             for k in 0..rotations {
                 if out.len() >= n {
                     break;
                 }
-                let theta = offset + k as f32 * std::f32::consts::TAU / rotations as f32;
+                let theta = start + (offset + k as f32) / rotations as f32 * arc;
                 let approach = (u * theta.cos() + v * theta.sin()).normalize();
-                let x = axis.cross(approach);
-                let pose = pose_from_axes(x, axis, approach, centre);
-                let mut grasp = Grasp::new(pose, width);
-                grasp.depth = self.config.depth.unwrap_or(self.gripper.tcp_depth);
-                grasp.height = self.gripper.finger.height;
-                out.push(grasp);
+                stats.approaches += 1;
+                match self.place(centre, axis, approach, width) {
+                    Ok(placed) => {
+                        stats.depth_fitted += usize::from(placed.fitted);
+                        stats.backed_off += usize::from(placed.backed_off);
+                        out.push(placed.grasp);
+                    }
+                    Err(r) => stats.reject(r),
+                }
+            }
+        }
+        stats.returned = out.len();
+        (out, stats)
+    }
+
+    /// The angles `[start, start + arc]` of the approaches `u·cos θ + v·sin θ` to draw: the
+    /// whole circle without a table; with one (and placing on), the half that does not point
+    /// up, away from the table (the hand would come from below it).
+    fn approach_arc(&self, u: Vec3, v: Vec3) -> (f32, f32) {
+        use std::f32::consts::{FRAC_PI_2, PI, TAU};
+        if self.table.is_none() || !self.config.place {
+            return (0.0, TAU);
+        }
+        // a_z(θ) = R·cos(θ − φ) in the world; a_z ≤ 0 on [φ + π/2, φ + 3π/2].
+        let (uz, vz) = ((self.world_from_object.rotation * u).z, (self.world_from_object.rotation * v).z);
+        if uz.hypot(vz) < 1e-6 {
+            return (0.0, TAU); // a vertical closing axis: every approach is level
+        }
+        (vz.atan2(uz) + FRAC_PI_2, PI)
+    }
+
+    /// The nominal reach of the finger tips beyond the closing line.
+    fn nominal_depth(&self) -> f32 {
+        self.config.depth.unwrap_or(self.gripper.tcp_depth)
+    }
+
+    /// The grasp whose finger tips reach `h` beyond the contact midpoint `c` along `approach`:
+    /// the pads stay on the closing line (`depth = h`) while `h >= 0`, then the whole hand moves
+    /// back (`depth` nominal, centre behind `c`).
+    fn grasp_at(&self, c: Vec3, rotation: Quat, approach: Vec3, width: f32, h: f32) -> Grasp {
+        let d0 = self.nominal_depth();
+        let (centre, depth) = if h >= 0.0 || d0 <= 0.0 { (c, h) } else { (c + approach * (h - d0), d0) };
+        let mut g = Grasp::new(Pose::from_parts(centre, rotation), width);
+        g.depth = depth;
+        g.height = self.gripper.finger.height;
+        g
+    }
+
+    /// Places one approach (see the type's documentation).
+    fn place(&self, c: Vec3, axis: Vec3, approach: Vec3, width: f32) -> Result<Placed, Rejection> {
+        let x = axis.cross(approach);
+        let rotation = Quat::from_mat3(&Mat3::from_cols(x, axis, approach)).normalize();
+        let d0 = self.nominal_depth();
+        if !self.config.place {
+            return Ok(Placed {
+                grasp: self.grasp_at(c, rotation, approach, width, d0),
+                fitted: false,
+                backed_off: false,
+            });
+        }
+        // Every box of the hand (and of its corridor) with tips at h = 0, in the grasp frame.
+        let reference = self.grasp_at(c, rotation, approach, width, 0.0);
+        let boxes = self.hand_boxes(&reference);
+        // The table bounds the tips' reach: the lowest corner moves by h·a_z with the tips.
+        let lowest_h = self.world_from_object.rotation * approach;
+        let (mut hi, mut lo) = (d0, -self.config.max_back_off.max(0.0) * self.gripper.finger.length);
+        if let Some(table) = self.table {
+            let world_from_grasp = self.world_from_object * reference.pose;
+            let lowest0 = boxes.iter().map(|(b, _)| lowest_z(&world_from_grasp, b)).fold(f32::INFINITY, f32::min);
+            let room = lowest0 - table - TABLE_MARGIN;
+            let az = lowest_h.z;
+            if az < -1e-6 {
+                hi = hi.min(room / -az);
+            } else if az > 1e-6 {
+                lo = lo.max(-room / az);
+            } else if room < 0.0 {
+                return Err(Rejection::IntoTable);
+            }
+            if hi < lo {
+                return Err(Rejection::IntoTable);
+            }
+        }
+        let step = self.config.back_off_step.max(1e-4);
+        let mut last = Rejection::Collision;
+        let mut h = hi;
+        while h >= lo - 1e-7 {
+            let grasp = self.grasp_at(c, rotation, approach, width, h);
+            let world_from_grasp = self.world_from_object * grasp.pose;
+            let (hand, corridor): (Vec<_>, Vec<_>) = self.hand_boxes(&grasp).into_iter().partition(|(_, c)| !c);
+            if h < 0.0 && !self.between_fingers(&grasp) {
+                last = Rejection::Empty;
+                break;
+            }
+            if hand.iter().any(|(b, _)| self.box_hits(&world_from_grasp, b)) {
+                last = Rejection::Collision;
+            } else if corridor.iter().any(|(b, _)| self.box_hits(&world_from_grasp, b)) {
+                last = Rejection::ApproachBlocked;
+            } else {
+                return Ok(Placed { grasp, fitted: hi < d0 && h == hi, backed_off: h < hi });
+            }
+            h -= step;
+        }
+        Err(last)
+    }
+
+    /// The gripper's boxes for `grasp` and, flagged `true`, the corridor each sweeps when the
+    /// hand backs off by the standoff (as the checks build them), in the grasp frame.
+    fn hand_boxes(&self, grasp: &Grasp) -> Vec<(GripperBox, bool)> {
+        let boxes = self.gripper.boxes(grasp.width, grasp.depth);
+        let s = self.config.approach_standoff;
+        let mut out: Vec<(GripperBox, bool)> = boxes.iter().map(|b| (*b, false)).collect();
+        if s > 0.0 {
+            for b in &boxes {
+                let behind = b.pose.translation - Vec3::Z * (b.half_extents.z + s * 0.5);
+                out.push((
+                    GripperBox {
+                        body: b.body,
+                        pose: Pose::from_parts(behind, b.pose.rotation),
+                        half_extents: Vec3::new(b.half_extents.x, b.half_extents.y, s * 0.5),
+                    },
+                    true,
+                ));
             }
         }
         out
     }
 
+    /// Whether a box of the hand intersects any object of the scene (surface, or buried in a
+    /// solid, or swallowing a whole object).
+    fn box_hits(&self, world_from_grasp: &Pose, b: &GripperBox) -> bool {
+        let world_from_box = *world_from_grasp * b.pose;
+        let cuboid = Cuboid::new(b.half_extents);
+        self.obstacles.iter().any(|(model, world_from_object)| {
+            let object_from_box = world_from_object.inv_mul(&world_from_box);
+            let aabb = cuboid.compute_aabb(&object_from_box);
+            if !aabb.intersects(&model.aabb) {
+                return false;
+            }
+            let surface = model.pieces.iter().any(|p| {
+                aabb.intersects(&p.aabb)
+                    && query::intersection_test(&p.pose, &*p.shape, &object_from_box, &cuboid)
+                        .is_ok_and(|r| r.intersecting)
+            });
+            surface
+                || model.contains_point(object_from_box.translation)
+                || model
+                    .surfaces
+                    .iter()
+                    .filter_map(|m| m.vertices.first())
+                    .any(|v| cuboid.contains_point(&object_from_box, *v))
+        })
+    }
+
+    /// Whether the target still lies on the closing line between the fingers of `grasp`.
+    fn between_fingers(&self, grasp: &Grasp) -> bool {
+        let axis = grasp.closing_axis();
+        let start = grasp.pose.translation - axis * (grasp.width * 0.5);
+        let ray = Ray::new(start, axis);
+        self.object.pieces.iter().any(|p| p.shape.intersects_ray(&p.pose, &ray, grasp.width))
+    }
+
     /// One antipodal contact pair: (centre, closing axis, opening width).
-    fn sample_pair(&self, rng: &mut ChaCha8Rng) -> Option<(Vec3, Vec3, f32)> {
-        let s = self.surface.sample_one(rng)?;
+    fn sample_pair(&self, rng: &mut ChaCha8Rng) -> Result<(Vec3, Vec3, f32), Rejection> {
+        let s = self.surface.sample_one(rng).ok_or(Rejection::SurfaceMiss)?;
+        if self.rests_on_table(s.point, s.normal) {
+            return Err(Rejection::OnTable);
+        }
         let inward = -s.normal;
         let half_angle = self.config.friction.max(0.0).atan();
         let axis = sample_cone(inward, half_angle, rng);
@@ -222,22 +573,52 @@ impl<'a> AntipodalSampler<'a> {
                 best = Some((hit.time_of_impact, hit.normal));
             }
         }
-        let (t, n2) = best?;
+        let (t, n2) = best.ok_or(Rejection::NoSecondContact)?;
         let p2 = ray.point_at(t);
         let dist = (p2 - s.point).dot(axis);
         if dist < 1e-4 {
-            return None;
+            return Err(Rejection::NoSecondContact);
         }
         // The second contact must be antipodal too: its outward normal within the cone of +axis.
         if n2.normalize_or_zero().dot(axis) < half_angle.cos() {
-            return None;
+            return Err(Rejection::NotAntipodal);
+        }
+        if self.rests_on_table(p2, n2.normalize_or_zero()) {
+            return Err(Rejection::OnTable);
         }
         let width = dist + 2.0 * self.config.clearance;
-        if width > self.gripper.max_width || width < self.gripper.min_width {
-            return None;
+        if width > self.gripper.max_width {
+            return Err(Rejection::TooWide);
         }
-        Some(((s.point + p2) * 0.5, axis, width))
+        if width < self.gripper.min_width {
+            return Err(Rejection::TooNarrow);
+        }
+        Ok(((s.point + p2) * 0.5, axis, width))
     }
+
+    /// Whether an object-frame surface point with outward normal `n` touches the table from
+    /// above (a face the object stands on).
+    fn rests_on_table(&self, p: Vec3, n: Vec3) -> bool {
+        let Some(table) = self.table else { return false };
+        let world = self.world_from_object.transform_point(p);
+        let down = (self.world_from_object.rotation * n).z;
+        world.z < table + 2e-3 && down < -0.5
+    }
+}
+
+/// A placed candidate.
+struct Placed {
+    grasp: Grasp,
+    fitted: bool,
+    backed_off: bool,
+}
+
+/// The lowest world z of a box of a grasp placed at `world_from_grasp`.
+fn lowest_z(world_from_grasp: &Pose, b: &GripperBox) -> f32 {
+    let world_from_box = *world_from_grasp * b.pose;
+    let m = Mat3::from_quat(world_from_box.rotation);
+    let reach: f32 = (0..3).map(|i| m.col(i).z.abs() * b.half_extents[i]).sum();
+    world_from_box.translation.z - reach
 }
 
 /// A direction uniformly distributed over the spherical cap of `half_angle` around `axis`.

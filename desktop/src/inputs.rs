@@ -19,7 +19,7 @@ use anyhow::{Context, Result, bail};
 use gtpfa::grasp::Grasp;
 use gtpfa::gripper::Gripper;
 use gtpfa::io::json::GraspFrame;
-use gtpfa::math::Pose;
+use gtpfa::math::{Pose, Quat, Vec3};
 use gtpfa::object::ObjectModel;
 use gtpfa::scene::Scene;
 use gtpfa::task::Task;
@@ -48,6 +48,8 @@ pub enum Kind {
     Object,
     /// A mesh (OBJ/STL).
     Mesh,
+    /// A point cloud (`.npy`, `.pcd`, `.ply`) for `gtpfa check --points`.
+    Points,
     /// A gripper file.
     Gripper,
     /// A prior file or reply.
@@ -70,6 +72,7 @@ impl Kind {
             Self::Records => "records",
             Self::Object => "object",
             Self::Mesh => "mesh",
+            Self::Points => "point cloud",
             Self::Gripper => "gripper",
             Self::Prior => "prior",
             Self::Marks => "mark table",
@@ -84,7 +87,8 @@ impl Kind {
     pub fn default_limit_mb(self) -> u64 {
         match self {
             Self::Candidates | Self::Records | Self::LoopState => 2048,
-            Self::Mesh => 1024,
+            // 1024 MB is ~90 million float32 points, or ~30 million as PCD text.
+            Self::Mesh | Self::Points => 1024,
             Self::Object | Self::LabelImage => 256,
             Self::Marks => 64,
             Self::Gripper | Self::Prior | Self::Mask => 16,
@@ -247,9 +251,12 @@ pub fn gripper(spec: &str) -> Result<Gripper> {
     g.with_context(|| format!("{}: bad gripper file", path.display()))
 }
 
-/// An object file (TOML/JSON object spec, or a bare OBJ/STL mesh as a one-part object). Mesh
-/// files referred to by the spec are read relative to the object file.
-pub fn object(path: &Path) -> Result<ObjectModel> {
+/// An object file, any of [`gtpfa::object::OBJECT_FORMATS`]: a TOML/JSON object spec, a mesh
+/// (OBJ, STL, PLY, glTF/GLB; its groups as parts) or a single-link URDF, loaded by the core's
+/// [`ObjectModel::from_file_bytes`] with `options` (`--scale`). Files it refers to (mesh files
+/// of a spec or a URDF, a `.gltf`'s buffers) are read relative to it; the core's warnings are
+/// printed to stderr with the file name.
+pub fn object(path: &Path, options: &gtpfa::object::LoadOptions) -> Result<ObjectModel> {
     let name = path.display().to_string();
     let lower = name.to_ascii_lowercase();
     let dir: PathBuf = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -265,20 +272,16 @@ pub fn object(path: &Path) -> Result<ObjectModel> {
             Err(e) => Err(invalid(format!("mesh file {e}"))),
         }
     };
-    let model = if lower.ends_with(".toml") {
-        ObjectModel::from_toml_str(&read_text(path, Kind::Object)?, &mut resolve)
-    } else if lower.ends_with(".json") {
-        ObjectModel::from_json_str(&read_text(path, Kind::Object)?, &mut resolve)
-    } else if let Some(fmt) = gtpfa::mesh::MeshFormat::from_name(&lower) {
-        let bytes = read(path, Kind::Mesh)?;
-        gtpfa::mesh::Mesh::parse(&bytes, fmt).and_then(|m| {
-            let stem = path.file_stem().map_or("mesh".into(), |s| s.to_string_lossy().into_owned());
-            ObjectModel::from_mesh(&stem, "body", &m)
-        })
+    let kind = if gtpfa::mesh::MeshFormat::from_name(&lower).is_some() {
+        Kind::Mesh
+    } else if [".toml", ".json", ".urdf"].iter().any(|e| lower.ends_with(e)) {
+        Kind::Object
     } else {
-        return bad(format!("{name}: unknown object format (use .toml, .json, .obj or .stl)"));
+        return bad(format!("{name}: unknown object format (use {})", gtpfa::object::OBJECT_FORMATS));
     };
-    let model = model.with_context(|| format!("{name}: bad object"))?;
+    let bytes = read(path, kind)?;
+    let model = ObjectModel::from_file_bytes(&name, &bytes, &mut resolve, options)
+        .with_context(|| format!("{name}: bad object"))?;
     for w in &model.warnings {
         eprintln!("warning: {name}: {w}");
     }
@@ -287,19 +290,90 @@ pub fn object(path: &Path) -> Result<ObjectModel> {
 
 /// The task scene, with the target object replaced by a custom object when given.
 pub fn task(task: &str, custom_object: Option<&Path>) -> Result<Task> {
+    task_with_object(task, custom_object, &gtpfa::object::LoadOptions::default())
+}
+
+/// [`task`], the custom object loaded with `options` (`--scale`).
+pub fn task_with_object(
+    task: &str,
+    custom_object: Option<&Path>,
+    options: &gtpfa::object::LoadOptions,
+) -> Result<Task> {
     let mut t = gtpfa::assets::task(task)?;
     if let Some(path) = custom_object {
-        let model = object(path)?;
+        let model = object(path, options)?;
         let target = t.target;
         t.scene.objects[target].model = Arc::new(model);
     }
     Ok(t)
 }
 
-/// A scene with a single custom object on a table, with its frame at the world origin.
-pub fn object_scene(path: &Path) -> Result<Scene> {
-    let model = object(path)?;
-    Ok(Scene::single(Arc::new(model), Pose::IDENTITY))
+/// How `--alone` rests an object on the table (`--rest`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rest {
+    /// The object frame's origin on the table, as in the file.
+    Origin,
+    /// The lowest point on the table, as oriented in the file.
+    Lowest,
+    /// The K-th most probable quasi-static resting pose (0 = the most probable).
+    Stable(usize),
+}
+
+/// Parses `--rest`: `lowest`, `stable`, `stable:K` (K from 1) or `origin`.
+pub fn parse_rest(s: &str) -> std::result::Result<Rest, String> {
+    match s.trim() {
+        "lowest" => Ok(Rest::Lowest),
+        "origin" => Ok(Rest::Origin),
+        "stable" => Ok(Rest::Stable(0)),
+        other => match other.strip_prefix("stable:").map(str::parse::<usize>) {
+            Some(Ok(k)) if k >= 1 => Ok(Rest::Stable(k - 1)),
+            _ => Err(format!("`{s}`: use lowest, stable, stable:K (K = 1, 2, …) or origin")),
+        },
+    }
+}
+
+/// A scene with a single custom object on a table at height 0, rested as `rest` says; the
+/// chosen pose is printed to stderr.
+pub fn object_scene(path: &Path, rest: Rest, options: &gtpfa::object::LoadOptions) -> Result<Scene> {
+    let model = object(path, options)?;
+    let name = path.display();
+    let (pose, what) = match rest {
+        Rest::Origin => (Pose::IDENTITY, "its frame's origin on the table".to_owned()),
+        Rest::Lowest => (
+            gtpfa::rest::on_table(&model, Quat::IDENTITY, 0.0).world_from_object,
+            "its lowest point on the table".into(),
+        ),
+        Rest::Stable(k) => {
+            let poses = gtpfa::rest::stable_poses(&model, 0.0).with_context(|| format!("{name}: --rest stable"))?;
+            let Some(p) = poses.get(k) else {
+                return bad(format!(
+                    "{name}: --rest stable:{}: the object has only {} stable poses",
+                    k + 1,
+                    poses.len()
+                ));
+            };
+            let n = p.support_normal.unwrap_or(Vec3::NAN);
+            (
+                p.world_from_object,
+                format!(
+                    "stable pose {} of {} (probability {:.2}, standing on the face with normal [{:.3}, {:.3}, {:.3}])",
+                    k + 1,
+                    poses.len(),
+                    p.probability,
+                    n.x,
+                    n.y,
+                    n.z
+                ),
+            )
+        }
+    };
+    let t = pose.translation;
+    let q = pose.rotation;
+    eprintln!(
+        "{name}: resting pose: {what}; world_from_object translation [{:.4}, {:.4}, {:.4}], rotation xyzw [{:.4}, {:.4}, {:.4}, {:.4}]",
+        t.x, t.y, t.z, q.x, q.y, q.z, q.w
+    );
+    Ok(Scene::single(Arc::new(model), pose))
 }
 
 /// Reads candidates (.npy GraspNet GraspGroup or .json) with the file name in every error.

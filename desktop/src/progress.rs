@@ -16,3 +16,15 @@ pub fn bar(n: usize, min: usize, what: &str) -> ProgressBar {
     pb.set_message(what.to_owned());
     pb
 }
+
+/// A spinner for work that cannot count its steps (hidden when stderr is not a terminal).
+pub fn spinner(what: &str) -> ProgressBar {
+    let pb = ProgressBar::new_spinner();
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} {msg} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    pb.set_message(what.to_owned());
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    pb
+}

@@ -23,7 +23,10 @@ fn main_job_prints_per_reason_counts() {
     assert!(out.status.success(), "{}", stderr(&out));
     let text = stdout(&out);
     assert!(text.contains("200 candidates"), "{text}");
-    assert!(text.contains("collision_table"), "{text}");
+    // The sampler places its candidates in the scene: most pass, the rest are counted by reason.
+    let passed: usize = text.split(" pass (").next().and_then(|s| s.rsplit(' ').next()).unwrap().parse().unwrap();
+    assert!(passed >= 120, "{text}");
+    assert!(text.contains("failed checks") && text.contains("no_force_closure"), "{text}");
 }
 
 #[test]
@@ -158,15 +161,15 @@ fn custom_gripper_file_is_used_and_validated() {
 }
 
 #[test]
-fn custom_mesh_object_with_a_hole_is_rejected() {
+fn custom_mesh_object_with_a_hole_loads_with_a_warning() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("open.obj");
-    // A single triangle: not a closed surface.
-    std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
-    let out = gtpfa().args(["check", "--alone", "--object"]).arg(&path).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    // A single triangle: not a closed surface, accepted as it comes (issue 10), with a warning.
+    std::fs::write(&path, "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n").unwrap();
+    let out = gtpfa().args(["check", "--alone", "-n", "20", "--object"]).arg(&path).output().unwrap();
     let e = stderr(&out);
-    assert!(e.contains("open.obj") && e.contains("not a closed"), "{e}");
+    assert_eq!(out.status.code(), Some(0), "{e}");
+    assert!(e.contains("warning") && e.contains("open.obj") && e.contains("3 boundary edges (open mesh)"), "{e}");
 }
 
 #[test]

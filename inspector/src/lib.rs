@@ -57,7 +57,8 @@ pub struct Message {
 pub enum FileKind {
     /// Candidates (`.npy`, or JSON with `grasps` or a bare array).
     Candidates,
-    /// An object (`.obj`, `.stl`, or TOML/JSON with `pieces`).
+    /// An object (a mesh `.obj`, `.stl`, `.ply`, `.gltf`, `.glb`, a `.urdf`, or TOML/JSON with
+    /// `pieces`).
     Object,
     /// A prior file or a bare VLM reply.
     Prior,
@@ -72,7 +73,7 @@ impl FileKind {
             |k: &str| text.contains(&format!("\"{k}\"")) || text.lines().any(|l| l.trim_start().starts_with(k));
         if lower.ends_with(".npy") {
             Some(Self::Candidates)
-        } else if lower.ends_with(".obj") || lower.ends_with(".stl") {
+        } else if gtpfa::mesh::MeshFormat::from_name(&lower).is_some() || lower.ends_with(".urdf") {
             Some(Self::Object)
         } else if [".txt", ".md", ".yaml", ".yml"].iter().any(|e| lower.ends_with(e)) {
             Some(Self::Prior)
@@ -170,7 +171,7 @@ impl Inspector {
             },
             None => Err(SessionError::BadFile {
                 name: name.into(),
-                message: "unknown file type (candidates .npy/.json, objects .toml/.json/.obj/.stl, priors .toml/.json/.txt/.md/.yaml)".into(),
+                message: "unknown file type (candidates .npy/.json, objects .toml/.json/.obj/.stl/.ply/.gltf/.glb/.urdf, priors .toml/.json/.txt/.md/.yaml)".into(),
             }),
         };
         match result {
@@ -281,7 +282,7 @@ impl Inspector {
         });
         ui.label(
             egui::RichText::new(format!(
-                "{} · candidates: {} · drop .npy/.json candidates, .toml/.json/.obj/.stl objects or prior files here",
+                "{} · candidates: {} · drop .npy/.json candidates, .toml/.json/.obj/.stl/.ply/.gltf/.glb/.urdf objects or prior files here",
                 self.session.scene_name(),
                 self.session.candidates_name()
             ))

@@ -241,9 +241,9 @@ impl Session {
         Ok(())
     }
 
-    /// Replaces the candidates with `n` antipodal samples on the target object.
+    /// Replaces the candidates with `n` antipodal samples on the target object, placed in the scene.
     pub fn sample(&mut self, n: usize, seed: u64) {
-        self.grasps = AntipodalSampler::new(self.object(), &self.gripper).sample(n, seed);
+        self.grasps = AntipodalSampler::in_scene(&self.scene, self.target, &self.gripper).sample(n, seed);
         self.candidates_name = format!("{n} sampled (seed {seed})");
         self.geometry_stale = true;
     }
@@ -279,25 +279,15 @@ impl Session {
         Ok(n)
     }
 
-    /// Reads an object file (`.toml`/`.json` object spec, or a bare `.obj`/`.stl` mesh) and makes
-    /// it the target. The prior is grounded again on the new object; when it does not ground, a
-    /// neutral prior takes its place and a warning says so. On error nothing changes.
+    /// Reads an object file (any of [`gtpfa::object::OBJECT_FORMATS`]: a `.toml`/`.json` object
+    /// spec, a mesh whose groups become parts, or a single-link `.urdf`) and makes it the
+    /// target. Files it refers to can only be built-in meshes here. The prior is grounded again
+    /// on the new object; when it does not ground, a neutral prior takes its place and a warning
+    /// says so. On error nothing changes.
     pub fn load_object(&mut self, name: &str, bytes: &[u8]) -> Result<(), SessionError> {
-        let lower = name.to_ascii_lowercase();
-        let text = || std::str::from_utf8(bytes).map_err(|e| bad_file(name, format!("not UTF-8 text: {e}")));
         let mut resolve = |file: &str| gtpfa::assets::mesh_bytes(file).or_else(|_| gtpfa::object::no_files(file));
-        let model = if lower.ends_with(".toml") {
-            ObjectModel::from_toml_str(text()?, &mut resolve)
-        } else if lower.ends_with(".json") {
-            ObjectModel::from_json_str(text()?, &mut resolve)
-        } else if let Some(fmt) = gtpfa::mesh::MeshFormat::from_name(&lower) {
-            let stem = name.rsplit(['/', '\\']).next().unwrap_or(name);
-            let stem = stem.rsplit_once('.').map_or(stem, |(s, _)| s);
-            gtpfa::mesh::Mesh::parse(bytes, fmt).and_then(|m| ObjectModel::from_mesh(stem, "body", &m))
-        } else {
-            return Err(bad_file(name, "unknown object format (use .toml, .json, .obj or .stl)"));
-        }
-        .map_err(|e| bad_file(name, format!("bad object: {e}")))?;
+        let model = ObjectModel::from_file_bytes(name, bytes, &mut resolve, &gtpfa::object::LoadOptions::default())
+            .map_err(|e| bad_file(name, format!("bad object: {e}")))?;
         let (prior, warning) = match self.reground(&model) {
             Ok(p) => (p, None),
             Err(e) => (neutral_prior(&model)?, Some(format!("{}: {e}; using a neutral prior", self.prior_name))),

@@ -64,7 +64,8 @@ fn clicking_a_gripper_selects_its_row() {
         pressed: false,
         modifiers: egui::Modifiers::NONE,
     });
-    h.run();
+    // The pick opens the candidate's details, which take a few frames to settle.
+    h.run_steps(8);
     let picked = h.state().picked.expect("a click on a gripper picked nothing");
     // Grippers overlap; the nearest one under the pointer wins, which is g* or one in front of it.
     assert!(picked < h.state().session.grasps().len());

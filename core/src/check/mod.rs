@@ -34,10 +34,12 @@
 //! ```
 
 pub mod closure;
+mod near;
 mod reason;
 
 use std::collections::BTreeMap;
 
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::query::{self, PointQuery, Ray};
 use parry3d::shape::{Cuboid, HalfSpace, Shape};
 use serde::{Deserialize, Serialize};
@@ -47,8 +49,10 @@ pub use reason::Reason;
 use crate::grasp::Grasp;
 use crate::gripper::{Gripper, GripperBody, GripperBox};
 use crate::math::{Pose, Vec3};
-use crate::object::ObjectModel;
+use crate::object::{ObjectModel, Piece};
 use crate::scene::Scene;
+
+use near::NearTriangles;
 
 /// How `s_base` is computed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -222,6 +226,9 @@ impl Summary {
 }
 
 /// Checks a batch of grasps given in the frame of `scene.objects[target]`.
+///
+/// With the `parallel` feature (native targets), the candidates are checked on rayon's threads;
+/// the reports are the same, in the same order, as one thread gives.
 pub fn check_grasps(
     scene: &Scene,
     target: usize,
@@ -229,11 +236,21 @@ pub fn check_grasps(
     grasps: &[Grasp],
     config: &CheckConfig,
 ) -> Vec<GraspReport> {
-    grasps
-        .iter()
-        .enumerate()
-        .map(|(i, g)| GraspReport { index: i, ..check_grasp(scene, target, gripper, g, config) })
-        .collect()
+    map_in_order(grasps, |i, g| GraspReport { index: i, ..check_grasp(scene, target, gripper, g, config) })
+}
+
+/// `items.iter().enumerate().map(f).collect()`, on rayon's threads with the `parallel` feature
+/// (native targets only): the same values in the same order either way.
+#[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+pub(crate) fn map_in_order<T: Sync, R: Send>(items: &[T], f: impl Fn(usize, &T) -> R + Sync + Send) -> Vec<R> {
+    use rayon::prelude::*;
+    items.par_iter().enumerate().map(|(i, x)| f(i, x)).collect()
+}
+
+/// `items.iter().enumerate().map(f).collect()` (single-threaded build).
+#[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+pub(crate) fn map_in_order<T: Sync, R: Send>(items: &[T], f: impl Fn(usize, &T) -> R + Sync + Send) -> Vec<R> {
+    items.iter().enumerate().map(|(i, x)| f(i, x)).collect()
 }
 
 /// Checks one grasp given in the frame of `scene.objects[target]`.
@@ -366,6 +383,9 @@ fn hits(scene: &Scene, target: usize, world_from_box: &Pose, cuboid: &Cuboid, bo
     let mut out = Vec::new();
     for (oi, placed) in scene.objects.iter().enumerate() {
         let object_from_box = placed.world_from_object.inv_mul(world_from_box);
+        if !cuboid.compute_aabb(&object_from_box).intersects(&placed.model.aabb) {
+            continue;
+        }
         for part in parts_hit(&placed.model, &object_from_box, cuboid) {
             let part = placed.model.part_name(part).to_owned();
             let with = if oi == target { Obstacle::Target { part } } else { Obstacle::Other { object: oi, part } };
@@ -391,27 +411,64 @@ fn parts_hit(object: &ObjectModel, object_from_box: &Pose, cuboid: &Cuboid) -> V
         {
             continue;
         }
-        let surface =
-            query::intersection_test(&piece.pose, &*piece.shape, object_from_box, cuboid).is_ok_and(|r| r.intersecting);
-        // Meshes are hollow to parry's intersection test: also catch a box buried inside the
-        // mesh, and a mesh entirely inside the box.
+        let surface = box_meets_surface(piece, object_from_box, cuboid);
+        // Meshes are hollow to parry's intersection test: also catch a mesh entirely inside
+        // the box (a box buried inside a mesh is caught below).
         let solid = !surface
             && piece.shape.as_trimesh().is_some_and(|tm| {
-                piece.shape.contains_point(&piece.pose, object_from_box.translation)
-                    || tm
-                        .vertices()
-                        .first()
-                        .is_some_and(|v| cuboid.contains_point(object_from_box, piece.pose.transform_point(*v)))
+                tm.vertices()
+                    .first()
+                    .is_some_and(|v| cuboid.contains_point(object_from_box, piece.pose.transform_point(*v)))
             });
         if surface || solid {
             parts.push(piece.part);
         }
     }
+    // A box buried inside a mesh meets none of its parts' (open) surfaces: the part it is
+    // buried in is the one whose triangles are nearest (the mesh's whole closed volume decides).
+    if let Some(p) = object.buried_part(object_from_box.translation)
+        && !parts.contains(&p)
+    {
+        parts.push(p);
+    }
     parts
+}
+
+/// Whether a box posed at `object_from_box` meets the surface of `piece`: parry's
+/// intersection test, the same answer, with a faster walk over a mesh's triangles.
+fn box_meets_surface(piece: &Piece, object_from_box: &Pose, cuboid: &Cuboid) -> bool {
+    match piece.shape.as_trimesh() {
+        Some(mesh) => near::mesh_intersects_box(mesh, &piece.pose.inv_mul(object_from_box), cuboid),
+        None => {
+            query::intersection_test(&piece.pose, &*piece.shape, object_from_box, cuboid).is_ok_and(|r| r.intersecting)
+        }
+    }
 }
 
 /// Gap below which a sweeping finger counts as touching, metres.
 const TOUCH_GAP: f32 = 1e-5;
+
+/// How far around a finger's sweep the triangles of a mesh are gathered, metres: gaps up to this
+/// are computed on the gathered triangles, larger ones by parry on the whole mesh. At least the
+/// contact query's prediction (1 mm).
+const NEAR_MARGIN: f32 = 0.008;
+
+/// Whether `aabb` (object frame) comes within `margin` of the box of half extents `half` posed
+/// at `object_from_box`, swept along its own `y` axis over shifts `[lo, hi]`.
+fn sweep_meets_aabb(object_from_box: &Pose, half: Vec3, (lo, hi): (f32, f32), margin: f32, aabb: &Aabb) -> bool {
+    let axes = crate::math::Mat3::from_quat(object_from_box.rotation);
+    let mid = (lo + hi) * 0.5;
+    let h = half + Vec3::new(0.0, (hi - lo) * 0.5, 0.0) + Vec3::splat(margin);
+    let centre = object_from_box.translation + axes.y_axis * mid;
+    let e = aabb.half_extents();
+    let d = centre - aabb.center();
+    let (a, b, c) = (axes.x_axis, axes.y_axis, axes.z_axis);
+    let radius = a.abs() * h.x + b.abs() * h.y + c.abs() * h.z;
+    !d.abs().cmpgt(e + radius).any()
+        && a.dot(d).abs() <= h.x + a.abs().dot(e)
+        && b.dot(d).abs() <= h.y + b.abs().dot(e)
+        && c.dot(d).abs() <= h.z + c.abs().dot(e)
+}
 
 /// How far a box posed at `object_from_box` can move along unit `dir` before it touches
 /// `piece`, up to `max_travel`: conservative advancement on parry's exact distance (a step of
@@ -420,7 +477,7 @@ fn first_touch(
     object_from_box: &Pose,
     dir: Vec3,
     cuboid: &Cuboid,
-    piece: &crate::object::Piece,
+    piece: &Piece,
     max_travel: f32,
 ) -> Option<(f32, Vec3, Vec3)> {
     let mut t = 0.0_f32;
@@ -429,6 +486,48 @@ fn first_touch(
         let gap = query::distance(&pose, cuboid, &piece.pose, &*piece.shape).ok()?.distance;
         if gap <= TOUCH_GAP {
             let c = query::contact(&pose, cuboid, &piece.pose, &*piece.shape, 1e-3).ok()??;
+            return Some((t, c.point2, c.normal2));
+        }
+        t += gap;
+        if t > max_travel {
+            return None;
+        }
+    }
+    None
+}
+
+/// [`first_touch`] for a mesh piece, on the triangles near the sweep ([`NearTriangles`]): the
+/// same steps on parry's own triangle queries, except that where parry's GJK does not converge
+/// (it answers 0 then) the step is the proven separation instead of a false touch. The box's own `y`
+/// is `sign·dir`; `sweep` its shifts over the whole travel the caller allows.
+#[allow(clippy::too_many_arguments)]
+fn first_touch_mesh(
+    object_from_box: &Pose,
+    dir: Vec3,
+    sign: f32,
+    sweep: (f32, f32),
+    cuboid: &Cuboid,
+    piece: &Piece,
+    mesh: &parry3d::shape::TriMesh,
+    max_travel: f32,
+) -> Option<(f32, Vec3, Vec3)> {
+    let piece_from_box = piece.pose.inv_mul(object_from_box);
+    let mut near = NearTriangles::gather(mesh, &piece_from_box, cuboid.half_extents, sweep, NEAR_MARGIN);
+    // No triangle within the margin of the sweep: every gap exceeds the touch gap.
+    if near.is_empty() {
+        return None;
+    }
+    let mut t = 0.0_f32;
+    for _ in 0..64 {
+        let pose = Pose::from_parts(object_from_box.translation + dir * t, object_from_box.rotation);
+        // The gap is larger than the margin when no gathered triangle comes within it (the
+        // others are farther than the margin from the whole sweep): a step of the margin (less
+        // the bounds' slack) never overshoots either.
+        let gap = near
+            .distance(&pose, &piece.pose, cuboid, sign * t, NEAR_MARGIN, TOUCH_GAP)
+            .unwrap_or(NEAR_MARGIN - 2.0 * near.slack());
+        if gap <= TOUCH_GAP {
+            let c = near.contact(&pose, &piece.pose, cuboid, sign * t, 1e-3)?;
             return Some((t, c.point2, c.normal2));
         }
         t += gap;
@@ -457,11 +556,23 @@ fn closing_contact(
     let dir = grasp.pose.rotation * dir_grasp;
     let cuboid = Cuboid::new(finger.half_extents);
 
-    // First touch over all pieces.
+    // The finger's own y is `sign·dir`; its sweep covers shifts `sign·[0, max_travel]` along it.
+    let sign = if finger.body == GripperBody::LeftFinger { 1.0 } else { -1.0 };
+    let sweep = if sign > 0.0 { (0.0, max_travel) } else { (-max_travel, 0.0) };
+
+    // First touch over all pieces. A piece farther than the touch gap from the whole sweep is
+    // never touched.
     let mut first: Option<(f32, Vec3, Vec3, usize)> = None;
     for piece in &object.pieces {
+        if !sweep_meets_aabb(&object_from_finger, finger.half_extents, sweep, 1e-4, &piece.aabb) {
+            continue;
+        }
         let limit = first.map_or(max_travel, |f| f.0);
-        if let Some((t, p, n)) = first_touch(&object_from_finger, dir, &cuboid, piece, limit)
+        let touch = match piece.shape.as_trimesh() {
+            Some(mesh) => first_touch_mesh(&object_from_finger, dir, sign, sweep, &cuboid, piece, mesh, limit),
+            None => first_touch(&object_from_finger, dir, &cuboid, piece, limit),
+        };
+        if let Some((t, p, n)) = touch
             && first.is_none_or(|f| t < f.0)
         {
             first = Some((t, p, n, piece.part));
@@ -476,6 +587,16 @@ fn closing_contact(
     let inner_y = finger.pose.translation.y + if finger.body == GripperBody::LeftFinger { h.y } else { -h.y };
     let mut hits: Vec<(Vec3, Vec3, usize)> = Vec::new();
     let limit = travel + config.patch_tolerance;
+    // Only pieces that meet the volume the rays cover (the inner face swept by `limit`) can be
+    // hit.
+    let face = Pose::from_parts(
+        grasp.pose.transform_point(Vec3::new(0.0, inner_y, finger.pose.translation.z)),
+        grasp.pose.rotation,
+    );
+    let face_sweep = if sign > 0.0 { (0.0, limit) } else { (-limit, 0.0) };
+    let face_half = Vec3::new(h.x, 0.0, h.z);
+    let ray_pieces: Vec<&Piece> =
+        object.pieces.iter().filter(|p| sweep_meets_aabb(&face, face_half, face_sweep, 1e-4, &p.aabb)).collect();
     for i in 0..nx.max(1) {
         for k in 0..nz.max(1) {
             let fx = if nx > 1 { i as f32 / (nx - 1) as f32 * 2.0 - 1.0 } else { 0.0 };
@@ -485,7 +606,7 @@ fn closing_contact(
             let origin = grasp.pose.transform_point(local);
             let ray = Ray::new(origin, dir);
             let mut best: Option<(f32, Vec3, usize)> = None;
-            for piece in &object.pieces {
+            for piece in &ray_pieces {
                 if let Some(hit) = piece.shape.cast_ray_and_get_normal(&piece.pose, &ray, limit, true)
                     && best.is_none_or(|b| hit.time_of_impact < b.0)
                 {

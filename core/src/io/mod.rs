@@ -2,8 +2,13 @@
 //!
 //! - [`npy`]: GraspNet `GraspGroup` arrays (`N × 17`, float32/float64) —
 //!   [`read_graspnet_npy`], [`write_graspnet_npy`];
+//! - [`ply`]: PLY meshes and point clouds (ASCII and binary) — [`ply::read`];
 //! - [`json`]: the versioned `gtpfa.grasps` JSON document (or a bare array of grasps) —
 //!   [`read_grasps_json`], [`write_grasps_json`].
+//! - [`contact_graspnet`]: Contact-GraspNet's `.npz` predictions as candidates, read through
+//!   [`npz`] (zip of `.npy` members), [`pickle`] (numpy's pickled object arrays, read without
+//!   executing anything) and [`ndarray`] (numeric arrays of any dtype);
+//! - [`points`]: point clouds (`.npy`, [`pcd`], PLY vertices), NaN points dropped and counted.
 //!
 //! Both readers validate every grasp and name the row and field of the first bad one; neither
 //! panics on malformed input. Bytes and strings in, bytes and strings out: the core never touches
@@ -20,8 +25,15 @@
 //! assert_eq!(read_grasps_json(&text).unwrap().grasps.len(), 1);
 //! ```
 
+pub mod contact_graspnet;
 pub mod json;
+pub mod ndarray;
 pub mod npy;
+pub mod npz;
+pub mod pcd;
+pub mod pickle;
+pub mod ply;
+pub mod points;
 
 pub use json::{GRASPS_FORMAT, GRASPS_VERSION, GraspFrame, GraspList, read_grasps_json, write_grasps_json};
 pub use npy::{GRASPNET_COLUMN_FIELDS, GRASPNET_COLUMNS, read_graspnet_npy, write_graspnet_npy};

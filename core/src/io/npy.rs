@@ -295,7 +295,7 @@ fn grasp_from_row(row: usize, v: &[f64; GRASPNET_COLUMNS]) -> Result<Grasp> {
     Grasp::from_graspnet(&rotation, translation, f(1), f(2), f(3), f(0), id as i32, row)
 }
 
-fn shape_str(shape: &[u64]) -> String {
+pub(crate) fn shape_str(shape: &[u64]) -> String {
     match shape {
         [n] => format!("({n},)"),
         _ => format!("({})", shape.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")),
@@ -305,6 +305,25 @@ fn shape_str(shape: &[u64]) -> String {
 /// Parses magic, version, header length and header dictionary. Returns the header and the offset
 /// of the first data byte.
 fn parse_preamble(bytes: &[u8]) -> Result<(Header, usize)> {
+    let (raw, end) = parse_raw_preamble(bytes)?;
+    Ok((Header { dtype: parse_descr(&raw.descr)?, fortran_order: raw.fortran_order, shape: raw.shape }, end))
+}
+
+/// An npy header with its dtype left as text, for the other readers of this crate (point clouds,
+/// `.npz` members) that accept more dtypes than a grasp array.
+#[derive(Debug)]
+pub(crate) struct RawHeader {
+    /// The `descr` string, e.g. `<f4` or `|O`.
+    pub descr: String,
+    /// Whether the data is in Fortran (column-major) order.
+    pub fortran_order: bool,
+    /// The shape.
+    pub shape: Vec<u64>,
+}
+
+/// [`parse_preamble`] without the dtype check: the raw header and the offset of the first data
+/// byte. Same limits and messages.
+pub(crate) fn parse_raw_preamble(bytes: &[u8]) -> Result<(RawHeader, usize)> {
     if bytes.len() < 10 {
         if bytes.len() >= MAGIC.len() && !bytes.starts_with(MAGIC) {
             return Err(Error::parse(FORMAT, "not an npy file (the magic string \\x93NUMPY is missing)"));
@@ -477,7 +496,7 @@ impl Cursor<'_> {
     }
 }
 
-fn parse_header_dict(text: &str) -> Result<Header> {
+fn parse_header_dict(text: &str) -> Result<RawHeader> {
     let mut c = Cursor { s: text.as_bytes(), pos: 0 };
     c.expect(b'{')?;
     let mut descr = None;
@@ -524,7 +543,7 @@ fn parse_header_dict(text: &str) -> Result<Header> {
     let descr = descr.ok_or_else(|| missing("descr"))?;
     let fortran_order = fortran.ok_or_else(|| missing("fortran_order"))?;
     let shape = shape.ok_or_else(|| missing("shape"))?;
-    Ok(Header { dtype: parse_descr(&descr)?, fortran_order, shape })
+    Ok(RawHeader { descr, fortran_order, shape })
 }
 
 fn parse_descr(descr: &str) -> Result<Dtype> {

@@ -130,7 +130,8 @@ impl EvalParams {
 ///
 /// graspnetAPI's returned `collision_mask` is `collision || empty`
 /// ([`PointCloudVerdict::rejected`]); its `empty_mask` is `empty`. Errors name the first invalid
-/// grasp (NaN pose, non-unit rotation, negative width, …) or parameter.
+/// grasp (NaN pose, non-unit rotation, negative width, …) or parameter. With the `parallel`
+/// feature the grasps are checked on rayon's threads (same verdicts, same order).
 ///
 /// ```
 /// use gtpfa::grasp::Grasp;
@@ -157,7 +158,7 @@ pub fn check_graspnet_eval(
 ) -> Result<Vec<PointCloudVerdict>> {
     params.validate()?;
     validate_grasps(grasps)?;
-    Ok(grasps.iter().map(|g| eval_one(index, g, params)).collect())
+    Ok(crate::check::map_in_order(grasps, |_, g| eval_one(index, g, params)))
 }
 
 fn eval_one(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointCloudVerdict {

@@ -197,11 +197,12 @@ impl ModelFreeDetector {
     ///   gives ∞ or NaN there, so never empty, as in numpy); the ious divide each count by its
     ///   volume + 1e−6.
     ///
-    /// Errors name the first invalid grasp or parameter.
+    /// Errors name the first invalid grasp or parameter. With the `parallel` feature the grasps
+    /// are checked on rayon's threads (same verdicts, same order).
     pub fn detect(&self, grasps: &[Grasp], params: &ModelFreeParams) -> Result<Vec<PointCloudVerdict>> {
         params.validate()?;
         validate_grasps(grasps)?;
-        Ok(grasps.iter().map(|g| self.detect_one(g, params)).collect())
+        Ok(crate::check::map_in_order(grasps, |_, g| self.detect_one(g, params)))
     }
 
     fn detect_one(&self, grasp: &Grasp, p: &ModelFreeParams) -> PointCloudVerdict {

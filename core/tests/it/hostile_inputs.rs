@@ -87,12 +87,14 @@ fn built_in_objects_build_without_warnings() {
 }
 
 #[test]
-fn inconsistently_oriented_mesh_is_refused() {
+fn inconsistently_oriented_mesh_is_repaired_with_a_warning() {
     let m = cube();
     let mut tris = m.triangles.clone();
     tris[0].swap(1, 2); // one triangle flipped against its neighbours
-    let e = err(Mesh::new(m.vertices, tris));
-    assert!(e.contains("not consistently oriented"), "{e}");
+    let model = ObjectModel::from_mesh("cube", "body", &Mesh::new(m.vertices, tris).unwrap()).unwrap();
+    assert_eq!(model.warnings.len(), 1, "{:?}", model.warnings);
+    assert!(model.warnings[0].contains("1 triangles faced against their neighbours"), "{:?}", model.warnings);
+    assert!((model.mass.mass() - 1000.0).abs() < 1e-2, "{}", model.mass.mass());
 }
 
 #[test]

@@ -169,7 +169,8 @@ fn prepare<'a>(r: &'a LoopRun<'a>, task: Task, st: &mut Stages) -> Result<Ctx<'a
     let (grasps, note) = if cand_path.exists() {
         (inputs::candidates(&cand_path)?, "on disk")
     } else {
-        let g = AntipodalSampler::new(&placed.model, &gripper).sample(r.config.candidates, r.config.seed);
+        let g =
+            AntipodalSampler::in_scene(&task.scene, task.target, &gripper).sample(r.config.candidates, r.config.seed);
         inputs::write_candidates(&cand_path, &g)?;
         (g, "sampled")
     };

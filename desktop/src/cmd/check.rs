@@ -15,7 +15,7 @@ use crate::{inputs, progress};
 /// Arguments of `gtpfa check`.
 #[derive(Debug, clap::Args)]
 #[command(
-    after_help = "Examples:\n  gtpfa check --task pull-cube-tool                      # samples 1000 candidates itself\n  gtpfa check --task pull-cube-tool --candidates cands.npy --gripper panda --out report.json"
+    after_help = "Examples:\n  gtpfa check --task pull-cube-tool                      # samples 1000 candidates itself\n  gtpfa check --task pull-cube-tool --candidates cands.npy --gripper panda --out report.json\n\nPoint-cloud mode (no mesh: a depth scene and a detector's grasps):\n  gtpfa check --points scene.npy --candidates grasps.npy                 # GraspNet/AnyGrasp GraspGroup\n  gtpfa check --points scene.pcd --candidates predictions.npz --rule model-free --voxel 0.005\n  gtpfa check --points scene.ply --candidates grasps.npy --crop object.npy --out report.json --kept kept.npy\n  --points and --candidates must be in the same frame (camera or world), in metres. Contact-GraspNet\n  .npz poses (z approach, x closing, origin 0.1034 m behind the pads) are converted to the grasp frame.\n  Reasons: collision_points (points in a finger or the palm, or too dense for model-free), empty.\n  --points cannot be combined with --task, --object, --alone, --gripper, -n, --seed, --standoff,\n  --detector-score: the rules' gripper boxes are fixed by graspnetAPI / graspnet-baseline."
 )]
 pub struct Args {
     #[command(flatten)]
@@ -34,6 +34,8 @@ pub struct Args {
     /// Write the candidates that pass here (.npy or .json).
     #[arg(long)]
     pub kept: Option<PathBuf>,
+    #[command(flatten)]
+    pub points: super::check_points::PointsArgs,
 }
 
 #[derive(Serialize)]
@@ -41,6 +43,9 @@ struct ReportFile<'a> {
     format: &'static str,
     version: u32,
     scene: &'a str,
+    /// The target's `world_from_object` (its resting pose with --alone); candidates are in the
+    /// object's frame.
+    world_from_object: &'a gtpfa::math::Pose,
     gripper: &'a str,
     config: &'a CheckConfig,
     summary: &'a Summary,
@@ -49,10 +54,13 @@ struct ReportFile<'a> {
 
 /// Runs `gtpfa check`.
 pub fn run(a: &Args) -> Result<()> {
+    if a.points.points.is_some() {
+        return super::check_points::run(&a.points, a.cands.candidates.as_deref(), a.out.as_deref(), a.kept.as_deref());
+    }
     inputs::in_range("--standoff", a.standoff, 0.0..=1.0, " m")?;
     let (scene, target, name) = a.scene.load()?;
     let gripper = inputs::gripper(&a.scene.gripper)?;
-    let grasps: Vec<Grasp> = a.cands.load(&scene.objects[target].model, &gripper)?;
+    let grasps: Vec<Grasp> = a.cands.load(&scene, target, &gripper)?;
     let config = CheckConfig {
         approach_standoff: a.standoff,
         check_approach: a.standoff > 0.0,
@@ -78,6 +86,7 @@ pub fn run(a: &Args) -> Result<()> {
             format: "gtpfa.check-report",
             version: 1,
             scene: &name,
+            world_from_object: &scene.objects[target].world_from_object,
             gripper: &gripper.name,
             config: &config,
             summary: &summary,

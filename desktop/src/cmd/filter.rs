@@ -78,7 +78,7 @@ pub fn run(a: &Args) -> Result<()> {
     let gripper = inputs::gripper(&a.scene.gripper)?;
     let placed = &scene.objects[target];
     let object = &placed.model;
-    let grasps: Vec<Grasp> = a.cands.load(object, &gripper)?;
+    let grasps: Vec<Grasp> = a.cands.load(&scene, target, &gripper)?;
     let marks = match &a.marks {
         Some(p) => read_marks(p)?,
         None => BTreeMap::new(),

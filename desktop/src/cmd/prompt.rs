@@ -89,7 +89,7 @@ pub fn prepare(a: &PromptInputs) -> Result<Prepared> {
     }
     let gripper = inputs::gripper(&a.scene.gripper)?;
     let placed = &scene.objects[target];
-    let grasps: Vec<Grasp> = a.cands.load(&placed.model, &gripper)?;
+    let grasps: Vec<Grasp> = a.cands.load(&scene, target, &gripper)?;
     let config = CheckConfig::default();
     let reports: Vec<GraspReport> = grasps
         .par_iter()
