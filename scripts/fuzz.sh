@@ -7,8 +7,9 @@
 # all four). The targets live in fuzz/ (cargo-fuzz layout, its own workspace):
 #   npy          gtpfa::io::read_graspnet_npy on arbitrary bytes (+ round trip of what it accepts)
 #   points       the point-cloud readers (.npy, PCD) and the Contact-GraspNet .npz reader (zip, pickles)
-#   object       ObjectModel::from_toml_str / from_json_str on the input as UTF-8, and Mesh::parse
-#                as OBJ and as STL
+#   object       the object and mesh readers: ObjectModel::from_toml_str / from_json_str, the PLY
+#                reader, Mesh::parse in every format, and ObjectModel::from_file_bytes under every
+#                object file name (OBJ, STL, PLY, glTF, GLB, URDF), which also repairs and builds
 #   grasps_json  gtpfa::io::read_grasps_json on arbitrary UTF-8 (+ round trip of what it accepts)
 #
 # Corpora start from fuzz/seeds/<target>/ plus, for `object`, the object files in assets/objects/;

@@ -367,44 +367,77 @@ impl<'a> AntipodalSampler<'a> {
 
     /// [`AntipodalSampler::sample`], with what the sampler did.
     pub fn sample_with_stats(&self, n: usize, seed: u64) -> (Vec<Grasp>, SampleStats) {
+        // Points are drawn in chunks, one after the other from the one random stream; every
+        // approach of a chunk is then placed at once (on rayon's threads with the `parallel`
+        // feature), and the results are taken in draw order, stopping exactly where drawing one
+        // point at a time would have stopped. So the candidates and the counts do not depend on
+        // the chunking or the number of threads.
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut out = Vec::with_capacity(initial_capacity(n));
         let mut stats = SampleStats::default();
         let rotations = self.config.rotations.max(1);
         let max_draws = n.saturating_mul(50).max(1000);
-        while out.len() < n && stats.points_drawn < max_draws {
-            stats.points_drawn += 1;
-            let (centre, axis, width) = match self.sample_pair(&mut rng) {
-                Ok(pair) => pair,
-                Err(r) => {
-                    stats.reject(r);
+        let mut drawn = 0usize;
+        'chunks: while out.len() < n && stats.points_drawn < max_draws {
+            // Enough points that the chunk likely finishes the job, in bounded memory.
+            let want = ((n - out.len()) * 2 / rotations + 4).min(1024).min(max_draws - drawn);
+            let chunk: Vec<Draw> = (0..want)
+                .map(|_| {
+                    self.sample_pair(&mut rng).map(|(centre, axis, width)| {
+                        let offset = rng.random::<f32>();
+                        PairDraw { centre, axis, width, offset }
+                    })
+                })
+                .collect();
+            drawn += chunk.len();
+            let jobs: Vec<(usize, usize)> = chunk
+                .iter()
+                .enumerate()
+                .filter(|(_, d)| d.is_ok())
+                .flat_map(|(i, _)| (0..rotations).map(move |k| (i, k)))
+                .collect();
+            let placed = crate::check::map_in_order(&jobs, |_, &(i, k)| match &chunk[i] {
+                Ok(pair) => self.place(pair.centre, pair.axis, self.approach(pair, k, rotations), pair.width),
+                Err(r) => Err(*r),
+            });
+            let mut placed = placed.into_iter();
+            for draw in &chunk {
+                if out.len() >= n || stats.points_drawn >= max_draws {
+                    break 'chunks;
+                }
+                stats.points_drawn += 1;
+                if let Err(r) = draw {
+                    stats.reject(*r);
                     continue;
                 }
-            };
-            stats.pairs += 1;
-            let u = axis.any_orthonormal_vector();
-            let v = axis.cross(u);
-            let (start, arc) = self.approach_arc(u, v);
-            let offset = rng.random::<f32>();
-            for k in 0..rotations {
-                if out.len() >= n {
-                    break;
-                }
-                let theta = start + (offset + k as f32) / rotations as f32 * arc;
-                let approach = (u * theta.cos() + v * theta.sin()).normalize();
-                stats.approaches += 1;
-                match self.place(centre, axis, approach, width) {
-                    Ok(placed) => {
-                        stats.depth_fitted += usize::from(placed.fitted);
-                        stats.backed_off += usize::from(placed.backed_off);
-                        out.push(placed.grasp);
+                stats.pairs += 1;
+                for result in placed.by_ref().take(rotations) {
+                    if out.len() >= n {
+                        continue; // the serial sampler stops trying here
                     }
-                    Err(r) => stats.reject(r),
+                    stats.approaches += 1;
+                    match result {
+                        Ok(p) => {
+                            stats.depth_fitted += usize::from(p.fitted);
+                            stats.backed_off += usize::from(p.backed_off);
+                            out.push(p.grasp);
+                        }
+                        Err(r) => stats.reject(r),
+                    }
                 }
             }
         }
         stats.returned = out.len();
         (out, stats)
+    }
+
+    /// The `k`-th of `rotations` approach directions about a pair's closing axis.
+    fn approach(&self, pair: &PairDraw, k: usize, rotations: usize) -> Vec3 {
+        let u = pair.axis.any_orthonormal_vector();
+        let v = pair.axis.cross(u);
+        let (start, arc) = self.approach_arc(u, v);
+        let theta = start + (pair.offset + k as f32) / rotations as f32 * arc;
+        (u * theta.cos() + v * theta.sin()).normalize()
     }
 
     /// The angles `[start, start + arc]` of the approaches `u·cos θ + v·sin θ` to draw: the
@@ -605,6 +638,17 @@ impl<'a> AntipodalSampler<'a> {
         world.z < table + 2e-3 && down < -0.5
     }
 }
+
+/// A drawn antipodal pair with the random offset of its approaches.
+struct PairDraw {
+    centre: Vec3,
+    axis: Vec3,
+    width: f32,
+    offset: f32,
+}
+
+/// One drawn surface point: a pair, or why it gave none.
+type Draw = Result<PairDraw, Rejection>;
 
 /// A placed candidate.
 struct Placed {

@@ -280,8 +280,14 @@ pub fn object(path: &Path, options: &gtpfa::object::LoadOptions) -> Result<Objec
         return bad(format!("{name}: unknown object format (use {})", gtpfa::object::OBJECT_FORMATS));
     };
     let bytes = read(path, kind)?;
-    let model = ObjectModel::from_file_bytes(&name, &bytes, &mut resolve, options)
-        .with_context(|| format!("{name}: bad object"))?;
+    // Building a large mesh (repair, bounding-volume tree, convex hull) takes seconds: say so.
+    let spinner = (bytes.len() > 8 << 20)
+        .then(|| crate::progress::spinner(&format!("loading {name} ({} MB)", bytes.len() >> 20)));
+    let model = ObjectModel::from_file_bytes(&name, &bytes, &mut resolve, options);
+    if let Some(s) = spinner {
+        s.finish_and_clear();
+    }
+    let model = model.with_context(|| format!("{name}: bad object"))?;
     for w in &model.warnings {
         eprintln!("warning: {name}: {w}");
     }

@@ -199,3 +199,25 @@ fn a_hand_that_collides_is_backed_off_along_its_approach() {
     let placed_up = grasps.iter().filter(|gr| (world_from_object.rotation * gr.approach()).z > 1e-4).count();
     assert_eq!(placed_up, 0, "approaches pointing up from the table were drawn");
 }
+
+#[test]
+fn candidates_do_not_depend_on_the_count_asked_or_the_threads() {
+    // Points are drawn in chunks whose size follows the count still wanted, and placed in
+    // parallel: asking for fewer candidates gives a prefix of asking for more, and one thread
+    // gives what two give.
+    let t = gtpfa::assets::task("pull-cube-tool").unwrap();
+    let g = Gripper::panda();
+    let sampler = AntipodalSampler::in_scene(&t.scene, t.target, &g);
+    let (all, _) = sampler.sample_with_stats(900, 5);
+    for n in [1, 9, 37, 400] {
+        assert_eq!(sampler.sample(n, 5), all[..n], "sample({n}) is not a prefix of sample(900)");
+    }
+    #[cfg(feature = "parallel")]
+    {
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let a = one.install(|| sampler.sample_with_stats(500, 8));
+        let b = two.install(|| sampler.sample_with_stats(500, 8));
+        assert_eq!(a, b);
+    }
+}
