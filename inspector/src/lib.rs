@@ -11,6 +11,10 @@
 //! - the prior panel and charts ([`panels`]): five fields, grounded rules with toggles, λ/β
 //!   sliders, per-reason bar chart, S histogram.
 //!
+//! A dropped point cloud ([`FileKind::Points`]) switches to point-cloud mode: the points in the
+//! 3D view, the candidates judged by graspnetAPI's evaluation rule on them (pass,
+//! `collision_points`, `empty`) in the counts, the table and the gripper colours, no sampling.
+//!
 //! The data and the pipeline are in [`session`].
 #![warn(missing_docs)]
 
@@ -52,16 +56,53 @@ pub struct Message {
     pub text: String,
 }
 
-/// What a file is, judged by its name and, for JSON/TOML, its top-level keys.
+/// What a file is, judged by its name, for JSON/TOML by its top-level keys, for `.npy` by the
+/// array's shape and for `.ply` by whether it has faces.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FileKind {
-    /// Candidates (`.npy`, or JSON with `grasps` or a bare array).
+    /// Candidates (a GraspNet `.npy` of shape N×17, or JSON with `grasps` or a bare array).
     Candidates,
-    /// An object (a mesh `.obj`, `.stl`, `.ply`, `.gltf`, `.glb`, a `.urdf`, or TOML/JSON with
-    /// `pieces`).
+    /// An object (a mesh `.obj`, `.stl`, `.ply` with faces, `.gltf`, `.glb`, a `.urdf`, or
+    /// TOML/JSON with `pieces`).
     Object,
     /// A prior file or a bare VLM reply.
     Prior,
+    /// A scene point cloud (`.pcd`, a `.ply` without faces, an `.npy` of shape N×3..9, H×W×3..9
+    /// or (3,)): switches to point-cloud mode.
+    Points,
+}
+
+/// The shape in an `.npy` header, `None` when the header cannot be read (then the file is taken
+/// as candidates, whose reader says what is wrong).
+fn npy_shape(bytes: &[u8]) -> Option<Vec<u64>> {
+    let major = *bytes.get(6)?;
+    let start = if major == 1 { 10 } else { 12 };
+    let header = bytes.get(start..bytes.len().min(start + 4096))?;
+    let text = String::from_utf8_lossy(header);
+    let after = &text[text.find("'shape'")? + 7..];
+    let inside = &after[after.find('(')? + 1..];
+    let inside = &inside[..inside.find(')')?];
+    inside.split(',').map(str::trim).filter(|t| !t.is_empty()).map(|t| t.trim_end_matches('L').parse().ok()).collect()
+}
+
+/// Whether an `.npy` array of this shape holds points rather than GraspNet grasps (N×17).
+fn npy_is_points(shape: &[u64]) -> bool {
+    match shape {
+        [3] => true,
+        [_, c] | [_, _, c] => (3..=9).contains(c),
+        _ => false,
+    }
+}
+
+/// Whether a `.ply` file declares no faces (or zero of them): a point cloud, not a mesh.
+fn ply_has_no_faces(bytes: &[u8]) -> bool {
+    let head = &bytes[..bytes.len().min(8192)];
+    let text = String::from_utf8_lossy(head);
+    let header = text.split("end_header").next().unwrap_or("");
+    !header.lines().any(|l| {
+        let mut w = l.split_whitespace();
+        w.next() == Some("element") && w.next() == Some("face") && w.next().is_none_or(|n| n != "0")
+    })
 }
 
 impl FileKind {
@@ -72,7 +113,12 @@ impl FileKind {
         let has_key =
             |k: &str| text.contains(&format!("\"{k}\"")) || text.lines().any(|l| l.trim_start().starts_with(k));
         if lower.ends_with(".npy") {
-            Some(Self::Candidates)
+            match npy_shape(bytes) {
+                Some(shape) if npy_is_points(&shape) => Some(Self::Points),
+                _ => Some(Self::Candidates),
+            }
+        } else if lower.ends_with(".pcd") || (lower.ends_with(".ply") && ply_has_no_faces(bytes)) {
+            Some(Self::Points)
         } else if gtpfa::mesh::MeshFormat::from_name(&lower).is_some() || lower.ends_with(".urdf") {
             Some(Self::Object)
         } else if [".txt", ".md", ".yaml", ".yml"].iter().any(|e| lower.ends_with(e)) {
@@ -165,13 +211,23 @@ impl Inspector {
             Some(FileKind::Object) => {
                 self.session.load_object(name, bytes).map(|()| (FileKind::Object, format!("{name}: object loaded")))
             }
+            Some(FileKind::Points) => self.session.load_points(name, bytes).map(|n| {
+                let candidates = self.session.grasps().len();
+                (
+                    FileKind::Points,
+                    format!(
+                        "{name}: {n} points: point-cloud mode ({candidates} candidates; open GraspNet .npy or .json \
+                         candidates in the points' frame, or an object or task to leave)"
+                    ),
+                )
+            }),
             Some(FileKind::Prior) => match std::str::from_utf8(bytes) {
                 Ok(text) => self.session.load_prior(name, text).map(|()| (FileKind::Prior, format!("{name}: prior loaded"))),
                 Err(e) => Err(SessionError::BadFile { name: name.into(), message: format!("not UTF-8 text: {e}") }),
             },
             None => Err(SessionError::BadFile {
                 name: name.into(),
-                message: "unknown file type (candidates .npy/.json, objects .toml/.json/.obj/.stl/.ply/.gltf/.glb/.urdf, priors .toml/.json/.txt/.md/.yaml)".into(),
+                message: "unknown file type (candidates .npy/.json, objects .toml/.json/.obj/.stl/.ply/.gltf/.glb/.urdf, priors .toml/.json/.txt/.md/.yaml, point clouds .pcd/.ply/.npy)".into(),
             }),
         };
         match result {
@@ -180,6 +236,12 @@ impl Inspector {
                     self.picked = None;
                 }
                 self.message(Level::Info, text);
+                if kind == FileKind::Points {
+                    let notes: Vec<String> = self.session.cloud().map(|c| c.notes().to_vec()).unwrap_or_default();
+                    for note in notes {
+                        self.message(Level::Info, format!("{name}: {note}"));
+                    }
+                }
                 Ok(kind)
             }
             Err(e) => {
@@ -267,8 +329,10 @@ impl Inspector {
             }
             ui.add(egui::DragValue::new(&mut self.sample_count).range(1..=50_000).prefix("n = "));
             ui.add(egui::DragValue::new(&mut self.seed).prefix("seed "));
-            if ui.button("Sample").clicked() {
-                self.session.sample(self.sample_count, self.seed);
+            let sample = ui.add_enabled(!self.session.is_cloud(), egui::Button::new("Sample")).on_disabled_hover_text(
+                "Sampling needs an object: not available in point-cloud mode (open an object or a task to leave it)",
+            );
+            if sample.clicked() && self.session.sample(self.sample_count, self.seed) {
                 self.picked = None;
             }
             ui.separator();
@@ -280,9 +344,14 @@ impl Inspector {
             }
             ui.checkbox(&mut self.export_without_buffer, "without buffer");
         });
+        let hint = if self.session.is_cloud() {
+            "point-cloud mode: drop GraspNet .npy/.json candidates in the points' frame here, or an object or task to leave it"
+        } else {
+            "drop .npy/.json candidates, .toml/.json/.obj/.stl/.ply/.gltf/.glb/.urdf objects or prior files here"
+        };
         ui.label(
             egui::RichText::new(format!(
-                "{} · candidates: {} · drop .npy/.json candidates, .toml/.json/.obj/.stl/.ply/.gltf/.glb/.urdf objects or prior files here",
+                "{} · candidates: {} · {hint}",
                 self.session.scene_name(),
                 self.session.candidates_name()
             ))
@@ -302,11 +371,18 @@ impl Inspector {
             use view3d::ColorMode;
             ui.selectable_value(&mut self.view.color_mode, ColorMode::Raw, "raw");
             ui.selectable_value(&mut self.view.color_mode, ColorMode::Filtered, "filtered");
-            let v = &mut self.view.visibility;
-            ui.checkbox(&mut v.keep, "kept");
-            ui.checkbox(&mut v.buffer, "buffer");
-            ui.checkbox(&mut v.drop, "dropped");
-            ui.checkbox(&mut v.geometry_fail, "geometry fails");
+            if self.session.is_cloud() {
+                ui.colored_label(view3d::colors::KEEP, "pass");
+                ui.colored_label(view3d::colors::DROP, "collision_points");
+                ui.colored_label(view3d::colors::BUFFER, "empty");
+                ui.label(egui::RichText::new(self.view.points_drawn_text()).weak());
+            } else {
+                let v = &mut self.view.visibility;
+                ui.checkbox(&mut v.keep, "kept");
+                ui.checkbox(&mut v.buffer, "buffer");
+                ui.checkbox(&mut v.drop, "dropped");
+                ui.checkbox(&mut v.geometry_fail, "geometry fails");
+            }
             ui.label(
                 egui::RichText::new(format!(
                     "drag: orbit · right/shift-drag: pan · scroll: zoom · click: pick · update {:.1} ms, frame {:.1} ms",
@@ -323,7 +399,13 @@ impl Inspector {
         self.update();
         egui::Panel::top("gtpfa_top").show(ui, |ui| self.top_bar_ui(ui));
         egui::Panel::left("gtpfa_prior").resizable(true).default_size(280.0).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| panels::prior_ui(ui, &mut self.session));
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                if self.session.is_cloud() {
+                    panels::cloud_info_ui(ui, &self.session);
+                } else {
+                    panels::prior_ui(ui, &mut self.session);
+                }
+            });
         });
         // Slider and toggle changes re-score now, so every view below shows the same results.
         self.update();
@@ -331,7 +413,9 @@ impl Inspector {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 panels::counts_ui(ui, &self.session);
                 ui.separator();
-                panels::charts_ui(ui, &self.session);
+                if !self.session.is_cloud() {
+                    panels::charts_ui(ui, &self.session);
+                }
             });
         });
         egui::Panel::bottom("gtpfa_table").resizable(true).default_size(220.0).show(ui, |ui| {

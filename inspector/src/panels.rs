@@ -86,8 +86,50 @@ pub fn prior_ui(ui: &mut egui::Ui, session: &mut Session) {
     session.set_weights(w);
 }
 
+/// The left panel in point-cloud mode: the points, the rule and the crop.
+pub fn cloud_info_ui(ui: &mut egui::Ui, session: &Session) {
+    let Some(cloud) = session.cloud() else { return };
+    ui.heading("Point cloud");
+    ui.label(egui::RichText::new(cloud.name()).weak());
+    ui.label(format!("{} points ({} in the file)", cloud.points().len(), cloud.total()));
+    for note in cloud.notes() {
+        ui.add(egui::Label::new(egui::RichText::new(note).weak()).wrap());
+    }
+    ui.separator();
+    ui.strong("Rule");
+    ui.add(egui::Label::new(crate::session::CLOUD_RULE_TEXT).wrap());
+    ui.add(
+        egui::Label::new(
+            "The same decisions as `gtpfa check --points` (default --rule graspnet-eval, --crop none). The task \
+             prior and the mesh checks do not apply in point-cloud mode.",
+        )
+        .wrap(),
+    );
+}
+
 /// Counts in words, with the bucket colours.
 pub fn counts_ui(ui: &mut egui::Ui, session: &Session) {
+    if let Some(cloud) = session.cloud() {
+        let s = cloud.summary();
+        let reason = |r| s.reason_counts.get(&r).copied().unwrap_or(0);
+        ui.horizontal_wrapped(|ui| {
+            ui.label(format!("{} candidates:", s.total));
+            ui.colored_label(colors::KEEP, format!("pass {}", s.passed));
+            ui.colored_label(
+                colors::DROP,
+                format!("collision_points {}", reason(gtpfa::cloud_check::PointCloudReason::CollisionPoints)),
+            );
+            ui.colored_label(colors::BUFFER, format!("empty {}", reason(gtpfa::cloud_check::PointCloudReason::Empty)));
+        });
+        ui.label(egui::RichText::new("a candidate can fail for both reasons").weak());
+        if s.no_points_near > 0 {
+            ui.label(format!("{} candidates have no point in any of their regions", s.no_points_near));
+        }
+        if let Some(e) = cloud.error() {
+            ui.colored_label(ui.visuals().warn_fg_color, e);
+        }
+        return;
+    }
     let c = session.counts();
     ui.horizontal_wrapped(|ui| {
         ui.label(format!("{} candidates:", c.total));

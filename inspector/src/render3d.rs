@@ -46,6 +46,10 @@ pub struct SceneGeometry {
     pub boxes_version: u64,
     /// Gripper boxes.
     pub boxes: Vec<BoxInstance>,
+    /// Bumped when `points` change.
+    pub points_version: u64,
+    /// Point-cloud points, drawn as small boxes (point-cloud mode; empty otherwise).
+    pub points: Vec<BoxInstance>,
 }
 
 #[repr(C)]
@@ -103,6 +107,7 @@ struct Resources {
     cube_count: u32,
     mesh: Option<Buffer>,
     boxes: Option<Buffer>,
+    points: Option<Buffer>,
     target: Option<Target>,
 }
 
@@ -304,6 +309,7 @@ impl Resources {
             cube_count: cube_data.len() as u32,
             mesh: None,
             boxes: None,
+            points: None,
             target: None,
         }
     }
@@ -417,6 +423,15 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
             bytemuck::cast_slice(&g.boxes),
             g.boxes.len(),
         );
+        upload(
+            device,
+            queue,
+            &mut res.points,
+            "gtpfa 3d points",
+            g.points_version,
+            bytemuck::cast_slice(&g.points),
+            g.points.len(),
+        );
         let uniforms = Uniforms {
             clip_from_world: self.clip_from_world.to_cols_array_2d(),
             light: [self.light.x, self.light.y, self.light.z, 0.0],
@@ -456,11 +471,13 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
             pass.set_vertex_buffer(0, mesh.buffer.slice(..));
             pass.draw(0..mesh.count, 0..1);
         }
-        if boxes.count > 0 {
-            pass.set_pipeline(&res.box_pipeline);
-            pass.set_vertex_buffer(0, res.cube.slice(..));
-            pass.set_vertex_buffer(1, boxes.buffer.slice(..));
-            pass.draw(0..res.cube_count, 0..boxes.count);
+        for instances in [Some(boxes), res.points.as_ref()].into_iter().flatten() {
+            if instances.count > 0 {
+                pass.set_pipeline(&res.box_pipeline);
+                pass.set_vertex_buffer(0, res.cube.slice(..));
+                pass.set_vertex_buffer(1, instances.buffer.slice(..));
+                pass.draw(0..res.cube_count, 0..instances.count);
+            }
         }
         Vec::new()
     }

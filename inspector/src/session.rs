@@ -4,16 +4,25 @@
 //! No egui here: the web JavaScript API drives the same [`Session`] without a UI. Every stage
 //! is the core's filtering pipeline ([`gtpfa::pipeline::Filtered`]); the session only remembers
 //! which stage is stale, so a slider move re-scores without re-running the geometry checks.
+//!
+//! Opening a point cloud ([`Session::load_points`]) switches the session into point-cloud mode
+//! ([`PointCloud`]): the candidates are then judged by graspnetAPI's evaluation rule on the
+//! points, as `gtpfa check --points` (default rule, no crop) does, instead of by the pipeline.
+//! Opening an object or a task leaves that mode.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 use gtpfa::check::{CheckConfig, GraspReport};
+use gtpfa::cloud_check::{CloudRow, CloudSummary, PointCloudReason};
 use gtpfa::grasp::Grasp;
 use gtpfa::gripper::Gripper;
 use gtpfa::io::json::GraspFrame;
+use gtpfa::io::points::PointFormat;
+use gtpfa::math::Vec3;
 use gtpfa::object::ObjectModel;
 use gtpfa::pipeline::{Counts, FilterInput, FilterReport, Filtered, NoRisk, ScoredCandidate, SelectionWeights};
+use gtpfa::pointcloud::{EvalParams, PointCloudChecker, PointCloudRule};
 use gtpfa::prior::TaskPrior;
 use gtpfa::sampler::AntipodalSampler;
 use gtpfa::scene::Scene;
@@ -60,6 +69,108 @@ pub struct ResultSummary {
     pub ranked: Vec<usize>,
     /// Non-fatal problems met while loading the prior.
     pub warnings: Vec<String>,
+    /// In point-cloud mode, the point-cloud checks' counts (the fields above are then those of
+    /// the last mesh scene and mean nothing).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub point_cloud: Option<CloudSummary>,
+}
+
+/// The rule applied in point-cloud mode: graspnetAPI's evaluation rule with its default
+/// parameters and no crop box, as `gtpfa check --points` by default.
+pub fn cloud_rule() -> PointCloudRule {
+    PointCloudRule::GraspNetEval(EvalParams::default())
+}
+
+/// The rule of [`cloud_rule`] in words, for the views.
+pub const CLOUD_RULE_TEXT: &str = "graspnetAPI's evaluation rule (default parameters: any point in a finger or the \
+     palm is collision_points, fewer than 10 points between the fingers is empty), no crop: every point counts";
+
+/// A scene point cloud and the verdicts of the candidates against it (point-cloud mode).
+#[derive(Debug)]
+pub struct PointCloud {
+    name: String,
+    points: Vec<Vec3>,
+    total: usize,
+    notes: Vec<String>,
+    bounds: (Vec3, Vec3),
+    checker: PointCloudChecker,
+    rows: Vec<CloudRow>,
+    summary: CloudSummary,
+    error: Option<String>,
+    stale: bool,
+}
+
+impl PointCloud {
+    /// The file the points came from.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The finite points (the candidates' frame).
+    pub fn points(&self) -> &[Vec3] {
+        &self.points
+    }
+
+    /// Points in the file, finite or not.
+    pub fn total(&self) -> usize {
+        self.total
+    }
+
+    /// Remarks on reading the file (ignored fields, dropped NaN points).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    /// Lower and upper corners of the points' bounding box.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.bounds
+    }
+
+    /// One row per candidate (after [`Session::update`]).
+    pub fn rows(&self) -> &[CloudRow] {
+        &self.rows
+    }
+
+    /// Counts over the candidates (after [`Session::update`]).
+    pub fn summary(&self) -> &CloudSummary {
+        &self.summary
+    }
+
+    /// Why the candidates could not be checked, if they could not.
+    pub fn error(&self) -> Option<&str> {
+        self.error.as_deref()
+    }
+
+    fn check(&mut self, grasps: &[Grasp]) {
+        match self.checker.check(grasps) {
+            Ok(verdicts) => {
+                self.rows = gtpfa::cloud_check::rows(&verdicts);
+                self.error = None;
+            }
+            Err(e) => {
+                self.rows.clear();
+                self.error = Some(format!("the candidates cannot be checked: {e}"));
+            }
+        }
+        self.summary = CloudSummary::of(&self.rows);
+        if self.error.is_none() && self.summary.nothing_near_any() {
+            self.error = Some(
+                "no point lies near any candidate: are the points and the candidates in the same frame \
+                 (camera or world) and in metres?"
+                    .into(),
+            );
+        }
+    }
+}
+
+/// A point-cloud row's verdict: `pass`, else its first reason (`collision_points`, `empty`).
+pub fn cloud_verdict(row: &CloudRow) -> &'static str {
+    row.reasons.first().map_or("pass", |r| r.code())
+}
+
+/// Whether the row fails for `reason`.
+pub fn cloud_fails(row: &CloudRow, reason: PointCloudReason) -> bool {
+    row.reasons.contains(&reason)
 }
 
 /// A scene, a gripper, candidates, a task prior and the results of filtering them.
@@ -81,6 +192,8 @@ pub struct Session {
     prior_stale: bool,
     score_stale: bool,
     generation: u64,
+    grasps_sampled: bool,
+    cloud: Option<PointCloud>,
 }
 
 /// Which stages [`Session::update`] ran.
@@ -125,6 +238,8 @@ impl Session {
             prior_stale: true,
             score_stale: true,
             generation: 0,
+            grasps_sampled: false,
+            cloud: None,
         })
     }
 
@@ -151,6 +266,22 @@ impl Session {
     /// `world_from_object` of the target.
     pub fn world_from_object(&self) -> gtpfa::math::Pose {
         self.scene.objects[self.target].world_from_object
+    }
+
+    /// The pose of the candidates' frame in the view: the target object's in the mesh scene,
+    /// the identity in point-cloud mode (points and candidates share a frame).
+    pub fn world_from_candidates(&self) -> gtpfa::math::Pose {
+        if self.cloud.is_some() { gtpfa::math::Pose::IDENTITY } else { self.world_from_object() }
+    }
+
+    /// The point cloud, in point-cloud mode.
+    pub fn cloud(&self) -> Option<&PointCloud> {
+        self.cloud.as_ref()
+    }
+
+    /// Whether the session is in point-cloud mode.
+    pub fn is_cloud(&self) -> bool {
+        self.cloud.is_some()
     }
 
     /// The gripper.
@@ -220,7 +351,10 @@ impl Session {
 
     /// Whether some stage must run before the results are current.
     pub fn is_stale(&self) -> bool {
-        self.geometry_stale || self.prior_stale || self.score_stale
+        match &self.cloud {
+            Some(c) => c.stale,
+            None => self.geometry_stale || self.prior_stale || self.score_stale,
+        }
     }
 
     /// Loads another built-in task (scene, object, built-in prior); keeps candidates only if
@@ -238,21 +372,81 @@ impl Session {
     pub fn set_gripper_preset(&mut self, name: &str) -> Result<(), SessionError> {
         self.gripper = Gripper::preset(name).map_err(|e| SessionError::Core(e.to_string()))?;
         self.geometry_stale = true;
+        if let Some(c) = &mut self.cloud {
+            // The rule does not use the gripper, but the view draws it: redraw.
+            c.stale = true;
+        }
         Ok(())
     }
 
-    /// Replaces the candidates with `n` antipodal samples on the target object, placed in the scene.
-    pub fn sample(&mut self, n: usize, seed: u64) {
-        self.grasps = AntipodalSampler::in_scene(&self.scene, self.target, &self.gripper).sample(n, seed);
-        self.candidates_name = format!("{n} sampled (seed {seed})");
-        self.geometry_stale = true;
+    /// Replaces the candidates with `n` antipodal samples on the target object, placed in the
+    /// scene. Not available in point-cloud mode (there is no object to sample on): returns
+    /// `false` and changes nothing.
+    pub fn sample(&mut self, n: usize, seed: u64) -> bool {
+        if self.cloud.is_some() {
+            return false;
+        }
+        let grasps = AntipodalSampler::in_scene(&self.scene, self.target, &self.gripper).sample(n, seed);
+        self.set_grasps(&format!("{n} sampled (seed {seed})"), grasps);
+        self.grasps_sampled = true;
+        true
     }
 
     /// Replaces the candidates.
     pub fn set_grasps(&mut self, name: &str, grasps: Vec<Grasp>) {
         self.grasps = grasps;
         self.candidates_name = name.to_owned();
+        self.grasps_sampled = false;
         self.geometry_stale = true;
+        if let Some(c) = &mut self.cloud {
+            c.stale = true;
+        }
+    }
+
+    /// Reads a scene point cloud (`.pcd`, `.ply` vertices, `.npy` N×3..9, see
+    /// [`gtpfa::io::points`]) and switches to point-cloud mode: from now on the candidates are
+    /// judged by [`cloud_rule`] on these points. Candidates sampled on the object are dropped
+    /// (they are in its frame); candidates read from a file are kept. Returns the number of
+    /// finite points. On error nothing changes.
+    pub fn load_points(&mut self, name: &str, bytes: &[u8]) -> Result<usize, SessionError> {
+        let format = PointFormat::from_name(name)
+            .ok_or_else(|| bad_file(name, "unknown point cloud format (use .pcd, .ply or .npy)"))?;
+        let read = gtpfa::io::points::read_points(bytes, format)
+            .map_err(|e| bad_file(name, format!("bad point cloud: {e}")))?;
+        if read.points.is_empty() {
+            let why = if read.total == 0 {
+                "the file holds no points".to_owned()
+            } else {
+                format!("all {} points have a NaN or infinite coordinate", read.total)
+            };
+            return Err(bad_file(name, format!("no finite points: {why}")));
+        }
+        let checker = PointCloudChecker::new(&read.points, &cloud_rule())
+            .map_err(|e| bad_file(name, format!("bad point cloud: {e}")))?;
+        let bounds = read.points.iter().fold((read.points[0], read.points[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let mut notes = read.notes.clone();
+        notes.extend(read.dropped_warning());
+        if self.grasps_sampled {
+            self.set_grasps("none", Vec::new());
+        }
+        let n = read.points.len();
+        self.cloud = Some(PointCloud {
+            name: name.to_owned(),
+            points: read.points,
+            total: read.total,
+            notes,
+            bounds,
+            checker,
+            rows: Vec::new(),
+            summary: CloudSummary::default(),
+            error: None,
+            stale: true,
+        });
+        self.scene_name = format!("point cloud {name}");
+        // The pipeline's results are of the mesh scene: none of them applies any more.
+        self.filtered = Filtered::default();
+        self.geometry_stale = true;
+        Ok(n)
     }
 
     /// Reads a candidates file by its name: GraspNet `.npy` or `.json`. On error nothing changes.
@@ -293,6 +487,7 @@ impl Session {
             Err(e) => (neutral_prior(&model)?, Some(format!("{}: {e}; using a neutral prior", self.prior_name))),
         };
         self.scene.objects[self.target].model = Arc::new(model);
+        self.cloud = None;
         self.scene_name = format!("{} with {name}", self.task.as_deref().unwrap_or("scene"));
         self.prior = prior;
         if let Some(w) = warning {
@@ -362,8 +557,18 @@ impl Session {
     }
 
     /// Runs the stale stages: geometry checks, prior evaluation, scoring.
+    /// In point-cloud mode, runs the point-cloud checks instead (reported as `geometry`).
     pub fn update(&mut self) -> Ran {
         let mut ran = Ran::default();
+        if let Some(cloud) = &mut self.cloud {
+            if cloud.stale {
+                cloud.check(&self.grasps);
+                cloud.stale = false;
+                ran.geometry = true;
+                self.generation += 1;
+            }
+            return ran;
+        }
         let input = FilterInput::new(&self.scene, self.target, &self.gripper, &self.prior.compiled, &self.config);
         if self.geometry_stale {
             self.filtered.check(&input, &self.grasps);
@@ -403,11 +608,16 @@ impl Session {
             selected: self.selected(),
             ranked: self.filtered.ranked.clone(),
             warnings: self.prior.warnings.clone(),
+            point_cloud: self.cloud.as_ref().map(|c| c.summary.clone()),
         }
     }
 
-    /// The kept candidates, best first (buffer ones too unless `without_buffer`).
+    /// The kept candidates, best first (buffer ones too unless `without_buffer`). In
+    /// point-cloud mode, the passing candidates in input order.
     pub fn kept(&self, without_buffer: bool) -> Vec<Grasp> {
+        if let Some(c) = &self.cloud {
+            return c.rows.iter().filter(|r| r.pass).filter_map(|r| self.grasps.get(r.index).copied()).collect();
+        }
         self.filtered.kept(without_buffer).into_iter().map(|i| self.grasps[i]).collect()
     }
 
@@ -417,8 +627,22 @@ impl Session {
     }
 
     /// The full report (every candidate's terms, verdict and reason) as JSON, in the format of
-    /// `gtpfa filter --report`.
+    /// `gtpfa filter --report`. In point-cloud mode: the points file, the rule, the summary and
+    /// one row per candidate (as the rows of `gtpfa check --points --out`).
     pub fn report_json(&self) -> String {
+        if let Some(c) = &self.cloud {
+            let report = serde_json::json!({
+                "format": "gtpfa.inspector-points-report",
+                "version": 1,
+                "points": { "file": c.name, "total": c.total, "used": c.points.len() },
+                "candidates_file": self.candidates_name,
+                "parameters": cloud_rule(),
+                "crop": "none",
+                "summary": c.summary,
+                "candidates": c.rows,
+            });
+            return serde_json::to_string_pretty(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+        }
         let file = FilterReport {
             scene: &self.scene_name,
             gripper: &self.gripper.name,
@@ -481,6 +705,95 @@ mod tests {
         assert!(e.to_string().starts_with("o.stl: bad object"), "{e}");
         s.update();
         assert_eq!(s.summary(), before);
+    }
+
+    use gtpfa::math::Pose;
+
+    /// A text PCD of `points`.
+    fn pcd(points: &[[f32; 3]]) -> Vec<u8> {
+        let n = points.len();
+        let mut out = format!(
+            "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\n\
+             VIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA ascii\n"
+        );
+        for p in points {
+            out.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
+        }
+        out.into_bytes()
+    }
+
+    /// Twelve points between the fingers of a 4 cm grasp at `x` (identity rotation).
+    fn inner(x: f32) -> Vec<[f32; 3]> {
+        (0..12)
+            .map(|k| [x + 0.001 * (k % 3) as f32, 0.003 * (k % 4) as f32 - 0.005, 0.002 * (k % 5) as f32 - 0.004])
+            .collect()
+    }
+
+    #[test]
+    fn npy_and_ply_files_are_routed_by_shape_and_faces() {
+        use crate::FileKind;
+        let grasps = gtpfa::io::npy::write_graspnet_npy(&[Grasp::new(Pose::IDENTITY, 0.04)]);
+        assert_eq!(FileKind::guess("g.npy", &grasps), Some(FileKind::Candidates), "N×17 is candidates");
+        let points = gtpfa::io::points::write_points_npy(&[[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]);
+        assert_eq!(FileKind::guess("scene.NPY", &points), Some(FileKind::Points), "N×3 is points");
+        assert_eq!(
+            FileKind::guess("junk.npy", b"\x93NUMPY junk"),
+            Some(FileKind::Candidates),
+            "unreadable: candidates"
+        );
+        assert_eq!(FileKind::guess("scene.pcd", &pcd(&[[0.0; 3]])), Some(FileKind::Points));
+        let cloud = b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n";
+        assert_eq!(FileKind::guess("scan.ply", cloud), Some(FileKind::Points), "vertices only: points");
+        let mesh = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+            element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+        assert_eq!(FileKind::guess("part.ply", mesh), Some(FileKind::Object), "a PLY with faces stays an object");
+    }
+
+    #[test]
+    fn a_point_cloud_switches_modes_and_an_object_or_task_leaves_it() {
+        let mut s = Session::builtin("pick-cube").unwrap();
+        s.sample(40, 0);
+        s.update();
+        assert!(!s.is_cloud());
+        // A pass (12 inner points), a collision (a point in the left finger) and an empty grasp.
+        let mut pts = inner(0.0);
+        pts.extend(inner(0.5));
+        pts.push([0.5, -0.025, 0.0]);
+        pts.extend(inner(1.0).into_iter().take(3));
+        assert_eq!(s.load_points("scene.pcd", &pcd(&pts)).unwrap(), pts.len());
+        assert!(s.is_cloud() && s.grasps().is_empty(), "sampled candidates are dropped on entering the mode");
+        assert!(!s.sample(10, 0), "sampling is refused in point-cloud mode");
+        let at = |x: f32| Grasp::new(Pose::from_translation(Vec3::new(x, 0.0, 0.0)), 0.04);
+        let bytes = gtpfa::io::npy::write_graspnet_npy(&[at(0.0), at(0.5), at(1.0)]);
+        assert_eq!(s.load_candidates("g.npy", &bytes).unwrap(), 3);
+        assert!(s.update().geometry);
+        let cloud = s.cloud().unwrap();
+        let verdicts: Vec<&str> = cloud.rows().iter().map(cloud_verdict).collect();
+        assert_eq!(verdicts, ["pass", "collision_points", "empty"]);
+        assert_eq!(cloud.summary().passed, 1);
+        assert_eq!(s.kept(false).len(), 1, "the passing candidate is the kept one");
+        assert_eq!(s.summary().point_cloud.as_ref().map(|c| c.total), Some(3));
+        let report: serde_json::Value = serde_json::from_str(&s.report_json()).unwrap();
+        assert_eq!(report["candidates"][1]["reasons"][0], "collision_points");
+        // Candidates loaded in the mode are kept when another cloud comes.
+        s.load_points("again.npy", &gtpfa::io::points::write_points_npy(&[[0.0, 0.0, 0.0]])).unwrap();
+        assert_eq!(s.grasps().len(), 3);
+        // A bad cloud changes nothing.
+        assert!(
+            s.load_points("bad.pcd", b"not a pcd").unwrap_err().to_string().starts_with("bad.pcd: bad point cloud")
+        );
+        assert_eq!(s.cloud().unwrap().name(), "again.npy");
+
+        let obj = b"v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n";
+        s.load_object("tet.obj", obj).unwrap();
+        assert!(!s.is_cloud(), "an object leaves point-cloud mode");
+        s.update();
+        assert_eq!(s.counts().total, 3, "the pipeline runs again on the candidates");
+
+        s.load_points("scene.pcd", &pcd(&pts)).unwrap();
+        s.load_task("pick-cube").unwrap();
+        assert!(!s.is_cloud(), "a task leaves point-cloud mode");
+        assert!(s.sample(10, 0));
     }
 
     #[test]

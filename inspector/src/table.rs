@@ -4,7 +4,7 @@ use egui_extras::{Column, TableBuilder};
 
 use gtpfa::pipeline::Bucket;
 
-use crate::session::Session;
+use crate::session::{Session, cloud_verdict};
 use crate::view3d::{ColorMode, candidate_color};
 
 /// Column the table is sorted by.
@@ -155,6 +155,10 @@ impl TableState {
     /// Draws the table; a clicked row becomes the picked candidate. `scroll_to` scrolls to a
     /// candidate picked elsewhere.
     pub fn ui(&mut self, ui: &mut egui::Ui, session: &Session, picked: &mut Option<usize>, scroll_to: bool) {
+        if session.is_cloud() {
+            self.cloud_ui(ui, session, picked, scroll_to);
+            return;
+        }
         self.refresh(session);
         self.filters_ui(ui, session);
         self.refresh(session);
@@ -210,6 +214,71 @@ impl TableState {
                     }
                     row.col(|ui| {
                         ui.label(&s.reason);
+                    });
+                    if row.response().clicked() {
+                        clicked = Some(i);
+                    }
+                });
+            });
+        if let Some(i) = clicked {
+            *picked = Some(i);
+        }
+    }
+}
+
+impl TableState {
+    /// The table in point-cloud mode: one row per candidate in input order, with its verdict,
+    /// the points per region and every reason. The verdict filter does not apply there.
+    fn cloud_ui(&mut self, ui: &mut egui::Ui, session: &Session, picked: &mut Option<usize>, scroll_to: bool) {
+        let Some(cloud) = session.cloud() else { return };
+        let rows = cloud.rows();
+        self.rows = (0..rows.len()).collect();
+        self.key = None;
+        ui.label(format!("{} rows · point-cloud checks (graspnetAPI's evaluation rule, no crop)", rows.len()));
+        let mut builder = TableBuilder::new(ui)
+            .id_salt("gtpfa_cloud_candidates")
+            .striped(true)
+            .resizable(true)
+            .auto_shrink([false, false])
+            .cell_layout(egui::Layout::left_to_right(egui::Align::Center))
+            .column(Column::exact(64.0))
+            .column(Column::exact(120.0))
+            .columns(Column::exact(58.0), 4)
+            .column(Column::remainder().clip(true));
+        if scroll_to && let Some(p) = *picked {
+            builder = builder.scroll_to_row(p, Some(egui::Align::Center));
+        }
+        let mut clicked = None;
+        builder
+            .header(22.0, |mut h| {
+                for title in ["#", "verdict", "left", "right", "palm", "inner", "reasons"] {
+                    h.col(|ui| {
+                        ui.strong(title);
+                    });
+                }
+            })
+            .body(|body| {
+                body.rows(20.0, rows.len(), |mut row| {
+                    let r = &rows[row.index()];
+                    let i = r.index;
+                    row.set_selected(*picked == Some(i));
+                    let color = candidate_color(session, i, ColorMode::Filtered, None).unwrap_or_default();
+                    row.col(|ui| {
+                        if ui.selectable_label(*picked == Some(i), format!("#{i}")).clicked() {
+                            clicked = Some(i);
+                        }
+                    });
+                    row.col(|ui| {
+                        ui.colored_label(color, cloud_verdict(r));
+                    });
+                    for v in [r.counts.left, r.counts.right, r.counts.bottom, r.counts.inner] {
+                        row.col(|ui| {
+                            ui.monospace(v.to_string());
+                        });
+                    }
+                    row.col(|ui| {
+                        let reasons: Vec<&str> = r.reasons.iter().map(|x| x.code()).collect();
+                        ui.label(if reasons.is_empty() { "pass".to_owned() } else { reasons.join(", ") });
                     });
                     if row.response().clicked() {
                         clicked = Some(i);

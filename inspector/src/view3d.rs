@@ -10,7 +10,8 @@ use gtpfa::math::Pose;
 use crate::render3d::{BoxInstance, MeshVertex, SceneGeometry, ViewCallback};
 use gtpfa::pipeline::Bucket;
 
-use crate::session::Session;
+use crate::session::{Session, cloud_fails};
+use gtpfa::cloud_check::PointCloudReason;
 
 /// Candidate colours (sRGB): raw yellow, kept green, buffer orange, dropped red, geometry
 /// failures dark red, g* cyan, the picked candidate white.
@@ -30,7 +31,13 @@ pub mod colors {
     pub const BEST: Color32 = Color32::from_rgb(40, 220, 255);
     /// The candidate picked in the table or the view.
     pub const PICKED: Color32 = Color32::from_rgb(255, 255, 255);
+    /// Point-cloud points.
+    pub const POINT: Color32 = Color32::from_rgb(150, 160, 175);
 }
+
+/// At most this many points of a point cloud are drawn; above it every k-th point is (the
+/// checks always use them all).
+pub const MAX_DRAWN_POINTS: usize = 50_000;
 
 /// How the candidates are coloured.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -150,6 +157,7 @@ pub struct View3d {
     last_rect: Option<egui::Rect>,
     /// Centres of the parts in the world, with name and whether functional (for labels).
     labels: Vec<(Vec3, String, bool, Color32)>,
+    points_text: String,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -172,6 +180,7 @@ impl Default for View3d {
             framed_for: None,
             last_rect: None,
             labels: Vec::new(),
+            points_text: String::new(),
         }
     }
 }
@@ -200,6 +209,16 @@ pub fn candidate_color(session: &Session, index: usize, mode: ColorMode, picked:
     if mode == ColorMode::Raw {
         return Some(colors::RAW);
     }
+    if let Some(cloud) = session.cloud() {
+        let Some(row) = cloud.rows().get(index) else { return Some(colors::RAW) };
+        return Some(if row.pass {
+            colors::KEEP
+        } else if cloud_fails(row, PointCloudReason::CollisionPoints) {
+            colors::DROP
+        } else {
+            colors::BUFFER
+        });
+    }
     if session.selected() == Some(index) {
         return Some(colors::BEST);
     }
@@ -215,7 +234,7 @@ pub fn candidate_color(session: &Session, index: usize, mode: ColorMode, picked:
 /// `world_from_box` matrices of candidate `index`'s gripper bodies (unit cube → box).
 fn gripper_boxes(session: &Session, index: usize) -> Vec<Mat4> {
     let g = &session.grasps()[index];
-    let world_from_grasp = mat4(&session.world_from_object()) * mat4(&g.pose);
+    let world_from_grasp = mat4(&session.world_from_candidates()) * mat4(&g.pose);
     session
         .gripper()
         .boxes(g.width, g.depth)
@@ -230,12 +249,17 @@ impl View3d {
         &self.geometry
     }
 
+    /// What the view says about the points it draws (point-cloud mode; empty otherwise).
+    pub fn points_drawn_text(&self) -> &str {
+        &self.points_text
+    }
+
     /// Where the centre of candidate `index`'s palm appears on screen (as of the last frame).
     pub fn screen_point_of(&self, session: &Session, index: usize) -> Option<egui::Pos2> {
         let rect = self.last_rect?;
         let g = session.grasps().get(index)?;
         let palm = session.gripper().boxes(g.width, g.depth).into_iter().find(|b| b.body == GripperBody::Palm)?;
-        let world = session.world_from_object().transform_point(g.pose.transform_point(palm.pose.translation));
+        let world = session.world_from_candidates().transform_point(g.pose.transform_point(palm.pose.translation));
         let clip_from_world =
             self.camera.clip_from_view(rect.width() / rect.height().max(1.0)) * self.camera.view_from_world();
         let clip = clip_from_world * world.extend(1.0);
@@ -263,8 +287,15 @@ impl View3d {
         let mut g = (*self.geometry).clone();
         if mesh_changed {
             g.mesh_version += 1;
-            g.triangles = scene_triangles(session);
-            self.labels = part_labels(session);
+            g.points_version += 1;
+            if session.is_cloud() {
+                g.triangles.clear();
+                self.labels.clear();
+            } else {
+                g.triangles = scene_triangles(session);
+                self.labels = part_labels(session);
+            }
+            self.points_text = cloud_points(session, &mut g.points);
         }
         g.boxes_version += 1;
         g.boxes.clear();
@@ -283,6 +314,8 @@ impl View3d {
             draw(i);
         }
         if session.scored().is_empty() {
+            // No pipeline results: point-cloud mode (every candidate, coloured by its verdict) or
+            // nothing checked yet.
             (0..session.grasps().len()).for_each(&mut draw);
         }
         self.geometry = Arc::new(g);
@@ -294,10 +327,15 @@ impl View3d {
         if self.framed_for.as_deref() == Some(session.scene_name()) {
             return;
         }
-        let aabb = session.object().aabb;
-        let w = session.world_from_object();
-        let centre = w.transform_point((aabb.mins + aabb.maxs) * 0.5);
-        let radius = ((aabb.maxs - aabb.mins).length() * 0.5).max(0.03) + 0.08;
+        let (centre, radius) = if let Some(cloud) = session.cloud() {
+            let (lo, hi) = cloud.bounds();
+            ((lo + hi) * 0.5, ((hi - lo).length() * 0.5).max(0.03) + 0.02)
+        } else {
+            let aabb = session.object().aabb;
+            let w = session.world_from_object();
+            let centre = w.transform_point((aabb.mins + aabb.maxs) * 0.5);
+            (centre, ((aabb.maxs - aabb.mins).length() * 0.5).max(0.03) + 0.08)
+        };
         self.camera = OrbitCamera::framing(centre, radius);
         self.framed_for = Some(session.scene_name().to_owned());
     }
@@ -313,10 +351,16 @@ impl View3d {
         let far = world_from_clip.project_point3(Vec3::new(ndc_x, ndc_y, 1.0));
         let dir = (far - near).normalize_or_zero();
         let mut best: Option<(f32, usize)> = None;
-        for (i, s) in session.scored().iter().enumerate() {
-            if self.color_mode == ColorMode::Filtered && !self.visibility.shows(Bucket::of(s)) {
-                continue;
-            }
+        let shown: Vec<usize> = if session.is_cloud() {
+            (0..session.grasps().len()).collect()
+        } else {
+            let scored = session.scored().iter().enumerate();
+            scored
+                .filter(|(_, s)| self.color_mode == ColorMode::Raw || self.visibility.shows(Bucket::of(s)))
+                .map(|(i, _)| i)
+                .collect()
+        };
+        for i in shown {
             for world_from_box in gripper_boxes(session, i) {
                 if let Some(t) = ray_unit_cube(world_from_box, near, dir)
                     && best.is_none_or(|(bt, _)| t < bt)
@@ -407,6 +451,27 @@ impl View3d {
             }
         }
         clicked
+    }
+}
+
+/// The points of the session's cloud as small boxes (every k-th above [`MAX_DRAWN_POINTS`]) into
+/// `out`; returns what the view says about them (empty outside point-cloud mode).
+fn cloud_points(session: &Session, out: &mut Vec<BoxInstance>) -> String {
+    out.clear();
+    let Some(cloud) = session.cloud() else { return String::new() };
+    let points = cloud.points();
+    let step = points.len().div_ceil(MAX_DRAWN_POINTS).max(1);
+    let (lo, hi) = cloud.bounds();
+    let half = ((hi - lo).length() * 0.0015).clamp(0.0004, 0.01);
+    let color = rgba(colors::POINT);
+    out.extend(points.iter().step_by(step).map(|p| BoxInstance {
+        world_from_box: (Mat4::from_translation(*p) * Mat4::from_scale(Vec3::splat(half))).to_cols_array_2d(),
+        color,
+    }));
+    if step > 1 {
+        format!("drawing every {step}th point: {} of {} (the checks use all)", out.len(), points.len())
+    } else {
+        format!("{} points drawn", points.len())
     }
 }
 

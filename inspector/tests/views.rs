@@ -1,7 +1,7 @@
 //! The inspector's views driven natively with egui_kittest, rendered with wgpu on the software
 //! adapter (lavapipe) for the snapshots.
 
-use egui_kittest::kittest::Queryable as _;
+use egui_kittest::kittest::{NodeT as _, Queryable as _};
 use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
 use egui_kittest::{Harness, SnapshotOptions};
 use gtpfa_inspector::Inspector;
@@ -131,4 +131,89 @@ fn a_bad_file_shows_a_message_and_keeps_the_candidates() {
 fn snapshot_of_the_filtered_view() {
     let mut h = harness("pull-cube-tool", 300);
     h.snapshot_options("inspector_pull_cube_tool", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000));
+}
+
+/// A text PCD of `points`.
+fn pcd(points: &[[f32; 3]]) -> Vec<u8> {
+    let n = points.len();
+    let mut out = format!(
+        "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\n\
+         VIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA ascii\n"
+    );
+    for p in points {
+        out.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
+    }
+    out.into_bytes()
+}
+
+/// Twelve points between the fingers of a 4 cm grasp centred at (`x`, 0, 0), identity rotation.
+fn between_fingers(x: f32) -> Vec<[f32; 3]> {
+    (0..12)
+        .map(|k| [x + 0.001 * (k % 3) as f32, 0.003 * (k % 4) as f32 - 0.005, 0.002 * (k % 5) as f32 - 0.004])
+        .collect()
+}
+
+#[test]
+fn a_point_cloud_classifies_the_candidates_and_a_task_leaves_the_mode() {
+    use gtpfa::cloud_check::PointCloudReason;
+    use gtpfa::grasp::Grasp;
+    use gtpfa::math::{Pose, Vec3};
+
+    let mut h = harness("pick-cube", 50);
+    // Grasp 0 passes (12 points between its fingers); grasp 1 has them too and a point in its
+    // left finger; grasp 2 has only 3 between its fingers; grasp 3 a point in its left finger and
+    // none between.
+    let mut points = between_fingers(0.0);
+    points.extend(between_fingers(0.3));
+    points.push([0.3, -0.025, 0.0]);
+    points.extend(between_fingers(0.6).into_iter().take(3));
+    points.push([0.9, -0.025, 0.0]);
+    let at = |x: f32| Grasp::new(Pose::from_translation(Vec3::new(x, 0.0, 0.0)), 0.04);
+    let grasps = [at(0.0), at(0.3), at(0.6), at(0.9)];
+
+    let kind = h.state_mut().open_file("scene.pcd", &pcd(&points)).expect("the cloud opens");
+    assert_eq!(kind, gtpfa_inspector::FileKind::Points);
+    h.run();
+    assert!(h.state().session.is_cloud());
+    assert!(h.state().session.grasps().is_empty(), "the sampled candidates were kept in point-cloud mode");
+    assert!(h.get_by_label("Sample").accesskit_node().is_disabled(), "sampling is offered in point-cloud mode");
+    let kind = h.state_mut().open_file("grasps.npy", &gtpfa::io::npy::write_graspnet_npy(&grasps)).unwrap();
+    assert_eq!(kind, gtpfa_inspector::FileKind::Candidates, "an N×17 .npy is candidates");
+    h.run();
+
+    // The same decisions as `gtpfa check --points` (graspnet-eval, no crop).
+    let rule = gtpfa_inspector::session::cloud_rule();
+    let pts: Vec<Vec3> = points.iter().map(|p| Vec3::from(*p)).collect();
+    let checker = gtpfa::pointcloud::PointCloudChecker::new(&pts, &rule).unwrap();
+    let expected = gtpfa::cloud_check::rows(&checker.check(&grasps).unwrap());
+    let cloud = h.state().session.cloud().expect("still in point-cloud mode");
+    assert_eq!(cloud.rows(), expected.as_slice());
+    let verdicts: Vec<Vec<PointCloudReason>> = cloud.rows().iter().map(|r| r.reasons.clone()).collect();
+    use PointCloudReason::{CollisionPoints, Empty};
+    assert_eq!(verdicts, vec![vec![], vec![CollisionPoints], vec![Empty], vec![CollisionPoints, Empty]]);
+    let s = cloud.summary();
+    assert_eq!((s.total, s.passed), (4, 1));
+    assert_eq!(s.reason_counts.get(&CollisionPoints), Some(&2));
+    assert_eq!(s.reason_counts.get(&Empty), Some(&2));
+    h.get_by_label("pass 1");
+    h.get_by_label("collision_points 2");
+    h.get_by_label("empty 2");
+    assert_eq!(h.state().table.rows(), &[0, 1, 2, 3]);
+
+    // Points drawn, grippers coloured by verdict: pass green, collision red, empty-only orange.
+    let geometry = h.state().view.geometry();
+    assert_eq!(geometry.points.len(), points.len());
+    assert!(geometry.triangles.is_empty(), "the object is drawn in point-cloud mode");
+    let per = h.state().session.gripper().boxes(0.04, 0.02).len();
+    let rgba = |c: egui::Color32| [f32::from(c.r()) / 255.0, f32::from(c.g()) / 255.0, f32::from(c.b()) / 255.0, 1.0];
+    let count = |c: egui::Color32| geometry.boxes.iter().filter(|b| b.color == rgba(c)).count();
+    assert_eq!((count(colors::KEEP), count(colors::DROP), count(colors::BUFFER)), (per, 2 * per, per));
+    h.snapshot_options("inspector_point_cloud", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000));
+
+    h.state_mut().load_task("pick-cube").unwrap();
+    h.run();
+    assert!(!h.state().session.is_cloud(), "a task did not leave point-cloud mode");
+    assert!(h.state().view.geometry().points.is_empty(), "the points are still drawn");
+    assert_eq!(h.state().session.counts().total, 50, "the task's candidates were not sampled and checked");
+    assert!(!h.get_by_label("Sample").accesskit_node().is_disabled());
 }
