@@ -44,7 +44,16 @@ fn bench_scene(c: &mut Criterion, scene: &Scene, target: usize, label: &str) {
     let n = std::env::var("GTPFA_BENCH_CANDIDATES").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000);
     let grasps = AntipodalSampler::new(&scene.objects[target].model, &gripper).sample(n, 0);
     let config = CheckConfig::default();
-    let passed = check_grasps(scene, target, &gripper, &grasps, &config).iter().filter(|r| r.pass).count();
+    let reports = check_grasps(scene, target, &gripper, &grasps, &config);
+    let passed = reports.iter().filter(|r| r.pass).count();
+    // `GTPFA_BENCH_DUMP=folder`: each candidate's decisions, one line each, to compare two builds.
+    if let Ok(dir) = std::env::var("GTPFA_BENCH_DUMP") {
+        let lines: String = reports
+            .iter()
+            .map(|r| format!("{} {} {:?} {:?} {:?}\n", r.index, r.pass, r.reasons, r.collisions, r.contacts.len()))
+            .collect();
+        std::fs::write(std::path::Path::new(&dir).join(format!("{label}.txt")), lines).expect("a dump file");
+    }
     eprintln!(
         "{label}: {} candidates, {passed} pass ({:.1} %)",
         grasps.len(),

@@ -71,7 +71,9 @@ fn bench(c: &mut Criterion) {
         group.bench_function(format!("eval_index_build/{label}"), |b| {
             b.iter(|| PointCloudIndex::new(black_box(&pts), DEFAULT_CELL_SIZE).expect("valid"))
         });
-        let index = PointCloudIndex::new(&pts, DEFAULT_CELL_SIZE).expect("valid");
+        // `GTPFA_BENCH_CELL=metres` times the eval rule on another cell size (same verdicts).
+        let cell = std::env::var("GTPFA_BENCH_CELL").ok().and_then(|v| v.parse().ok()).unwrap_or(DEFAULT_CELL_SIZE);
+        let index = PointCloudIndex::new(&pts, cell).expect("valid");
         group.throughput(Throughput::Elements(gs.len() as u64));
         group.bench_function(format!("eval_check/{label}"), |b| {
             b.iter(|| check_graspnet_eval(&index, black_box(&gs), &EvalParams::default()).expect("valid"))

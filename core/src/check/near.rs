@@ -155,7 +155,7 @@ impl<'a> NearTriangles<'a> {
     /// at `piece_from_box`, swept along its `y` axis over shifts `[sweep.0, sweep.1]`.
     pub(super) fn gather(mesh: &'a TriMesh, piece_from_box: &Pose, half: Vec3, sweep: (f32, f32), margin: f32) -> Self {
         let frame = BoxFrame::new(mesh, piece_from_box, half, sweep, margin);
-        let mut tris = Vec::new();
+        let mut tris = Vec::with_capacity(256);
         for id in mesh.bvh().leaves(|node: &BvhNode| frame.region.overlaps_aabb(node.mins(), node.maxs())) {
             if let Some(tri) = frame.triangle(mesh, id) {
                 tris.push(tri);
@@ -168,11 +168,6 @@ impl<'a> NearTriangles<'a> {
     /// Slack on every separation bound, metres.
     pub(super) fn slack(&self) -> f32 {
         self.slack
-    }
-
-    /// Whether no triangle came near.
-    pub(super) fn is_empty(&self) -> bool {
-        self.tris.is_empty()
     }
 
     #[inline]
