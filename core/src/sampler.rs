@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 
 use parry3d::bounding_volume::BoundingVolume;
-use parry3d::query::{self, PointQuery, Ray};
+use parry3d::query::Ray;
 use parry3d::shape::{Cuboid, Shape};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -553,28 +553,14 @@ impl<'a> AntipodalSampler<'a> {
     }
 
     /// Whether a box of the hand intersects any object of the scene (surface, or buried in a
-    /// solid, or swallowing a whole object).
+    /// solid, or swallowing a whole object): the checks' own collision test.
     fn box_hits(&self, world_from_grasp: &Pose, b: &GripperBox) -> bool {
         let world_from_box = *world_from_grasp * b.pose;
         let cuboid = Cuboid::new(b.half_extents);
         self.obstacles.iter().any(|(model, world_from_object)| {
             let object_from_box = world_from_object.inv_mul(&world_from_box);
-            let aabb = cuboid.compute_aabb(&object_from_box);
-            if !aabb.intersects(&model.aabb) {
-                return false;
-            }
-            let surface = model.pieces.iter().any(|p| {
-                aabb.intersects(&p.aabb)
-                    && query::intersection_test(&p.pose, &*p.shape, &object_from_box, &cuboid)
-                        .is_ok_and(|r| r.intersecting)
-            });
-            surface
-                || model.contains_point(object_from_box.translation)
-                || model
-                    .surfaces
-                    .iter()
-                    .filter_map(|m| m.vertices.first())
-                    .any(|v| cuboid.contains_point(&object_from_box, *v))
+            cuboid.compute_aabb(&object_from_box).intersects(&model.aabb)
+                && !crate::check::parts_hit(model, &object_from_box, &cuboid).is_empty()
         })
     }
 

@@ -403,7 +403,7 @@ fn hits(scene: &Scene, target: usize, world_from_box: &Pose, cuboid: &Cuboid, bo
 }
 
 /// The parts of `object` a box posed at `object_from_box` intersects (each part once).
-fn parts_hit(object: &ObjectModel, object_from_box: &Pose, cuboid: &Cuboid) -> Vec<usize> {
+pub(crate) fn parts_hit(object: &ObjectModel, object_from_box: &Pose, cuboid: &Cuboid) -> Vec<usize> {
     let box_aabb = cuboid.compute_aabb(object_from_box);
     let mut parts = Vec::new();
     for piece in &object.pieces {
