@@ -282,6 +282,12 @@ fn default_density() -> f32 {
 impl ObjectSpec {
     /// The spec of an object that is one mesh file, its parts from the file's groups.
     pub fn for_mesh_file(name: &str, file: &str) -> Self {
+        let shape = ShapeSpec::Mesh { file: Some(file.to_owned()), vertices: None, triangles: None, scale: None };
+        Self::one_piece(name, None, shape)
+    }
+
+    /// An object of one piece at the origin, default density, no functional parts.
+    fn one_piece(name: &str, part: Option<String>, shape: ShapeSpec) -> Self {
         Self {
             name: name.to_owned(),
             description: None,
@@ -289,11 +295,7 @@ impl ObjectSpec {
             density: default_density(),
             mass: None,
             parts: BTreeMap::new(),
-            pieces: vec![PieceSpec {
-                part: None,
-                shape: ShapeSpec::Mesh { file: Some(file.to_owned()), vertices: None, triangles: None, scale: None },
-                pose: PoseSpec::default(),
-            }],
+            pieces: vec![PieceSpec { part, shape, pose: PoseSpec::default() }],
         }
     }
 
@@ -511,25 +513,13 @@ impl ObjectModel {
 
     /// Builds an object from a single mesh, all of it one part.
     pub fn from_mesh(name: &str, part: &str, mesh: &Mesh) -> Result<Self> {
-        let spec = ObjectSpec {
-            name: name.into(),
-            description: None,
-            functional_parts: vec![],
-            density: default_density(),
-            mass: None,
-            parts: BTreeMap::new(),
-            pieces: vec![PieceSpec {
-                part: Some(part.into()),
-                shape: ShapeSpec::Mesh {
-                    file: None,
-                    vertices: Some(mesh.vertices.iter().map(|v| v.to_array()).collect()),
-                    triangles: Some(mesh.triangles.clone()),
-                    scale: None,
-                },
-                pose: PoseSpec::default(),
-            }],
+        let shape = ShapeSpec::Mesh {
+            file: None,
+            vertices: Some(mesh.vertices.iter().map(|v| v.to_array()).collect()),
+            triangles: Some(mesh.triangles.clone()),
+            scale: None,
         };
-        Self::from_spec(spec, &mut no_files)
+        Self::from_spec(ObjectSpec::one_piece(name, Some(part.into()), shape), &mut no_files)
     }
 
     /// Builds an object from its spec; validates every piece.

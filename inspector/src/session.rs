@@ -710,18 +710,6 @@ mod tests {
     use gtpfa::math::Pose;
 
     /// A text PCD of `points`.
-    fn pcd(points: &[[f32; 3]]) -> Vec<u8> {
-        let n = points.len();
-        let mut out = format!(
-            "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\n\
-             VIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA ascii\n"
-        );
-        for p in points {
-            out.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
-        }
-        out.into_bytes()
-    }
-
     /// Twelve points between the fingers of a 4 cm grasp at `x` (identity rotation).
     fn inner(x: f32) -> Vec<[f32; 3]> {
         (0..12)
@@ -741,7 +729,7 @@ mod tests {
             Some(FileKind::Candidates),
             "unreadable: candidates"
         );
-        assert_eq!(FileKind::guess("scene.pcd", &pcd(&[[0.0; 3]])), Some(FileKind::Points));
+        assert_eq!(FileKind::guess("scene.pcd", b"# .PCD v0.7\nFIELDS x y z\n"), Some(FileKind::Points));
         let cloud = b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n";
         assert_eq!(FileKind::guess("scan.ply", cloud), Some(FileKind::Points), "vertices only: points");
         let mesh = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
@@ -760,7 +748,7 @@ mod tests {
         pts.extend(inner(0.5));
         pts.push([0.5, -0.025, 0.0]);
         pts.extend(inner(1.0).into_iter().take(3));
-        assert_eq!(s.load_points("scene.pcd", &pcd(&pts)).unwrap(), pts.len());
+        assert_eq!(s.load_points("scene.npy", &gtpfa::io::points::write_points_npy(&pts)).unwrap(), pts.len());
         assert!(s.is_cloud() && s.grasps().is_empty(), "sampled candidates are dropped on entering the mode");
         assert!(!s.sample(10, 0), "sampling is refused in point-cloud mode");
         let at = |x: f32| Grasp::new(Pose::from_translation(Vec3::new(x, 0.0, 0.0)), 0.04);
@@ -790,7 +778,7 @@ mod tests {
         s.update();
         assert_eq!(s.counts().total, 3, "the pipeline runs again on the candidates");
 
-        s.load_points("scene.pcd", &pcd(&pts)).unwrap();
+        s.load_points("scene.npy", &gtpfa::io::points::write_points_npy(&pts)).unwrap();
         s.load_task("pick-cube").unwrap();
         assert!(!s.is_cloud(), "a task leaves point-cloud mode");
         assert!(s.sample(10, 0));
