@@ -186,6 +186,9 @@ fn loc(field: &str) -> Location {
 
 const MAX_DEPTH: usize = 16;
 
+/// How far outside a region's box a point on the object's surface may fall by rounding, metres.
+const SURFACE_TOLERANCE: f32 = 1e-6;
+
 fn validate_region(r: &Region, object: &ObjectModel, prior: &GroundedPrior, field: &str, depth: usize) -> Result<()> {
     if depth > MAX_DEPTH {
         return Err(Error::invalid(loc(field), "regions nest too deeply (or a mark refers to itself)"));
@@ -371,12 +374,15 @@ impl Target<'_> {
                         (proj.point - p).length() <= margin
                     })
                 };
+                // A contact lies on the part's surface, so on the faces of the slab (the part's
+                // bounding box cut along the axis) where they coincide: rounding puts it a few
+                // nanometres either side, differently on different platforms.
                 on_part
                     && along.is_none_or(|a| {
                         let slab = part_slab(object, k, a);
                         let (pose, c) = aabb_shape(&slab);
                         let proj = c.project_point(&pose, p, true);
-                        (proj.point - p).length() <= margin
+                        (proj.point - p).length() <= margin + SURFACE_TOLERANCE
                     })
             }
             Self::Volume(pose, c) => {
