@@ -186,7 +186,8 @@ fn loc(field: &str) -> Location {
 
 const MAX_DEPTH: usize = 16;
 
-/// How far outside a region's box a point on the object's surface may fall by rounding, metres.
+/// How far a point's projection onto a region's box may land from a point inside it by
+/// rounding, metres.
 const SURFACE_TOLERANCE: f32 = 1e-6;
 
 fn validate_region(r: &Region, object: &ObjectModel, prior: &GroundedPrior, field: &str, depth: usize) -> Result<()> {
@@ -374,9 +375,10 @@ impl Target<'_> {
                         (proj.point - p).length() <= margin
                     })
                 };
-                // A contact lies on the part's surface, so on the faces of the slab (the part's
-                // bounding box cut along the axis) where they coincide: rounding puts it a few
-                // nanometres either side, differently on different platforms.
+                // A point inside the slab projects onto itself, but through the slab's frame and
+                // back, which rounds: the distance comes out a few nanometres instead of 0 for
+                // some points (which ones depends on the platform's float code), so compare with
+                // a tolerance far below any region's size.
                 on_part
                     && along.is_none_or(|a| {
                         let slab = part_slab(object, k, a);

@@ -166,3 +166,34 @@ fn verdict_reasons_name_the_part_and_the_rule() {
     );
     assert_eq!(hook.s_prior, -1.0);
 }
+
+#[test]
+fn contacts_on_a_side_face_count_in_the_part_slab_whatever_the_rounding() {
+    // A side grasp near the rear of the L-tool's handle closes on its y = ±0.025 faces, inside
+    // the slab "handle, x 0–75 %". The projection of a point inside the slab onto it goes
+    // through the slab's frame and back and rounds; here it came out a few nanometres off the
+    // point (on the CLI, not in the browser), and the contact did not count. Both contacts
+    // count, also when they are rounded a little outside the face.
+    let t = gtpfa::assets::task("pull-cube-tool").unwrap();
+    let target = t.target_object();
+    let gripper = Gripper::panda();
+    let pose = gtpfa::math::pose_from_axes(
+        gtpfa::math::Vec3::X,
+        gtpfa::math::Vec3::Y,
+        -gtpfa::math::Vec3::Z,
+        gtpfa::math::Vec3::new(0.015, 0.0, 0.0),
+    );
+    let g = Grasp { depth: 0.01, ..Grasp::new(pose, 0.07) };
+    let mut report = check_grasps(&t.scene, t.target, &gripper, &[g], &CheckConfig::default()).remove(0);
+    assert!(report.pass, "{:?}", report.reasons);
+    let prior = TaskPrior::builtin("pull-cube-tool", &target.model).unwrap();
+    let scene = PriorScene { object: &target.model, world_from_object: target.world_from_object, table: t.scene.table };
+    for off in [0.0_f32, 4e-9, -4e-9, 3e-7] {
+        for c in &mut report.contacts {
+            c.point.y = c.point.y.signum() * (0.025 + off);
+        }
+        let v = prior.compiled.evaluate(&scene, &gripper, &g, &report);
+        assert_eq!(v.reason, "kept: 2 contact(s) in a preferred region", "offset {off}: {}", v.reason);
+        assert_eq!(v.s_prior, 1.0);
+    }
+}
