@@ -21,7 +21,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use super::ground::ground_text;
+use super::grounding::{FieldGrounding, Grounding, explain_fields, ground_reply};
 use super::mask::CompiledPrior;
 use super::region::{GroundedPrior, Region};
 use super::reply::{PriorText, parse_reply};
@@ -51,6 +51,8 @@ pub struct TaskPrior {
     pub compiled: CompiledPrior,
     /// Non-fatal problems met while parsing and grounding.
     pub warnings: Vec<String>,
+    /// How each field was grounded (words → regions), for `--explain` and the inspector.
+    pub grounding: Vec<FieldGrounding>,
 }
 
 impl TaskPrior {
@@ -63,21 +65,23 @@ impl TaskPrior {
         marks: &BTreeMap<u32, Region>,
     ) -> Result<Self> {
         let parsed = parse_reply(reply)?;
-        let mut warnings = parsed.warnings;
-        let grounded = match grounded.or(parsed.grounded) {
+        let mut warnings = parsed.warnings.clone();
+        let g = match grounded.or_else(|| parsed.grounded.clone()) {
             Some(mut g) => {
                 for (k, v) in marks {
                     g.marks.entry(*k).or_insert_with(|| v.clone());
                 }
-                g
+                Grounding::given(g, object)
             }
-            None => {
-                let (g, w) = ground_text(&parsed.text, object, marks)?;
-                warnings.extend(w);
-                g
-            }
+            None => ground_reply(&parsed, object, marks)?,
         };
-        Ok(Self { text: parsed.text, compiled: CompiledPrior::new(grounded, object)?, warnings })
+        warnings.extend(g.warnings);
+        Ok(Self { text: parsed.text, compiled: CompiledPrior::new(g.prior, object)?, warnings, grounding: g.fields })
+    }
+
+    /// How the reply was grounded, a line per field (see [`Grounding::explain`]).
+    pub fn explain(&self) -> String {
+        explain_fields(&self.grounding)
     }
 
     /// Parses a prior file: TOML/JSON [`PriorFile`], or a bare reply when `name` ends in

@@ -19,7 +19,9 @@ use parry3d::query::{self, PointQuery};
 use parry3d::shape::{Ball, Cuboid, HalfSpace, Shape};
 use serde::{Deserialize, Serialize};
 
-use super::region::{GeometricRule, GroundedPrior, Region};
+use std::collections::BTreeMap;
+
+use super::region::{GeometricRule, GroundedPrior, Region, SurfaceSide};
 use crate::check::GraspReport;
 use crate::error::{Error, Location, Result};
 use crate::grasp::Grasp;
@@ -69,6 +71,8 @@ pub struct PriorScene<'a> {
 #[derive(Clone, Debug)]
 pub struct CompiledPrior {
     prior: GroundedPrior,
+    /// Convex-hull planes of the parts that [`Region::Surface`] regions name.
+    hulls: BTreeMap<usize, Vec<(Vec3, f32)>>,
     /// Per-rule enable switches (same order as `prior.rules`).
     pub rule_enabled: Vec<bool>,
 }
@@ -103,7 +107,46 @@ impl CompiledPrior {
             return Err(Error::invalid(loc("buffer_margin"), "buffer_margin must be finite and >= 0"));
         }
         let n = prior.rules.len();
-        Ok(Self { prior, rule_enabled: vec![true; n] })
+        let mut hulls = BTreeMap::new();
+        let mut surface_parts = Vec::new();
+        for r in prior.preferred.iter().chain(&prior.forbidden).chain(&prior.buffer).chain(prior.marks.values()) {
+            surface_parts_of(r, &mut surface_parts);
+        }
+        for name in surface_parts {
+            let k = object.part_index(&name)?;
+            hulls.entry(k).or_insert_with(|| super::parts::hull_planes(object, k));
+        }
+        Ok(Self { prior, hulls, rule_enabled: vec![true; n] })
+    }
+
+    /// Whether a point of the object (object frame) lies in `region`; `part` is the part the
+    /// point lies on (`None`: on no part, e.g. a grasp centre). The same test the verdicts use
+    /// for contacts; `region` may be any region of this prior (or one built from the same parts).
+    ///
+    /// ```
+    /// use gtpfa::prior::{CompiledPrior, GroundedPrior, Region};
+    /// use gtpfa::object::Axis;
+    /// use gtpfa::math::Vec3;
+    /// let tool = gtpfa::assets::object("l_tool").unwrap();
+    /// let prior = CompiledPrior::new(GroundedPrior::default(), &tool).unwrap();
+    /// let rear = Region::part_along("handle", Axis::X, 0.0, 0.5);
+    /// let handle = tool.part_index("handle").ok();
+    /// assert!(prior.region_contains_point(&tool, &rear, Vec3::new(0.02, 0.025, 0.0), handle));
+    /// assert!(!prior.region_contains_point(&tool, &rear, Vec3::new(0.12, 0.025, 0.0), handle));
+    /// ```
+    pub fn region_contains_point(&self, object: &ObjectModel, region: &Region, p: Vec3, part: Option<usize>) -> bool {
+        let mut hulls = std::borrow::Cow::Borrowed(&self.hulls);
+        let mut names = Vec::new();
+        surface_parts_of(region, &mut names);
+        for name in names {
+            if let Ok(k) = object.part_index(&name)
+                && !hulls.contains_key(&k)
+            {
+                hulls.to_mut().insert(k, super::parts::hull_planes(object, k));
+            }
+        }
+        let ctx = Ctx { object, prior: &self.prior, hulls: &hulls };
+        contains(&ctx, region, Target::Point(p, part), 0.0, 0)
     }
 
     /// The grounded prior.
@@ -172,7 +215,8 @@ impl CompiledPrior {
     }
 
     fn probe_in(&self, object: &ObjectModel, region: &Region, probe: &Probe, margin: f32) -> bool {
-        probe.target().is_some_and(|t| contains(object, &self.prior, region, t, margin, 0))
+        let ctx = Ctx { object, prior: &self.prior, hulls: &self.hulls };
+        probe.target().is_some_and(|t| contains(&ctx, region, t, margin, 0))
     }
 }
 
@@ -233,10 +277,13 @@ fn validate_region(r: &Region, object: &ObjectModel, prior: &GroundedPrior, fiel
                 return Err(Error::invalid(loc(field), "half-space region needs a finite, non-zero normal"));
             }
         }
-        Region::Union { of } => {
+        Region::Union { of } | Region::Intersection { of } => {
             for x in of {
                 validate_region(x, object, prior, field, depth + 1)?;
             }
+        }
+        Region::Surface { part, .. } => {
+            object.part_index(part)?;
         }
         Region::Difference { base, minus } => {
             validate_region(base, object, prior, field, depth + 1)?;
@@ -402,6 +449,34 @@ impl Target<'_> {
         }
     }
 
+    /// On the `side` of part `k`'s surface (the hull `planes` of the part), within `margin`. A
+    /// swept volume is on the outer side when it meets the part, on the inner side when its
+    /// centre lies deeper inside the hull than [`SurfaceSide::DEPTH`].
+    fn on_side(self, object: &ObjectModel, k: usize, planes: &[(Vec3, f32)], side: SurfaceSide, margin: f32) -> bool {
+        if planes.is_empty() {
+            // A flat part has no inside: all of it is outer.
+            return side == SurfaceSide::Outer && self.near_part(object, k, None, margin);
+        }
+        match self {
+            Self::Point(p, _) => {
+                let depth = super::parts::hull_depth(planes, p);
+                self.near_part(object, k, None, margin)
+                    && match side {
+                        SurfaceSide::Outer => depth <= SurfaceSide::DEPTH + margin,
+                        SurfaceSide::Inner => depth > SurfaceSide::DEPTH - margin,
+                    }
+            }
+            Self::Volume(pose, _) => {
+                let depth = super::parts::hull_depth(planes, pose.translation);
+                self.near_part(object, k, None, margin)
+                    && match side {
+                        SurfaceSide::Outer => true,
+                        SurfaceSide::Inner => depth > SurfaceSide::DEPTH - margin,
+                    }
+            }
+        }
+    }
+
     /// Within `margin` of the box `centre ± half_extents`.
     fn near_box(self, centre: Vec3, half_extents: Vec3, margin: f32) -> bool {
         match self {
@@ -441,13 +516,35 @@ impl Probe {
     }
 }
 
+/// The parts that [`Region::Surface`] regions in `r` name.
+fn surface_parts_of(r: &Region, out: &mut Vec<String>) {
+    match r {
+        Region::Surface { part, .. } => out.push(part.clone()),
+        Region::Union { of } | Region::Intersection { of } => of.iter().for_each(|x| surface_parts_of(x, out)),
+        Region::Difference { base, minus } => {
+            surface_parts_of(base, out);
+            minus.iter().for_each(|x| surface_parts_of(x, out));
+        }
+        Region::Margin { around, .. } => surface_parts_of(around, out),
+        _ => {}
+    }
+}
+
+/// What the walk over a region tree needs.
+struct Ctx<'a> {
+    object: &'a ObjectModel,
+    prior: &'a GroundedPrior,
+    hulls: &'a BTreeMap<usize, Vec<(Vec3, f32)>>,
+}
+
 /// Whether `t` lies in `r` grown by `margin`: the one walk over the region tree. Marks resolve
 /// through `prior.marks`; nesting deeper than [`MAX_DEPTH`] (a mark cycle) contains nothing.
-fn contains(object: &ObjectModel, prior: &GroundedPrior, r: &Region, t: Target<'_>, margin: f32, depth: usize) -> bool {
+fn contains(ctx: &Ctx<'_>, r: &Region, t: Target<'_>, margin: f32, depth: usize) -> bool {
     if depth > MAX_DEPTH {
         return false;
     }
-    let inner = |r: &Region, t: Target<'_>, margin: f32| contains(object, prior, r, t, margin, depth + 1);
+    let (object, prior) = (ctx.object, ctx.prior);
+    let inner = |r: &Region, t: Target<'_>, margin: f32| contains(ctx, r, t, margin, depth + 1);
     match r {
         Region::Part { part: name, along } => {
             let Ok(k) = object.part_index(name) else { return false };
@@ -458,6 +555,12 @@ fn contains(object: &ObjectModel, prior: &GroundedPrior, r: &Region, t: Target<'
         Region::Sphere { centre, radius } => t.near_sphere(Vec3::from(*centre), *radius, margin),
         Region::HalfSpace { normal, offset } => t.near_half_space(Vec3::from(*normal).normalize(), *offset, margin),
         Region::Union { of } => of.iter().any(|x| inner(x, t, margin)),
+        Region::Intersection { of } => !of.is_empty() && of.iter().all(|x| inner(x, t, margin)),
+        Region::Surface { part, side } => {
+            let Ok(k) = object.part_index(part) else { return false };
+            let planes = ctx.hulls.get(&k).map_or(&[][..], Vec::as_slice);
+            t.on_side(object, k, planes, *side, margin)
+        }
         Region::Difference { base, minus } => {
             inner(base, t, margin) && !minus.iter().any(|x| inner(x, t.for_minus(), 0.0))
         }

@@ -4,17 +4,23 @@
 //! grounded, machine-readable form ([`GroundedPrior`]) that refers to the object's parts,
 //! Set-of-Mark ids, primitive regions and geometric rules.
 
+mod grounding;
+mod parts;
 mod region;
 mod reply;
+mod structured;
+mod words;
 
-pub use region::{Along, GeometricRule, GroundedPrior, Region};
+pub use grounding::{FIELD_NAMES, FieldGrounding, Grounding, Phrase, explain_fields, ground_reply, ground_text};
+pub use parts::{End, PartFrame, PartFrames, part_range};
+pub use region::{Along, GeometricRule, GroundedPrior, Region, SurfaceSide};
 pub use reply::{FIELDS, ParsedReply, PriorText, is_none_value, parse_reply};
+pub use structured::{
+    RULE_CODES, RegionRef, RuleRef, STRUCTURED_KEYS, StructuredAnswer, StructuredRegions, answer_schema,
+};
 mod mask;
 
 pub use mask::{CompiledPrior, PriorScene, PriorVerdict, Verdict};
-mod ground;
-
-pub use ground::ground_text;
 mod file;
 
 pub use file::{PriorFile, TaskPrior};

@@ -70,6 +70,21 @@ pub enum Region {
         /// What is removed.
         minus: Vec<Region>,
     },
+    /// What all of several regions share ("the body next to the handle": the body and within
+    /// 1 cm of the handle).
+    Intersection {
+        /// The members.
+        of: Vec<Region>,
+    },
+    /// One side of a part's surface: its outer side (within a few millimetres of the part's
+    /// convex hull: the outer wall of a mug) or its inner side (deeper inside the hull: the
+    /// mug's inside).
+    Surface {
+        /// Part name.
+        part: String,
+        /// Which side.
+        side: SurfaceSide,
+    },
     /// Everything within `margin` of a region (the region itself included).
     Margin {
         /// The region grown.
@@ -109,9 +124,81 @@ impl Region {
                     minus.iter().map(Self::describe).collect::<Vec<_>>().join(", ")
                 )
             }
+            Self::Intersection { of } => of.iter().map(Self::describe).collect::<Vec<_>>().join(" and "),
+            Self::Surface { part, side } => format!("{} side of part `{part}`", side_word(*side)),
             Self::Margin { around, margin } => format!("within {:.0} mm of {}", margin * 1e3, around.describe()),
         }
     }
+
+    /// Words for people with the object's geometry: intervals in metres
+    /// (`handle x ∈ [0.210, 0.240] m`), marks with what they stand for.
+    ///
+    /// ```
+    /// use gtpfa::prior::Region;
+    /// use gtpfa::object::Axis;
+    /// let tool = gtpfa::assets::object("l_tool").unwrap();
+    /// let r = Region::part_along("handle", Axis::X, 0.0, 0.5);
+    /// assert_eq!(r.describe_on(&tool), "handle x ∈ [0.000, 0.075] m");
+    /// ```
+    pub fn describe_on(&self, object: &crate::object::ObjectModel) -> String {
+        // Members that are unions themselves are bracketed: "(a or b) and c".
+        let d = |r: &Region| match r {
+            Region::Union { of } if of.len() > 1 => format!("({})", r.describe_on(object)),
+            _ => r.describe_on(object),
+        };
+        match self {
+            Self::Part { part, along: None } => format!("part `{part}`"),
+            Self::Part { part, along: Some(a) } => match super::parts::part_range(object, part, a.axis) {
+                Some((lo, hi)) => {
+                    let (x0, x1) = (lo + (hi - lo) * a.from, lo + (hi - lo) * a.to);
+                    format!("{part} {} ∈ [{x0:.3}, {x1:.3}] m", axis_word(a.axis))
+                }
+                None => self.describe(),
+            },
+            Self::Box { centre, half_extents } => {
+                let r = |k: usize| format!("[{:.3}, {:.3}]", centre[k] - half_extents[k], centre[k] + half_extents[k]);
+                format!("box x ∈ {} y ∈ {} z ∈ {} m", r(0), r(1), r(2))
+            }
+            Self::Union { of } => of.iter().map(|r| r.describe_on(object)).collect::<Vec<_>>().join(" or "),
+            Self::Intersection { of } => of.iter().map(d).collect::<Vec<_>>().join(" and "),
+            Self::Difference { base, minus } => {
+                format!("{} except {}", d(base), minus.iter().map(d).collect::<Vec<_>>().join(", "))
+            }
+            Self::Margin { around, margin } => format!("within {:.0} mm of {}", margin * 1e3, d(around)),
+            other => other.describe(),
+        }
+    }
+}
+
+fn axis_word(a: Axis) -> &'static str {
+    match a {
+        Axis::X => "x",
+        Axis::Y => "y",
+        Axis::Z => "z",
+    }
+}
+
+fn side_word(s: SurfaceSide) -> &'static str {
+    match s {
+        SurfaceSide::Outer => "outer",
+        SurfaceSide::Inner => "inner",
+    }
+}
+
+/// A side of a part's surface.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfaceSide {
+    /// On (within [`SurfaceSide::DEPTH`] of) the part's convex hull.
+    Outer,
+    /// Deeper inside the part's convex hull than [`SurfaceSide::DEPTH`].
+    Inner,
+}
+
+impl SurfaceSide {
+    /// How far inside its convex hull a point of a part may lie and still be on its outer
+    /// side, metres (thinner than a mug's wall, thicker than mesh noise).
+    pub const DEPTH: f32 = 0.002;
 }
 
 /// A geometric rule a candidate must satisfy.

@@ -48,6 +48,9 @@ pub struct ParsedReply {
     pub text: PriorText,
     /// A machine-readable prior carried by the reply (JSON replies only).
     pub grounded: Option<super::GroundedPrior>,
+    /// The structured block ([`super::StructuredAnswer`]): JSON members `regions` / `rules`
+    /// of a JSON reply, or a fenced JSON block after the `key: value` lines.
+    pub structured: Option<super::StructuredAnswer>,
     /// Non-fatal problems.
     pub warnings: Vec<String>,
 }
@@ -67,6 +70,7 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
     if body.trim_start().starts_with('{') {
         return parse_json(body);
     }
+    let (body, block) = split_json_block(body);
     let mut values: [Option<String>; 5] = Default::default();
     let mut current: Option<usize> = None;
     for line in body.lines() {
@@ -95,7 +99,62 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
             v.push_str(clean(t));
         }
     }
-    finish(values, None)
+    let mut warnings = Vec::new();
+    let structured = match block {
+        Some(json) => structured_from_json(json, &mut warnings),
+        None => None,
+    };
+    let mut parsed = finish(values, None)?;
+    parsed.structured = structured;
+    parsed.warnings.extend(warnings);
+    Ok(parsed)
+}
+
+/// Splits off a fenced JSON block (```` ```json ```` … ```` ``` ````) that follows the `key:
+/// value` lines: the text before it and the block's contents.
+fn split_json_block(body: &str) -> (&str, Option<&str>) {
+    let Some(start) = body.find("```json").or_else(|| body.find("```JSON")) else { return (body, None) };
+    let rest = &body[start + 7..];
+    let end = rest.find("```").unwrap_or(rest.len());
+    (&body[..start], Some(rest[..end].trim()))
+}
+
+/// The structured block of a JSON value (an object with `regions` / `rules`); problems are
+/// warnings (the text still counts).
+fn structured_from_json(json: &str, warnings: &mut Vec<String>) -> Option<super::StructuredAnswer> {
+    let v: serde_json::Value = match serde_json::from_str(json) {
+        Ok(v) => v,
+        Err(e) => {
+            warnings.push(format!("the reply's JSON block does not parse ({e}); the text fields are used"));
+            return None;
+        }
+    };
+    structured_from_value(&v, warnings)
+}
+
+fn structured_from_value(v: &serde_json::Value, warnings: &mut Vec<String>) -> Option<super::StructuredAnswer> {
+    let obj = v.as_object()?;
+    if !super::STRUCTURED_KEYS.iter().any(|k| obj.contains_key(*k)) {
+        return None;
+    }
+    let mut answer = super::StructuredAnswer::default();
+    if let Some(r) = obj.get("regions").filter(|r| !r.is_null()) {
+        match serde_json::from_value::<super::StructuredRegions>(r.clone()) {
+            Ok(x) => answer.regions = x,
+            Err(e) => {
+                warnings.push(format!("structured answer: `regions` is not usable ({e}); the text fields are used"))
+            }
+        }
+    }
+    if let Some(r) = obj.get("rules").filter(|r| !r.is_null()) {
+        match serde_json::from_value::<Vec<super::RuleRef>>(r.clone()) {
+            Ok(x) => answer.rules = x,
+            Err(e) => {
+                warnings.push(format!("structured answer: `rules` is not usable ({e}); geometric_rule's text is used"))
+            }
+        }
+    }
+    Some(answer)
 }
 
 fn parse_json(body: &str) -> Result<ParsedReply> {
@@ -111,6 +170,13 @@ fn parse_json(body: &str) -> Result<ParsedReply> {
             });
         }
     }
+    let mut extra = Vec::new();
+    for k in obj.keys() {
+        if !FIELDS.contains(&k.as_str()) && !super::STRUCTURED_KEYS.contains(&k.as_str()) && k != "grounded" {
+            extra.push(format!("the reply has an unknown member `{k}`; ignored"));
+        }
+    }
+    let structured = structured_from_value(&v, &mut extra);
     let grounded = match obj.get("grounded") {
         Some(g) => Some(
             serde_json::from_value(g.clone())
@@ -118,7 +184,10 @@ fn parse_json(body: &str) -> Result<ParsedReply> {
         ),
         None => None,
     };
-    finish(values, grounded)
+    let mut parsed = finish(values, grounded)?;
+    parsed.structured = structured;
+    parsed.warnings.extend(extra);
+    Ok(parsed)
 }
 
 fn finish(values: [Option<String>; 5], grounded: Option<super::GroundedPrior>) -> Result<ParsedReply> {
@@ -146,6 +215,7 @@ fn finish(values: [Option<String>; 5], grounded: Option<super::GroundedPrior>) -
             explanation: e,
         },
         grounded,
+        structured: None,
         warnings,
     })
 }

@@ -90,19 +90,35 @@ fn rear_and_front_follow_the_functional_part() {
         ..Default::default()
     };
     let (g, _) = ground_text(&text, &peg, &BTreeMap::new()).unwrap();
-    assert_eq!(g.forbidden, vec![Region::part_along("red_end", Axis::X, 0.0, 1.0 - 0.67)]);
+    // The middle of the blue end (+x half): 25–75 % of it.
+    assert_eq!(g.preferred, vec![Region::part_along("blue_end", Axis::X, 0.25, 0.75)]);
+    // "near the red end", with no subject: the third of the whole peg at the red (−x) end.
+    let [Region::Box { centre, half_extents }] = g.forbidden.as_slice() else { panic!("{:?}", g.forbidden) };
+    let (lo, hi) = (centre[0] - half_extents[0], centre[0] + half_extents[0]);
+    assert!((lo + 0.12).abs() < 2e-3 && (hi + 0.04).abs() < 1e-3, "x ∈ [{lo}, {hi}]");
 }
 
 #[test]
-fn unknown_parts_and_marks_give_errors_listing_what_exists() {
+fn unknown_parts_and_marks_warn_and_a_reply_naming_nothing_is_an_error() {
     let tool = gtpfa::assets::object("l_tool").unwrap();
+    // One field names nothing: a warning with its words; the other field still counts.
     let text = gtpfa::prior::PriorText {
-        preferred_grasp_region: "the shaft".into(),
+        preferred_grasp_region: "the blade".into(),
         forbidden_grasp_region: "hook".into(),
         ..Default::default()
     };
+    let (g, w) = ground_text(&text, &tool, &BTreeMap::new()).unwrap();
+    assert_eq!(g.forbidden, vec![Region::part("hook")]);
+    assert!(g.preferred.is_empty());
+    assert!(w.iter().any(|w| w.contains("preferred_grasp_region") && w.contains("the blade")), "{w:?}");
+    // No field names anything: an error listing the parts and their aliases.
+    let text = gtpfa::prior::PriorText {
+        preferred_grasp_region: "the blade".into(),
+        forbidden_grasp_region: "the spout".into(),
+        ..Default::default()
+    };
     let e = ground_text(&text, &tool, &BTreeMap::new()).unwrap_err().to_string();
-    assert!(e.contains("preferred_grasp_region") && e.contains("handle") && e.contains("hook_root"), "{e}");
+    assert!(e.contains("'the blade'") && e.contains("`hook_root`") && e.contains("corner"), "{e}");
 
     let marks: BTreeMap<u32, Region> = [(1, Region::part("handle")), (2, Region::part("hook"))].into();
     let text = gtpfa::prior::PriorText {
@@ -110,8 +126,9 @@ fn unknown_parts_and_marks_give_errors_listing_what_exists() {
         forbidden_grasp_region: "marks 2 and 7".into(),
         ..Default::default()
     };
-    let e = ground_text(&text, &tool, &marks).unwrap_err().to_string();
-    assert!(e.contains("unknown mark `7`") && e.contains("1, 2"), "{e}");
+    let (g, w) = ground_text(&text, &tool, &marks).unwrap();
+    assert_eq!(g.forbidden, vec![Region::Mark { id: 2 }]);
+    assert!(w.iter().any(|w| w.contains("mark 7") && w.contains("1, 2")), "{w:?}");
 
     let text = gtpfa::prior::PriorText {
         preferred_grasp_region: "mark 1".into(),
@@ -134,15 +151,17 @@ fn unknown_parts_and_marks_give_errors_listing_what_exists() {
 }
 
 #[test]
-fn contradictory_priors_are_rejected_and_vague_rules_warn() {
+fn contradictions_and_vague_rules_warn() {
     let tool = gtpfa::assets::object("l_tool").unwrap();
     let text = gtpfa::prior::PriorText {
         preferred_grasp_region: "the hook".into(),
         forbidden_grasp_region: "the hook".into(),
         ..Default::default()
     };
-    let e = ground_text(&text, &tool, &BTreeMap::new()).unwrap_err().to_string();
-    assert!(e.contains("contradictory"), "{e}");
+    // Both: forbidden wins on the overlap, with a warning.
+    let (g, w) = ground_text(&text, &tool, &BTreeMap::new()).unwrap();
+    assert_eq!(g.forbidden, vec![Region::part("hook")]);
+    assert!(w.iter().any(|w| w.contains("both preferred and forbidden") && w.contains("forbidden wins")), "{w:?}");
     let text = gtpfa::prior::PriorText {
         preferred_grasp_region: "handle".into(),
         forbidden_grasp_region: "hook".into(),

@@ -1,0 +1,226 @@
+//! Tokens of a field's text: words, numbers with units, separators; each with its byte span in
+//! the text, so that a phrase can be quoted as written.
+
+/// What a token is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Tok {
+    /// A lowercase word (letters, digits inside words, apostrophes dropped).
+    Word(String),
+    /// A number (`3`, `2.5`, `1/3`).
+    Num(f32),
+    /// A length in metres (`3 cm`, `5mm`, `0.1 m`, `2 inches`).
+    Len(f32),
+    /// A fraction of a whole (`60 %`, `two thirds`, `a quarter`, `half`).
+    Frac(f32),
+    /// `,` `;` `.` `(` `)` `:` `/` and the like.
+    Sep(char),
+}
+
+/// A token and where it stands in the text.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Token {
+    /// The token.
+    pub tok: Tok,
+    /// Byte range in the text.
+    pub span: (usize, usize),
+}
+
+impl Token {
+    /// The word, if it is one.
+    pub fn word(&self) -> Option<&str> {
+        match &self.tok {
+            Tok::Word(w) => Some(w),
+            _ => None,
+        }
+    }
+
+    /// Whether it is the word `w`.
+    pub fn is(&self, w: &str) -> bool {
+        self.word() == Some(w)
+    }
+}
+
+/// The most tokens read from one field (a longer field is cut, with a warning).
+pub const MAX_TOKENS: usize = 4000;
+
+/// Splits a text into tokens (lowercase words; hyphens and underscores split words).
+pub fn tokenize(text: &str) -> Vec<Token> {
+    let mut raw: Vec<Token> = Vec::new();
+    let mut chars = text.char_indices().peekable();
+    while let Some(&(i, c)) = chars.peek() {
+        if raw.len() > MAX_TOKENS {
+            break;
+        }
+        if c.is_alphabetic() {
+            let mut w = String::new();
+            let mut end = i;
+            while let Some(&(j, d)) = chars.peek() {
+                if d.is_alphanumeric() || d == '\'' || d == '’' {
+                    if d != '\'' && d != '’' {
+                        w.extend(d.to_lowercase());
+                    }
+                    end = j + d.len_utf8();
+                    chars.next();
+                } else {
+                    break;
+                }
+            }
+            // "hook's" → "hook" (the possessive), "it's" stays "its".
+            let w = w.strip_suffix('s').filter(|_| text[i..end].ends_with("'s") || text[i..end].ends_with("’s"));
+            let w = w.map(str::to_owned).unwrap_or_else(|| {
+                text[i..end].chars().filter(|c| *c != '\'' && *c != '’').flat_map(char::to_lowercase).collect()
+            });
+            raw.push(Token { tok: Tok::Word(w), span: (i, end) });
+        } else if c.is_ascii_digit() || (c == '.' && next_is_digit(text, i)) {
+            let mut end = i;
+            while let Some(&(j, d)) = chars.peek() {
+                if d.is_ascii_digit() || d == '.' && next_is_digit(text, j) {
+                    end = j + 1;
+                    chars.next();
+                } else {
+                    break;
+                }
+            }
+            let mut value: f32 = text[i..end].parse().unwrap_or(f32::NAN);
+            // 1/3, 2/3: a fraction.
+            if text[end..].starts_with('/') && text[end + 1..].starts_with(|c: char| c.is_ascii_digit()) {
+                let rest = &text[end + 1..];
+                let n = rest.find(|c: char| !c.is_ascii_digit()).unwrap_or(rest.len());
+                if let Ok(d) = rest[..n].parse::<f32>()
+                    && d > 0.0
+                {
+                    value /= d;
+                    for _ in 0..=n {
+                        chars.next();
+                    }
+                    end += 1 + n;
+                    raw.push(Token { tok: Tok::Frac(value), span: (i, end) });
+                    continue;
+                }
+            }
+            raw.push(Token { tok: Tok::Num(value), span: (i, end) });
+        } else if c == '%' {
+            raw.push(Token { tok: Tok::Word("percent".into()), span: (i, i + 1) });
+            chars.next();
+        } else if matches!(c, ',' | ';' | '.' | '(' | ')' | ':' | '/' | '!' | '?' | '\n' | '[' | ']' | '{' | '}') {
+            raw.push(Token { tok: Tok::Sep(if c == '\n' { ';' } else { c }), span: (i, i + c.len_utf8()) });
+            chars.next();
+        } else {
+            chars.next();
+        }
+    }
+    combine(raw)
+}
+
+fn next_is_digit(text: &str, i: usize) -> bool {
+    text[i + 1..].starts_with(|c: char| c.is_ascii_digit())
+}
+
+/// Metres per unit word.
+fn unit(w: &str) -> Option<f64> {
+    Some(match w {
+        "m" | "meter" | "meters" | "metre" | "metres" => 1.0,
+        "cm" | "centimeter" | "centimeters" | "centimetre" | "centimetres" => 0.01,
+        "mm" | "millimeter" | "millimeters" | "millimetre" | "millimetres" => 0.001,
+        "inch" | "inches" => 0.0254,
+        _ => return None,
+    })
+}
+
+fn number_word(w: &str) -> Option<f32> {
+    Some(match w {
+        "one" | "a" | "an" => 1.0,
+        "two" => 2.0,
+        "three" => 3.0,
+        "four" => 4.0,
+        "five" => 5.0,
+        "six" => 6.0,
+        "seven" => 7.0,
+        "eight" => 8.0,
+        "nine" => 9.0,
+        "ten" => 10.0,
+        _ => return None,
+    })
+}
+
+fn fraction_word(w: &str) -> Option<f32> {
+    Some(match w {
+        "half" | "halves" => 2.0,
+        "third" | "thirds" => 3.0,
+        "quarter" | "quarters" | "fourth" | "fourths" => 4.0,
+        "fifth" | "fifths" => 5.0,
+        "tenth" | "tenths" => 10.0,
+        _ => return None,
+    })
+}
+
+/// Joins numbers with their units (`3 cm` → a length, `60 percent` → a fraction, `two thirds`
+/// → a fraction, a bare `half` → one half).
+fn combine(raw: Vec<Token>) -> Vec<Token> {
+    let mut out: Vec<Token> = Vec::with_capacity(raw.len());
+    let mut i = 0;
+    while i < raw.len() {
+        let t = &raw[i];
+        let next = raw.get(i + 1);
+        let num = match &t.tok {
+            Tok::Num(v) => Some(*v),
+            Tok::Word(w) => number_word(w),
+            _ => None,
+        };
+        if let (Some(v), Some(n)) = (num, next) {
+            let span = (t.span.0, n.span.1);
+            if let Some(w) = n.word() {
+                if let Some(u) = unit(w).filter(|_| matches!(t.tok, Tok::Num(_))) {
+                    out.push(Token { tok: Tok::Len((f64::from(v) * u) as f32), span });
+                    i += 2;
+                    continue;
+                }
+                if w == "percent" && matches!(t.tok, Tok::Num(_)) {
+                    out.push(Token { tok: Tok::Frac(v / 100.0), span });
+                    i += 2;
+                    continue;
+                }
+                if let Some(d) = fraction_word(w) {
+                    // "a half", "two thirds", "one quarter"; "a third of".
+                    out.push(Token { tok: Tok::Frac(v / d), span });
+                    i += 2;
+                    continue;
+                }
+            }
+        }
+        // "3cm" written as one word: a number glued to a unit is split by the lexer already
+        // (digits then letters), so only bare words are left here.
+        if let Some(w) = t.word()
+            && matches!(w, "half" | "halves" | "third" | "quarter" | "fifth" | "tenth")
+            && let Some(d) = fraction_word(w)
+        {
+            out.push(Token { tok: Tok::Frac(1.0 / d), span: t.span });
+            i += 1;
+            continue;
+        }
+        out.push(t.clone());
+        i += 1;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn toks(s: &str) -> Vec<Tok> {
+        tokenize(s).into_iter().map(|t| t.tok).collect()
+    }
+
+    #[test]
+    fn lengths_fractions_and_words() {
+        assert_eq!(toks("first 3 cm"), vec![Tok::Word("first".into()), Tok::Len(0.03)]);
+        assert_eq!(toks("5mm"), vec![Tok::Len(0.005)]);
+        assert_eq!(toks("the 60 % nearest")[1], Tok::Frac(0.6));
+        assert_eq!(toks("rear two thirds")[1], Tok::Frac(2.0 / 3.0));
+        assert_eq!(toks("1/3 of")[0], Tok::Frac(1.0 / 3.0));
+        assert_eq!(toks("the hook's tip")[1], Tok::Word("hook".into()));
+        assert_eq!(toks("middle-to-rear").len(), 3);
+        assert_eq!(toks("upper half")[1], Tok::Frac(0.5));
+    }
+}
