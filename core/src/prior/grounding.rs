@@ -181,7 +181,14 @@ pub fn ground_reply(reply: &ParsedReply, object: &ObjectModel, marks: &BTreeMap<
                 unmatched: vec![],
             },
             None => {
-                let read = super::words::ground_field(field, value, object, marks, &mut warnings);
+                // "everything else" in the forbidden field: other than the preferred regions; "the
+                // rest" of a buffer: other than the forbidden ones.
+                let others: Vec<Region> = match i {
+                    1 => regions[0].clone(),
+                    2 => regions[1].clone(),
+                    _ => vec![],
+                };
+                let read = super::words::ground_field(field, value, object, marks, &others, &mut warnings);
                 if reply.structured.is_some() && !is_none_value(value) && !read.phrases.is_empty() {
                     // The block said nothing usable for this field; the words did.
                     warnings.push(format!("`{field}`: the structured answer has no usable entry; read from the text"));

@@ -49,7 +49,8 @@ pub const GENERIC: [&str; 31] = [
 ];
 
 /// Words that name the whole object whatever it is.
-const OBJECT_WORDS: [&str; 8] = ["object", "item", "thing", "whole", "entire", "everything", "anything", "all"];
+const OBJECT_WORDS: [&str; 10] =
+    ["object", "item", "thing", "whole", "entire", "everything", "anything", "all", "anywhere", "everywhere"];
 
 /// Kinds of objects and their synonyms: a word of the object's name or description found here
 /// names the object, and so do its synonyms.
@@ -70,6 +71,20 @@ const KINDS: [&[&str]; 16] = [
     &["spoon", "ladle"],
     &["kettle", "teapot", "jug", "pitcher"],
     &["brush", "broom"],
+];
+
+/// Kinds of parts and their usual other names.
+const PART_KINDS: [&[&str]; 10] = [
+    &["body", "barrel", "vessel", "main body", "housing", "casing"],
+    &["handle", "grip", "haft", "helve", "hilt"],
+    &["neck", "throat", "bottleneck"],
+    &["cap", "lid", "closure", "stopper"],
+    &["rim", "lip", "brim", "mouth"],
+    &["shaft", "shank", "rod", "stem"],
+    &["head", "striking head"],
+    &["blade", "cutting edge"],
+    &["spout", "nozzle"],
+    &["base", "foot", "stand"],
 ];
 
 /// The phrases of one object.
@@ -123,11 +138,7 @@ impl Lexicon {
                 object_words.push(last);
             }
         }
-        // Words of the description that name a kind of object ("… mug 8 cm across"), and their
-        // synonyms.
-        if let Some(d) = object.spec.description.as_deref() {
-            object_words.extend(words_of(d).into_iter().filter(|w| KINDS.iter().any(|k| k.contains(&w.as_str()))));
-        }
+        // Their synonyms ("cup": "mug").
         let kinds: Vec<String> = object_words
             .iter()
             .flat_map(|w| {
@@ -139,6 +150,23 @@ impl Lexicon {
         for w in object_words {
             if w.len() >= 3 && !GENERIC.contains(&w.as_str()) && !part_words.contains(&&w) {
                 entries.push(Entry { words: vec![w], referent: Referent::Object, strength: Strength::Object });
+            }
+        }
+        // Common other names of common parts ("barrel" for a body, "lid" for a cap), weaker
+        // than anything the object file says.
+        for (k, w) in names.iter().enumerate() {
+            for group in PART_KINDS {
+                if w.len() == 1 && group.contains(&w[0].as_str()) {
+                    for syn in group.iter() {
+                        if !names.iter().any(|n| n.len() == 1 && n[0] == *syn) {
+                            entries.push(Entry {
+                                words: words_of(syn),
+                                referent: Referent::Part(k),
+                                strength: Strength::Object,
+                            });
+                        }
+                    }
+                }
             }
         }
         // The colours the image paints the parts in (weakest: a part's own words win).

@@ -76,15 +76,19 @@ pub fn ground_rules(text: &str, object: &ObjectModel, warnings: &mut Vec<String>
             || has("upward")
             || has("upwards")
             || seq(&["from", "under"]);
-        let above = has("above")
+        let upper_side = seq(&["upper", "side"]) || seq(&["top", "side"]);
+        let above_table =
+            seq(&["above", "the", "table"]) || seq(&["above", "table"]) || seq(&["above", "the", "ground"]);
+        let above = !upper_side && has("above") && !above_table
             || seq(&["top", "down"])
             || has("topdown")
             || seq(&["from", "the", "top"])
             || has("vertical")
             || has("vertically")
             || has("overhead");
-        let side = has("side") || has("sideways") || has("horizontal") || has("horizontally") || has("lateral");
-        if below && (negated || !above) {
+        let side =
+            !upper_side && has("side") || has("sideways") || has("horizontal") || has("horizontally") || has("lateral");
+        if below && (negated || !above) || upper_side {
             push(&mut fg, words, GeometricRule::NoApproachFromBelow { max_up: 0.0 });
             matched = true;
         }
@@ -104,7 +108,9 @@ pub fn ground_rules(text: &str, object: &ObjectModel, warnings: &mut Vec<String>
             push(&mut fg, words, GeometricRule::AwayFromEdges { min_distance: length.unwrap_or(0.005) });
             matched = true;
         }
-        if seq(&["main", "body"])
+        let centre_in = (has("centre") || has("center")) && (has("inside") || has("within") || has("in"));
+        if centre_in
+            || seq(&["main", "body"])
             || seq(&["off", "the", "object"])
             || seq(&["off", "object"])
             || (has("outside") && !has("table"))
@@ -114,7 +120,12 @@ pub fn ground_rules(text: &str, object: &ObjectModel, warnings: &mut Vec<String>
             push(&mut fg, words, GeometricRule::CentreInsideBody);
             matched = true;
         }
-        if has("table") || has("ground") || has("floor") {
+        // "above the table", "clear of the table", "2 cm off the table" (not "through the
+        // table": the geometry checks keep fingers out of the table already).
+        let table = has("table") || has("ground") || has("floor");
+        let height_words =
+            has("above") || has("clear") || has("off") || has("height") || has("high") || length.is_some();
+        if table && height_words {
             push(&mut fg, words, GeometricRule::MinCentreHeight { height: length.unwrap_or(0.01) });
             matched = true;
         }

@@ -67,6 +67,28 @@ impl Subject {
         (self.aabb.mins[i], self.aabb.maxs[i])
     }
 
+    /// The end that touches no other part ("the end of the handle"), else the front.
+    pub fn free_end(&self) -> End {
+        match (self.at_min.is_empty(), self.at_max.is_empty()) {
+            (true, false) => End::Min,
+            (false, true) => End::Max,
+            _ => self.front,
+        }
+    }
+
+    /// The end farther from the object's centre.
+    pub fn outer_end(&self, object: &ObjectModel) -> End {
+        let i = axis_index(self.axis);
+        let d = self.aabb.center()[i] - object.aabb.center()[i];
+        if d.abs() < 1e-6 {
+            self.front
+        } else if d > 0.0 {
+            End::Max
+        } else {
+            End::Min
+        }
+    }
+
     /// Length along the long axis.
     pub fn length(&self) -> f32 {
         let (lo, hi) = self.range(self.axis);

@@ -99,6 +99,9 @@ pub fn tokenize(text: &str) -> Vec<Token> {
                 }
             }
             raw.push(Token { tok: Tok::Num(value), span: (i, end) });
+        } else if (c == '+' && !text[i + 1..].starts_with(['x', 'y', 'z', 'X', 'Y', 'Z'])) || c == '&' {
+            raw.push(Token { tok: Tok::Sep(','), span: (i, i + 1) });
+            chars.next();
         } else if c == '%' {
             raw.push(Token { tok: Tok::Word("percent".into()), span: (i, i + 1) });
             chars.next();
@@ -170,7 +173,7 @@ fn combine(raw: Vec<Token>) -> Vec<Token> {
         if let (Some(v), Some(n)) = (num, next) {
             let span = (t.span.0, n.span.1);
             if let Some(w) = n.word() {
-                if let Some(u) = unit(w).filter(|_| matches!(t.tok, Tok::Num(_))) {
+                if let Some(u) = unit(w) {
                     out.push(Token { tok: Tok::Len((f64::from(v) * u) as f32), span });
                     i += 2;
                     continue;
@@ -190,6 +193,14 @@ fn combine(raw: Vec<Token>) -> Vec<Token> {
         }
         // "3cm" written as one word: a number glued to a unit is split by the lexer already
         // (digits then letters), so only bare words are left here.
+        // "the last centimetre": one of the unit.
+        if let Some(w) = t.word()
+            && let Some(u) = unit(w).filter(|_| w.len() > 2)
+        {
+            out.push(Token { tok: Tok::Len(u as f32), span: t.span });
+            i += 1;
+            continue;
+        }
         if let Some(w) = t.word()
             && matches!(w, "half" | "halves" | "third" | "quarter" | "fifth" | "tenth")
             && let Some(d) = fraction_word(w)

@@ -1,0 +1,875 @@
+//! One clause read: its subjects, relations to reference parts, quantities, positions, sides
+//! and negation.
+
+use super::lexicon::{Mention, Referent};
+use super::tokens::{Tok, Token};
+use super::{Ctx, Field};
+use crate::prior::region::SurfaceSide;
+
+/// A relation to a reference.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) enum Rel {
+    /// next to, near, nearest, at, towards, just before, from.
+    Near(Referent),
+    /// near/nearest the front, the rear, the end ("the 60 % nearest the end").
+    NearEnd(EndWord),
+    /// within LENGTH of.
+    Within(f32, Referent),
+    /// more than / at least LENGTH from.
+    Beyond(f32, Referent),
+    /// between X and Y.
+    Between(Referent, Referent),
+    /// away from, far from (inside a clause).
+    Away(Referent),
+    /// between the middle and X.
+    MiddleTo(Referent),
+    /// between two points along the subject ("between the rear end and the middle").
+    BetweenPos(Point, Point),
+    /// furthest from, farthest from: the end away from X.
+    Far(Referent),
+    /// the half opposite X ("on the side opposite the handle").
+    Opposite(Referent),
+    /// (more than LENGTH) above a height.
+    Above(f32, Height),
+    /// (more than LENGTH) below a height.
+    Below(f32, Height),
+    /// within LENGTH above or below a height.
+    Band(f32, Height),
+    /// between LENGTH and LENGTH from a height or a part's end.
+    Range(f32, f32, Height),
+    /// within LENGTH of a point along the subject ("within 5 cm of the middle").
+    WithinPos(f32, Point),
+}
+
+/// A point along the subject's long axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Point {
+    /// Where part X lies (its centre, or the end it touches).
+    Part(Referent),
+    /// The rear end (0).
+    Rear,
+    /// The front end (1).
+    Front,
+    /// The middle.
+    Middle,
+}
+
+/// A height things are above or below.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Height {
+    /// The table (the object's lowest point).
+    Table,
+    /// A part (above its top, below its bottom).
+    Part(Referent),
+    /// The subject's middle height.
+    Centre,
+    /// The subject's bottom ("within 5 mm of the bottom face").
+    Bottom,
+    /// The subject's top.
+    Top,
+}
+
+/// Ends named by words.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum EndWord {
+    Front,
+    Rear,
+    Both,
+    /// "the end": the end that touches nothing, else the front.
+    Free,
+    /// "the outer half": the end away from the object's centre.
+    Outer,
+    /// "the inner half": the end towards the object's centre.
+    Inner,
+}
+
+/// One clause, read.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Parsed {
+    pub(super) subjects: Vec<Referent>,
+    pub(super) rels: Vec<Rel>,
+    /// A fraction of the length, or a length in metres.
+    pub(super) frac: Option<f32>,
+    pub(super) len: Option<f32>,
+    pub(super) first_last: bool,
+    pub(super) end_word: Option<EndWord>,
+    pub(super) tip: bool,
+    pub(super) middle: bool,
+    pub(super) middle_to: Option<EndWord>,
+    /// "top" / "upper" (true) or "bottom" / "lower" (false), with "half" or not.
+    pub(super) vertical: Option<bool>,
+    pub(super) side: Option<SurfaceSide>,
+    pub(super) negated: bool,
+    pub(super) away: bool,
+    pub(super) content_words: bool,
+    /// "face", "underside": a thin layer at the named side, not a third.
+    pub(super) face: bool,
+    /// "wall", "side faces": without the top and bottom faces.
+    pub(super) wall: bool,
+    /// "resting on the table": the bottom, unless the clause says which bit of the bottom.
+    pub(super) resting: bool,
+    /// "everything else", "the rest of X": without what the other fields name.
+    pub(super) rest: bool,
+    /// "+x", "-y": the named side of an axis.
+    pub(super) direction: Option<(crate::object::Axis, bool)>,
+}
+
+impl Parsed {
+    pub(super) fn has_modifier(&self) -> bool {
+        self.frac.is_some()
+            || self.len.is_some()
+            || self.end_word.is_some()
+            || self.tip
+            || self.middle
+            || self.middle_to.is_some()
+            || self.vertical.is_some()
+            || self.side.is_some()
+            || self.face
+            || self.wall
+            || self.direction.is_some()
+            || !self.rels.is_empty()
+    }
+
+    /// Takes the modifiers of a clause that narrows this one.
+    pub(super) fn refine(&mut self, other: Parsed) {
+        self.rels.extend(other.rels);
+        self.frac = other.frac.or(self.frac);
+        self.len = other.len.or(self.len);
+        self.first_last |= other.first_last;
+        self.end_word = other.end_word.or(self.end_word);
+        self.tip |= other.tip;
+        self.middle |= other.middle;
+        self.middle_to = other.middle_to.or(self.middle_to);
+        self.vertical = other.vertical.or(self.vertical);
+        self.side = other.side.or(self.side);
+        self.face |= other.face;
+        self.wall |= other.wall;
+        self.direction = other.direction.or(self.direction);
+    }
+
+    pub(super) fn references(&self) -> Vec<Referent> {
+        let mut out = Vec::new();
+        for r in &self.rels {
+            match r {
+                Rel::Near(x)
+                | Rel::Within(_, x)
+                | Rel::Beyond(_, x)
+                | Rel::Away(x)
+                | Rel::MiddleTo(x)
+                | Rel::Far(x)
+                | Rel::Opposite(x) => out.push(*x),
+                Rel::Between(a, b) => out.extend([*a, *b]),
+                Rel::Above(_, Height::Part(x))
+                | Rel::Below(_, Height::Part(x))
+                | Rel::Band(_, Height::Part(x))
+                | Rel::Range(_, _, Height::Part(x)) => {
+                    out.push(*x);
+                }
+                Rel::BetweenPos(a, b) => {
+                    for q in [a, b] {
+                        if let Point::Part(x) = q {
+                            out.push(*x);
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        out
+    }
+}
+
+const STOP: [&str; 34] = [
+    "the", "a", "an", "of", "its", "it", "their", "this", "that", "these", "those", "on", "in", "to", "with", "for",
+    "is", "are", "be", "should", "must", "only", "any", "area", "region", "part", "portion", "section", "surface",
+    "piece", "grasp", "hold", "please", "there",
+];
+
+/// Words that start a relative clause: the parts after them are not what the clause is about.
+const RELATIVE: [&str; 10] = ["where", "which", "that", "whose", "who", "because", "since", "so", "when", "while"];
+
+pub(super) fn word_at(tokens: &[Token], i: usize) -> Option<&str> {
+    tokens.get(i).and_then(Token::word)
+}
+
+pub(super) fn seq(tokens: &[Token], i: usize, words: &[&str]) -> bool {
+    words.iter().enumerate().all(|(j, w)| word_at(tokens, i + j) == Some(*w))
+}
+
+/// Reads one clause.
+pub(super) fn parse_clause(
+    ctx: &Ctx<'_>,
+    tokens: &[Token],
+    pronoun: Option<Referent>,
+    prev_vertical: Option<bool>,
+) -> Parsed {
+    let mut mentions = ctx.lexicon.mentions(tokens);
+    // "the top 2 cm of the barrel": a part named by a position word ("top" for a cap) is the
+    // position when "of" another part follows.
+    let positional = |m: &Mention| {
+        m.end == m.start + 1
+            && matches!(
+                word_at(tokens, m.start),
+                Some("top" | "bottom" | "base" | "end" | "tip" | "front" | "back" | "rear" | "middle" | "side")
+            )
+    };
+    let drop: Vec<usize> = (0..mentions.len())
+        .filter(|&k| {
+            positional(&mentions[k])
+                && mentions[k + 1..]
+                    .iter()
+                    .any(|m2| (mentions[k].end..m2.start).any(|j| word_at(tokens, j) == Some("of")))
+        })
+        .collect();
+    for k in drop.into_iter().rev() {
+        mentions.remove(k);
+    }
+    let mentions = mentions;
+    let mut p = Parsed::default();
+    let mut used = vec![false; mentions.len()];
+    // The reference after a relation word: a mention within a few words, or "it"/"them"
+    // standing for the clause before's subject.
+    let mention_after = |from: usize, used: &mut Vec<bool>| -> Option<(usize, Referent)> {
+        let found = mentions.iter().enumerate().find(|(_, m)| m.start >= from && m.start <= from + 4).map(|(k, m)| {
+            used[k] = true;
+            (m.end, m.referent)
+        });
+        found.or_else(|| {
+            let j = (from..tokens.len().min(from + 2))
+                .find(|&j| matches!(word_at(tokens, j), Some("it" | "them" | "this" | "those")))?;
+            pronoun.map(|r| (j + 1, r))
+        })
+    };
+    let mut relative_from = usize::MAX;
+    let mut i = 0;
+    while i < tokens.len() {
+        let t = &tokens[i];
+        match &t.tok {
+            Tok::Len(d) => p.len = Some(*d),
+            Tok::Frac(f) => p.frac = Some(*f),
+            Tok::Num(_) | Tok::Sep(_) => {}
+            Tok::Word(w) => {
+                let w = w.as_str();
+                if RELATIVE.contains(&w) && relative_from == usize::MAX {
+                    relative_from = i;
+                }
+                // "the side (facing) away from the handle": the half opposite it.
+                if matches!(w, "side" | "half") {
+                    let k = i + 1 + usize::from(word_at(tokens, i + 1) == Some("facing"));
+                    if seq(tokens, k, &["away", "from"])
+                        && let Some((end, r)) = mention_after(k + 2, &mut used)
+                    {
+                        p.rels.push(Rel::Opposite(r));
+                        i = end;
+                        continue;
+                    }
+                }
+                // "from its midpoint to its rear end": two points along it.
+                if w == "from"
+                    && let Some((a, end_a)) = point_at(tokens, i + 1, &mentions, 3)
+                    && word_at(tokens, end_a) == Some("to")
+                    && let Some((b, end_b)) = point_at(tokens, end_a + 1, &mentions, 3)
+                {
+                    for (k, m) in mentions.iter().enumerate() {
+                        if m.start > i && m.end <= end_b {
+                            used[k] = true;
+                        }
+                    }
+                    p.rels.push(Rel::BetweenPos(a, b));
+                    i = end_b;
+                    continue;
+                }
+                // Negations.
+                let neg_len = negation_at(ctx.field, tokens, i);
+                if neg_len > 0 {
+                    if seq(tokens, i, &["away", "from"]) || seq(tokens, i, &["far", "from"]) {
+                        if i > 0 && mentions.iter().any(|m| m.end <= i) {
+                            // "the handle away from the head": inside the clause.
+                            if let Some((_, r)) = mention_after(i + 2, &mut used) {
+                                p.rels.push(Rel::Away(r));
+                            }
+                            i += 2;
+                            continue;
+                        }
+                        p.away = true;
+                    }
+                    p.negated = true;
+                    i += neg_len;
+                    continue;
+                }
+                if let Some((rel, end)) = vertical_relation(tokens, i, &mentions, &mut used, pronoun, prev_vertical) {
+                    // The length right before the relation was its distance, not a length along.
+                    if matches!(i.checked_sub(1).and_then(|k| tokens.get(k)).map(|t| &t.tok), Some(Tok::Len(_))) {
+                        p.len = None;
+                    }
+                    p.rels.push(rel);
+                    i = end;
+                    continue;
+                }
+                if seq(tokens, i, &["furthest", "from"])
+                    || seq(tokens, i, &["farthest", "from"])
+                    || seq(tokens, i, &["most", "distant", "from"])
+                    || seq(tokens, i, &["opposite"])
+                    || seq(tokens, i, &["across", "from"])
+                {
+                    let opposite = w == "opposite" || w == "across";
+                    let n = if w == "opposite" {
+                        1
+                    } else if w == "most" {
+                        3
+                    } else {
+                        2
+                    };
+                    let skip = usize::from(word_at(tokens, i + n) == Some("to"));
+                    if let Some((end, r)) = mention_after(i + n + skip, &mut used) {
+                        p.rels.push(if opposite { Rel::Opposite(r) } else { Rel::Far(r) });
+                        i = end;
+                        continue;
+                    }
+                }
+                if let Some((n, kind)) = relation_at(tokens, i) {
+                    let after = i + n;
+                    match kind {
+                        RelKind::Near => {
+                            if let Some(e) = end_word_after(tokens, after, &mentions) {
+                                p.rels.push(Rel::NearEnd(e));
+                            } else if let Some((_, r)) = mention_after(after, &mut used) {
+                                p.rels.push(Rel::Near(r));
+                            }
+                        }
+                        RelKind::Within | RelKind::Beyond => {
+                            let d = tokens[i..tokens.len().min(after + 3)].iter().find_map(|t| match t.tok {
+                                Tok::Len(d) => Some(d),
+                                _ => None,
+                            });
+                            let skip = tokens[after..].iter().take(3).position(|t| matches!(t.tok, Tok::Len(_)));
+                            let from = skip.map_or(after, |k| after + k + 1);
+                            // "within 5 mm of the bottom (face)": a height.
+                            if let Some(d) = d
+                                && let Some(k) = (from..tokens.len().min(from + 3)).find(|&k| {
+                                    matches!(word_at(tokens, k), Some("bottom" | "top" | "underside" | "base"))
+                                })
+                            {
+                                let top = word_at(tokens, k) == Some("top");
+                                p.rels.push(if top {
+                                    Rel::Above(-d, Height::Top)
+                                } else {
+                                    Rel::Below(-d, Height::Bottom)
+                                });
+                                let skip_face = usize::from(matches!(word_at(tokens, k + 1), Some("face" | "surface")));
+                                i = k + 1 + skip_face;
+                                continue;
+                            }
+                            // "within 5 cm of the middle": a point along the subject.
+                            if kind == RelKind::Within
+                                && let Some(d) = d
+                                && let Some((q, end)) = point_at(tokens, from, &mentions, 3)
+                                && !matches!(q, Point::Part(_))
+                            {
+                                p.rels.push(Rel::WithinPos(d, q));
+                                i = end;
+                                continue;
+                            }
+                            if let (Some(d), Some((end, r))) = (d, mention_after(from, &mut used)) {
+                                p.rels.push(if kind == RelKind::Within {
+                                    Rel::Within(d, r)
+                                } else {
+                                    Rel::Beyond(d, r)
+                                });
+                                i = end;
+                                continue;
+                            }
+                        }
+                        RelKind::Between => {
+                            // "between 4 cm and 10 cm from the bottom": a range of distances.
+                            if let (Some(Tok::Len(d1)), true, Some(Tok::Len(d2))) = (
+                                tokens.get(after).map(|t| &t.tok),
+                                word_at(tokens, after + 1) == Some("and"),
+                                tokens.get(after + 2).map(|t| &t.tok),
+                            ) && matches!(word_at(tokens, after + 3), Some("from" | "above" | "of"))
+                            {
+                                let k0 = after + 4;
+                                let anchor = (k0..tokens.len().min(k0 + 3)).find_map(|k| {
+                                    if let Some((idx, m)) = mentions.iter().enumerate().find(|(_, m)| m.start == k) {
+                                        used[idx] = true;
+                                        return Some((Height::Part(m.referent), m.end));
+                                    }
+                                    match word_at(tokens, k) {
+                                        Some("bottom" | "base" | "table" | "ground" | "floor") => {
+                                            Some((Height::Bottom, k + 1))
+                                        }
+                                        Some("top") => Some((Height::Top, k + 1)),
+                                        _ => None,
+                                    }
+                                });
+                                if let Some((h, end)) = anchor {
+                                    p.rels.push(Rel::Range(*d1, *d2, h));
+                                    i = end;
+                                    continue;
+                                }
+                            }
+                            // "between the rear end and the middle": two points along it.
+                            if let Some((a, end_a)) = point_at(tokens, after, &mentions, 3)
+                                && word_at(tokens, end_a) == Some("and")
+                                && let Some((b, end_b)) = point_at(tokens, end_a + 1, &mentions, 3)
+                                && (!matches!(a, Point::Part(_)) || !matches!(b, Point::Part(_)))
+                            {
+                                for (k, m) in mentions.iter().enumerate() {
+                                    if m.start >= after && m.end <= end_b {
+                                        used[k] = true;
+                                    }
+                                }
+                                p.rels.push(Rel::BetweenPos(a, b));
+                                i = end_b;
+                                continue;
+                            }
+                            // "between the middle and the head": from the middle to that end.
+                            let middle = (after..tokens.len().min(after + 2))
+                                .any(|j| matches!(word_at(tokens, j), Some("middle" | "center" | "centre")));
+                            if middle && let Some((end, r)) = mention_after(after + 2, &mut used) {
+                                p.rels.push(Rel::MiddleTo(r));
+                                i = end;
+                                continue;
+                            }
+                            if let Some((end, a)) = mention_after(after, &mut used)
+                                && let Some((_, b)) = mention_after(end, &mut used)
+                            {
+                                p.rels.push(Rel::Between(a, b));
+                            }
+                        }
+                    }
+                    i = after;
+                    continue;
+                }
+                // A word of a part's name ("tip", "bottom", "blue end") is not a position (but
+                // "wall" still says: not the top and bottom faces).
+                if mentions.iter().any(|m| m.start <= i && i < m.end) {
+                    if matches!(w, "wall" | "walls" | "sidewall" | "sidewalls") {
+                        p.wall = true;
+                    }
+                    i += 1;
+                    continue;
+                }
+                // "inside and out": both sides, no side.
+                if matches!(w, "inside" | "inner")
+                    && seq(tokens, i + 1, &["and"])
+                    && matches!(word_at(tokens, i + 2), Some("out" | "outside" | "outer"))
+                {
+                    i += 3;
+                    continue;
+                }
+                // "resting on the table", "touching the table": the bottom face.
+                if matches!(w, "table" | "ground" | "floor")
+                    && (i.saturating_sub(3)..i).any(|k| {
+                        matches!(
+                            word_at(tokens, k),
+                            Some("on" | "touching" | "resting" | "rests" | "sits" | "contact" | "against")
+                        )
+                    })
+                {
+                    p.resting = true;
+                    i += 1;
+                    continue;
+                }
+                match w {
+                    "first" | "last" => p.first_last = true,
+                    "hemisphere" | "hemispheres" => p.frac = Some(0.5),
+                    "front" | "forward" | "distal" | "leading" => p.end_word = Some(EndWord::Front),
+                    "face" | "faces" | "facet" | "underside" | "underneath" => {
+                        p.face = true;
+                        if w == "underside" || w == "underneath" {
+                            p.vertical = Some(false);
+                        }
+                        if seq(tokens, i.saturating_sub(1), &["side", w])
+                            || seq(tokens, i.saturating_sub(2), &["side", "four", w])
+                        {
+                            p.wall = true;
+                            p.face = false;
+                        }
+                    }
+                    "wall" | "walls" | "sides" | "sidewall" | "sidewalls" => p.wall = true,
+                    "x" | "y" | "z" if t.span.0 > 0 => {
+                        // "+x", "-y": the sign stands right before the letter.
+                        let text_before = ctx.text[..t.span.0].chars().last();
+                        let axis = match w {
+                            "x" => crate::object::Axis::X,
+                            "y" => crate::object::Axis::Y,
+                            _ => crate::object::Axis::Z,
+                        };
+                        match text_before {
+                            Some('+') => p.direction = Some((axis, true)),
+                            Some('-' | '−') => p.direction = Some((axis, false)),
+                            _ => {}
+                        }
+                    }
+                    "rear" | "back" | "butt" | "proximal" => {
+                        if seq(tokens, i.saturating_sub(2), &["middle", "to"]) {
+                            p.middle_to = Some(EndWord::Rear);
+                            p.middle = false;
+                        } else {
+                            p.end_word = Some(EndWord::Rear);
+                        }
+                    }
+                    "end" if seq(tokens, i.saturating_sub(2), &["middle", "to"]) => {
+                        p.middle_to = Some(EndWord::Front);
+                        p.middle = false;
+                    }
+                    "ends" => p.end_word = Some(EndWord::Both),
+                    "both" if matches!(word_at(tokens, i + 1), Some("ends" | "sides" | "halves")) => {
+                        p.end_word = Some(EndWord::Both);
+                    }
+                    "else" | "rest" | "remaining" | "remainder" => p.rest = true,
+                    "other" if word_at(tokens, i + 1) != Some("than") => p.rest = true,
+                    "end" if p.end_word.is_none() => {
+                        // "the end of X" is its free end; "the X end" names an end by a part
+                        // ("at the hook end"), handled as a relation.
+                        if !mentions.iter().any(|m| m.end == i) {
+                            p.end_word = Some(EndWord::Free);
+                        }
+                    }
+                    "tip" | "tips" => p.tip = true,
+                    "middle" | "center" | "centre" | "central" | "mid" | "midpoint" | "midsection" => {
+                        if seq(tokens, i + 1, &["to"]) && matches!(word_at(tokens, i + 2), Some("rear" | "back")) {
+                            p.middle_to = Some(EndWord::Rear);
+                            i += 3;
+                            continue;
+                        }
+                        if seq(tokens, i + 1, &["to"])
+                            && matches!(word_at(tokens, i + 2), Some("front" | "end" | "tip"))
+                        {
+                            p.middle_to = Some(EndWord::Front);
+                            i += 3;
+                            continue;
+                        }
+                        p.middle = true;
+                    }
+                    "top" | "upper" | "uppermost" | "above" => p.vertical = Some(true),
+                    "bottom" | "lower" | "lowest" | "base" => {
+                        if !mentions.iter().any(|m| m.start <= i && i < m.end) {
+                            p.vertical = Some(false);
+                        }
+                    }
+                    "outer" | "inner" | "outermost" | "innermost"
+                        if matches!(tokens.get(i + 1).map(|t| &t.tok), Some(Tok::Frac(_) | Tok::Len(_)))
+                            || matches!(word_at(tokens, i + 1), Some("end" | "ends" | "tip")) =>
+                    {
+                        // "the outer half", "the inner end": an end, by the object's centre.
+                        p.end_word = Some(if w.starts_with("out") { EndWord::Outer } else { EndWord::Inner });
+                        if word_at(tokens, i + 1) == Some("end") {
+                            i += 1;
+                        }
+                    }
+                    "outer" | "outside" | "exterior" | "external" | "outward" => p.side = Some(SurfaceSide::Outer),
+                    "inner" | "inside" | "interior" | "internal" | "inward" => p.side = Some(SurfaceSide::Inner),
+                    _ => {
+                        if w.chars().count() > 1
+                            && !STOP.contains(&w)
+                            && !mentions.iter().any(|m| m.start <= i && i < m.end)
+                        {
+                            p.content_words = true;
+                        }
+                    }
+                }
+            }
+        }
+        i += 1;
+    }
+    for (k, m) in mentions.iter().enumerate() {
+        if !used[k] && m.start < relative_from && !p.subjects.contains(&m.referent) {
+            p.subjects.push(m.referent);
+        }
+    }
+    // A part and the object named together ("the handle of the hammer"): the part.
+    if p.subjects.len() > 1 {
+        p.subjects.retain(|s| *s != Referent::Object);
+    }
+    if !p.subjects.is_empty() || !p.rels.is_empty() {
+        p.content_words = true;
+    }
+    p
+}
+
+/// Tokens a negation takes at `i` (0: none). In the forbidden field, words that avoid
+/// something ("avoid", "do not grasp", "keep … free") restate the field: no negation.
+fn negation_at(field: Field, tokens: &[Token], i: usize) -> usize {
+    for h in EXCLUSIONS {
+        if seq(tokens, i, h) {
+            return h.len();
+        }
+    }
+    let verb = |j: usize| {
+        matches!(
+            word_at(tokens, j),
+            Some(
+                "grasp"
+                    | "grab"
+                    | "touch"
+                    | "hold"
+                    | "contact"
+                    | "grip"
+                    | "cover"
+                    | "use"
+                    | "pinch"
+                    | "squeeze"
+                    | "block"
+            )
+        )
+    };
+    let soft: [&[&str]; 12] = [
+        &["away", "from"],
+        &["far", "from"],
+        &["stay", "away", "from"],
+        &["keep", "away", "from"],
+        &["avoid"],
+        &["avoiding"],
+        &["never"],
+        &["without"],
+        &["do", "not"],
+        &["dont"],
+        &["must", "not"],
+        &["should", "not"],
+    ];
+    let mut n = 0;
+    for s in soft {
+        if seq(tokens, i, s) {
+            n = s.len();
+            break;
+        }
+    }
+    if n == 0 && matches!(word_at(tokens, i), Some("not" | "no" | "mustnt" | "shouldnt" | "cannot" | "cant")) {
+        n = 1;
+    }
+    if n == 0
+        && word_at(tokens, i) == Some("keep")
+        && tokens[i..].iter().any(|t| t.is("free") || t.is("clear") || t.is("open") || t.is("untouched"))
+    {
+        n = 1;
+    }
+    if n == 0 {
+        return 0;
+    }
+    // A verb of grasping after the negation: "do not grasp X".
+    let mut m = n;
+    while verb(i + m) || word_at(tokens, i + m) == Some("be") {
+        m += 1;
+    }
+    if field == Field::Forbidden {
+        // "not the handle" excludes; "do not grasp the head", "avoid the head" restate.
+        let bare = matches!(word_at(tokens, i), Some("not" | "no")) && m == n;
+        return if bare { n } else { 0 };
+    }
+    m
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum RelKind {
+    Near,
+    Within,
+    Beyond,
+    Between,
+}
+
+/// A relation word at `i`: how many tokens it takes and its kind.
+fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
+    let near: [&[&str]; 32] = [
+        &["next", "to"],
+        &["closest", "to"],
+        &["close", "to"],
+        &["closer", "to"],
+        &["nearest", "to"],
+        &["nearest"],
+        &["nearer", "to"],
+        &["nearer"],
+        &["near", "to"],
+        &["near"],
+        &["adjacent", "to"],
+        &["right", "before"],
+        &["just", "before"],
+        &["before"],
+        &["beside"],
+        &["towards"],
+        &["toward"],
+        &["leading", "to"],
+        &["bordering"],
+        &["adjoining"],
+        &["adjoins"],
+        &["abutting"],
+        &["touching"],
+        &["touches"],
+        &["meets"],
+        &["meet"],
+        &["joins"],
+        &["attaches", "to"],
+        &["connects", "to"],
+        &["closest"],
+        &["at"],
+        &["from"],
+    ];
+    if seq(tokens, i, &["between"]) {
+        return Some((1, RelKind::Between));
+    }
+    if seq(tokens, i, &["within"]) || seq(tokens, i, &["up", "to"]) {
+        return Some((if seq(tokens, i, &["up", "to"]) { 2 } else { 1 }, RelKind::Within));
+    }
+    for b in [&["more", "than"][..], &["at", "least"], &["further", "than"], &["farther", "than"], &["over"]] {
+        if seq(tokens, i, b) && matches!(tokens.get(i + b.len()).map(|t| &t.tok), Some(Tok::Len(_))) {
+            return Some((b.len(), RelKind::Beyond));
+        }
+    }
+    // "3 cm from X" / "5 mm away from X": a length then from.
+    if matches!(tokens.get(i).map(|t| &t.tok), Some(Tok::Len(_))) {
+        if seq(tokens, i + 1, &["away", "from"]) {
+            return Some((3, RelKind::Beyond));
+        }
+        if seq(tokens, i + 1, &["of"]) && i > 0 && word_at(tokens, i - 1) == Some("within") {
+            return None;
+        }
+    }
+    for n in near {
+        if seq(tokens, i, n) {
+            return Some((n.len(), RelKind::Near));
+        }
+    }
+    None
+}
+
+/// An end named after a nearness word: "nearest the end", "towards the front".
+fn end_word_after(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option<EndWord> {
+    for j in from..tokens.len().min(from + 3) {
+        if mentions.iter().any(|m| m.start == j) {
+            return None;
+        }
+        match word_at(tokens, j) {
+            Some("end" | "front" | "tip") => return Some(EndWord::Front),
+            Some("rear" | "back") => return Some(EndWord::Rear),
+            Some("the" | "its" | "their" | "free" | "far" | "working") => {}
+            _ => return None,
+        }
+    }
+    None
+}
+
+/// Whether an exclusion starts at `i` ("except", "other than", "but not", "excluding", …):
+/// a clause of its own.
+pub(super) fn starts_exclusion(tokens: &[Token], i: usize) -> bool {
+    EXCLUSIONS.iter().any(|h| seq(tokens, i, h))
+}
+
+pub(super) const EXCLUSIONS: [&[&str]; 9] = [
+    &["except"],
+    &["excluding"],
+    &["exclude"],
+    &["other", "than"],
+    &["apart", "from"],
+    &["aside", "from"],
+    &["but", "not"],
+    &["rather", "than"],
+    &["instead", "of"],
+];
+
+/// A point along the subject at `from` (within `window` words): a part, or the rear, front,
+/// middle; with the index after it.
+fn point_at(tokens: &[Token], from: usize, mentions: &[Mention], window: usize) -> Option<(Point, usize)> {
+    for j in from..tokens.len().min(from + window) {
+        if let Some(m) = mentions.iter().find(|m| m.start == j) {
+            return Some((Point::Part(m.referent), m.end));
+        }
+        let q = match word_at(tokens, j) {
+            Some("rear" | "back" | "butt") => Point::Rear,
+            Some("front" | "tip") => Point::Front,
+            Some("middle" | "center" | "centre" | "midpoint" | "equator") => Point::Middle,
+            _ => continue,
+        };
+        // "the rear end": the noun after the position.
+        let end = if matches!(word_at(tokens, j + 1), Some("end" | "point")) { j + 2 } else { j + 1 };
+        return Some((q, end));
+    }
+    None
+}
+
+/// "more than 2 cm above the table", "below the shoulder", "within 5 mm above or below its
+/// middle", "lower than 1 cm below the centre": the relation and the index after it.
+fn vertical_relation(
+    tokens: &[Token],
+    i: usize,
+    mentions: &[Mention],
+    used: &mut [bool],
+    pronoun: Option<Referent>,
+    prev_vertical: Option<bool>,
+) -> Option<(Rel, usize)> {
+    let w = word_at(tokens, i)?;
+    let up = match w {
+        "above" | "over" | "higher" => true,
+        "below" | "under" | "beneath" | "lower" => false,
+        _ => return None,
+    };
+    let mut j = i + 1;
+    if matches!(w, "higher" | "lower") {
+        if word_at(tokens, j) != Some("than") {
+            return None;
+        }
+        j += 1;
+        // "lower than 1 cm below the centre": the inner relation says it.
+        if let Some(Tok::Len(_)) = tokens.get(j).map(|t| &t.tok)
+            && matches!(word_at(tokens, j + 1), Some("above" | "below"))
+        {
+            return vertical_relation(tokens, j + 1, mentions, used, pronoun, prev_vertical);
+        }
+    }
+    let band = seq(tokens, j, &["or", "below"]) || seq(tokens, j, &["or", "above"]);
+    if band {
+        j += 2;
+    }
+    // The height: the table, the middle, a part, or "it".
+    let mut height = None;
+    let mut end = j;
+    for k in j..tokens.len().min(j + 3) {
+        if let Some((idx, m)) = mentions.iter().enumerate().find(|(_, m)| m.start == k) {
+            used[idx] = true;
+            height = Some(Height::Part(m.referent));
+            end = m.end;
+            break;
+        }
+        match word_at(tokens, k) {
+            Some("table" | "ground" | "floor" | "surface") => {
+                height = Some(Height::Table);
+                end = k + 1;
+                break;
+            }
+            Some("middle" | "centre" | "center" | "equator" | "midpoint" | "midline") => {
+                height = Some(Height::Centre);
+                end = k + 1;
+                break;
+            }
+            Some("it") => {
+                // "the bottom face and a strip above it": the face's height.
+                height = match prev_vertical {
+                    Some(true) => Some(Height::Top),
+                    Some(false) => Some(Height::Bottom),
+                    None => pronoun.map(Height::Part),
+                };
+                end = k + 1;
+                break;
+            }
+            Some("the" | "its" | "their") => {}
+            _ => break,
+        }
+    }
+    let height = height?;
+    // A length right before: "2 cm above", "more than 2 cm above", "within 5 mm above or
+    // below" (not "a 1 cm band below": that is the band's height).
+    let d = match i.checked_sub(1).and_then(|k| tokens.get(k)).map(|t| &t.tok) {
+        Some(Tok::Len(d)) => Some(*d),
+        _ => None,
+    };
+    let within = (i.saturating_sub(4)..i).any(|k| word_at(tokens, k) == Some("within"));
+    let d = d.unwrap_or(0.0);
+    let rel = if band || within && d > 0.0 {
+        Rel::Band(d, height)
+    } else if up {
+        Rel::Above(d, height)
+    } else {
+        Rel::Below(d, height)
+    };
+    Some((rel, end))
+}

@@ -1,0 +1,454 @@
+//! A read clause turned into regions on one subject.
+
+use super::lexicon::Referent;
+use super::parse::{EndWord, Height, Parsed, Point, Rel};
+use super::span::Subject;
+use super::{Ctx, Field};
+use crate::object::Axis;
+use crate::prior::parts::{End, axis_index};
+use crate::prior::region::{Along, Region, SurfaceSide};
+use parry3d::bounding_volume::BoundingVolume;
+
+/// The regions of a clause on one subject, and notes about readings taken.
+pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, Vec<String>) {
+    let object = ctx.object;
+    let mut notes = Vec::new();
+    let len = s.length();
+    // Along the long axis: an interval [a, b] of axis fractions, or several (both ends).
+    let mut intervals: Vec<(f32, f32)> = vec![(0.0, 1.0)];
+    let mut extra: Vec<Region> = Vec::new();
+    let rear = s.front.opposite();
+    let cut = |ivs: &mut Vec<(f32, f32)>, (a, b): (f32, f32)| {
+        *ivs = ivs
+            .iter()
+            .filter_map(|&(x, y)| {
+                let (lo, hi) = (x.max(a), y.min(b));
+                (hi > lo + 1e-6).then_some((lo, hi))
+            })
+            .collect();
+    };
+    let mut ref_end: Option<End> = None;
+    let mut along_used = false;
+    // Limits on height (object z).
+    let mut zlim = (f32::NEG_INFINITY, f32::INFINITY);
+    for rel in &p.rels {
+        match *rel {
+            Rel::Near(Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
+                Some(e) => ref_end = Some(e),
+                None => {
+                    let d = p.len.unwrap_or_else(|| default_near(s));
+                    if p.len.is_none() {
+                        notes.push(format!(
+                            "no distance given for nearness to `{}`: took {:.0} mm",
+                            object.part_name(k),
+                            d * 1e3
+                        ));
+                    }
+                    extra.push(Region::Margin { around: Box::new(Region::part(object.part_name(k))), margin: d });
+                    along_used = true;
+                }
+            },
+            Rel::NearEnd(e) => {
+                ref_end = Some(match e {
+                    EndWord::Front => s.front,
+                    EndWord::Rear | EndWord::Both => rear,
+                    EndWord::Free => s.free_end(),
+                    EndWord::Outer => s.outer_end(object),
+                    EndWord::Inner => s.outer_end(object).opposite(),
+                });
+            }
+            Rel::MiddleTo(Referent::Part(k)) => {
+                if let Some(e) = s.end_towards(k, &ctx.frames) {
+                    cut(&mut intervals, s.from_end(e, 0.0, 0.5));
+                    along_used = true;
+                }
+            }
+            Rel::Within(d, Referent::Part(k)) if s.referent == Referent::Object => {
+                // "anything within 2 cm of the head": every part, that close.
+                extra.push(Region::Margin { around: Box::new(Region::part(object.part_name(k))), margin: d });
+                along_used = true;
+            }
+            Rel::Within(d, Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
+                Some(e) if Referent::Part(k) != s.referent => {
+                    cut(&mut intervals, s.from_end(e, 0.0, d / len));
+                    along_used = true;
+                }
+                _ => extra.push(Region::Margin { around: Box::new(Region::part(object.part_name(k))), margin: d }),
+            },
+            Rel::Beyond(d, Referent::Part(k)) if s.referent == Referent::Object => {
+                extra.push(Region::Difference {
+                    base: Box::new(s.whole(object)),
+                    minus: vec![Region::Margin { around: Box::new(Region::part(object.part_name(k))), margin: d }],
+                });
+                along_used = true;
+            }
+            Rel::Beyond(d, Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
+                Some(e) if Referent::Part(k) != s.referent => {
+                    cut(&mut intervals, s.from_end(e, d / len, 1.0));
+                    along_used = true;
+                }
+                _ => {
+                    let base = std::mem::replace(&mut extra, vec![]);
+                    extra = base;
+                    extra.push(Region::Difference {
+                        base: Box::new(s.whole(object)),
+                        minus: vec![Region::Margin { around: Box::new(Region::part(object.part_name(k))), margin: d }],
+                    });
+                }
+            },
+            Rel::Between(a, b) => {
+                if let (Some(ta), Some(tb)) = (point(ctx, s, Point::Part(a)), point(ctx, s, Point::Part(b))) {
+                    cut(&mut intervals, (ta.min(tb), ta.max(tb)));
+                    along_used = true;
+                }
+            }
+            Rel::Away(Referent::Part(k)) => {
+                if let Some(e) = s.end_towards(k, &ctx.frames) {
+                    cut(&mut intervals, s.from_end(e, 1.0 / 3.0, 1.0));
+                    along_used = true;
+                }
+            }
+            Rel::Far(Referent::Part(k)) => {
+                if let Some(e) = s.end_towards(k, &ctx.frames) {
+                    ref_end = Some(e.opposite());
+                }
+            }
+            Rel::Opposite(Referent::Part(k)) => {
+                if let Some(f) = ctx.frames.by_index(k) {
+                    let c = s.aabb.center();
+                    let mut dir = (f.aabb.center() - c).normalize_or_zero();
+                    // Mostly sideways: opposite in the horizontal plane.
+                    if dir.z.abs() < 0.5 {
+                        dir = crate::math::Vec3::new(dir.x, dir.y, 0.0).normalize_or_zero();
+                    }
+                    if dir.length() > 0.5 {
+                        extra.push(Region::HalfSpace { normal: dir.to_array(), offset: dir.dot(c) });
+                        along_used = true;
+                    }
+                }
+            }
+            Rel::BetweenPos(a, b) => {
+                let (ta, tb) = (point(ctx, s, a), point(ctx, s, b));
+                if let (Some(ta), Some(tb)) = (ta, tb) {
+                    cut(&mut intervals, (ta.min(tb), ta.max(tb)));
+                    along_used = true;
+                }
+            }
+            Rel::WithinPos(d, q) => {
+                if let Some(t) = point(ctx, s, q) {
+                    cut(&mut intervals, (t - d / len, t + d / len));
+                    along_used = true;
+                }
+            }
+            // "the shaft right below the head" on a tool lying down: next to it.
+            Rel::Above(_, Height::Part(Referent::Part(k))) | Rel::Below(_, Height::Part(Referent::Part(k)))
+                if s.axis != Axis::Z && s.end_towards(k, &ctx.frames).is_some() =>
+            {
+                ref_end = s.end_towards(k, &ctx.frames);
+            }
+            Rel::Above(d, h) => {
+                if let Some(z) = height(ctx, s, h, true) {
+                    zlim.0 = zlim.0.max(z + d);
+                    // "a 1 cm band above the base": that high.
+                    if let (0.0, Some(l)) = (d, p.len) {
+                        zlim.1 = zlim.1.min(z + l);
+                    }
+                }
+            }
+            Rel::Below(d, h) => {
+                if let Some(z) = height(ctx, s, h, false) {
+                    zlim.1 = zlim.1.min(z - d);
+                    if let (0.0, Some(l)) = (d, p.len) {
+                        zlim.0 = zlim.0.max(z - l);
+                    }
+                }
+            }
+            Rel::Range(d1, d2, Height::Part(Referent::Part(k))) => {
+                if let Some(e) = s.end_towards(k, &ctx.frames) {
+                    cut(&mut intervals, s.from_end(e, d1 / len, d2 / len));
+                    along_used = true;
+                }
+            }
+            Rel::Range(d1, d2, h) => {
+                if let Some(z) = height(ctx, s, h, h == Height::Top) {
+                    if h == Height::Top {
+                        zlim = (zlim.0.max(z - d2), zlim.1.min(z - d1));
+                    } else {
+                        zlim = (zlim.0.max(z + d1), zlim.1.min(z + d2));
+                    }
+                }
+            }
+            Rel::Band(d, h) => {
+                if let Some(z) = height(ctx, s, h, true).zip(height(ctx, s, h, false)).map(|(a, b)| 0.5 * (a + b)) {
+                    zlim = (zlim.0.max(z - d), zlim.1.min(z + d));
+                }
+            }
+            _ => {}
+        }
+    }
+    // A length used up as a strip's height ("a 1 cm band below the rim") is not a length
+    // along the subject.
+    let strip = p.rels.iter().any(|r| matches!(r, Rel::Above(d, _) | Rel::Below(d, _) if *d == 0.0))
+        && zlim != (f32::NEG_INFINITY, f32::INFINITY);
+    let amount = if strip { None } else { p.len.map(|d| d / len).or(p.frac) };
+    let vertical = p.vertical.or(p.resting.then_some(false));
+    // Which end a quantity or a position counts from.
+    let end = ref_end.or(match p.end_word {
+        Some(EndWord::Front) => Some(s.front),
+        Some(EndWord::Rear) => Some(rear),
+        Some(EndWord::Free) => Some(s.free_end()),
+        Some(EndWord::Outer) => Some(s.outer_end(object)),
+        Some(EndWord::Inner) => Some(s.outer_end(object).opposite()),
+        _ => None,
+    });
+    let end = end.or_else(|| {
+        (p.face && vertical.is_none() && p.direction.is_none() && matches!(s.referent, Referent::Part(_)))
+            .then(|| s.free_end())
+    });
+    if p.face
+        && vertical.is_none()
+        && p.direction.is_none()
+        && let Some(e) = end
+    {
+        // "the red end face": a thin layer at that end.
+        cut(&mut intervals, s.from_end(e, 0.0, FACE / len));
+    } else if p.middle_to.is_some() {
+        let e = if p.middle_to == Some(EndWord::Front) { s.front } else { rear };
+        cut(&mut intervals, s.from_end(e, 0.0, 0.75));
+    } else if p.middle {
+        let q = amount.filter(|q| *q < 1.0).unwrap_or(0.5);
+        cut(&mut intervals, (0.5 - q / 2.0, 0.5 + q / 2.0));
+    } else if p.tip && p.len.is_none() && p.frac.is_none() {
+        cut(&mut intervals, s.from_end(end.unwrap_or(s.front), 0.0, 0.2));
+    } else if let Some(e) = end {
+        let q = match amount {
+            Some(q) => q,
+            None if p.end_word.is_some() || ref_end.is_some() && vertical.is_none() => {
+                if ref_end.is_some() && p.end_word.is_none() && !along_used {
+                    notes.push(format!("no length given: took the third of `{}` nearest it", s.name));
+                }
+                1.0 / 3.0
+            }
+            None => 1.0,
+        };
+        if q > 1.0 + 1e-6 {
+            notes.push(format!("{:.3} m is longer than `{}` ({len:.3} m): took all of it", q * len, s.name));
+        }
+        cut(&mut intervals, s.from_end(e, 0.0, q.min(1.0)));
+    } else if p.end_word == Some(EndWord::Both)
+        || (amount.is_some() && vertical.is_none() && (p.len.is_some() || p.first_last))
+    {
+        // A length with no end: from both ends where forbidden, else from the rear.
+        let q = amount.unwrap_or(1.0 / 3.0).min(0.5);
+        if ctx.field == Field::Forbidden || p.end_word == Some(EndWord::Both) {
+            if p.end_word != Some(EndWord::Both) {
+                notes.push(format!(
+                    "which end of `{}` is not said: took both ends (the larger forbidden region)",
+                    s.name
+                ));
+            }
+            let a = s.from_end(End::Min, 0.0, q);
+            let b = s.from_end(End::Max, 0.0, q);
+            intervals = vec![a, b];
+        } else {
+            notes.push(format!("which end of `{}` is not said: took the rear", s.name));
+            cut(&mut intervals, s.from_end(rear, 0.0, q));
+        }
+    } else if amount.is_some_and(|q| (q - 0.5).abs() > 1e-6) && vertical.is_none() && !along_used && p.rels.is_empty() {
+        notes.push(format!("a fraction of `{}` without an end: took all of it", s.name));
+    }
+    // A side of an axis: "+x face", "the -y half".
+    if let Some((axis, positive)) = p.direction {
+        let (lo, hi) = s.range(axis);
+        let q = if p.face { FACE / (hi - lo).max(1e-9) } else { p.frac.unwrap_or(0.5) };
+        let (a, b) = if positive { (1.0 - q, 1.0) } else { (0.0, q) };
+        if axis == s.axis {
+            cut(&mut intervals, (a, b));
+        } else {
+            let (x0, x1) = (lo + (hi - lo) * a, lo + (hi - lo) * b);
+            extra.push(axis_slab(
+                ctx,
+                axis,
+                x0 - if positive { 0.0 } else { FACE },
+                x1 + if positive { FACE } else { 0.0 },
+            ));
+        }
+    }
+    // Height limits from relations.
+    if zlim.0 > f32::NEG_INFINITY || zlim.1 < f32::INFINITY {
+        let (lo, hi) = s.range(Axis::Z);
+        let (z0, z1) = (zlim.0.max(lo - FACE), zlim.1.min(hi + FACE));
+        if z1 <= z0 {
+            notes.push(format!("the heights asked for leave nothing of `{}`", s.name));
+            return (vec![], notes);
+        }
+        extra.push(axis_slab(ctx, Axis::Z, z0, z1));
+    }
+    // Walls, side faces and a part's outside: without the top and bottom faces.
+    if p.wall || p.side == Some(SurfaceSide::Outer) && matches!(s.referent, Referent::Part(_)) {
+        let (lo, hi) = s.range(Axis::Z);
+        extra.push(axis_slab(ctx, Axis::Z, lo + FACE, hi - FACE));
+    }
+    // Height: top / bottom along the object's z.
+    // "the top", "the bottom" of something bulky (a cube, a mug) is its face; of something
+    // tall, a third of its height.
+    let face =
+        p.face || p.frac.is_none() && p.len.is_none() && (!s.elongated() || s.axis != Axis::Z) && p.side.is_none();
+    if let Some(up) = vertical.filter(|_| face) {
+        let (lo, hi) = s.range(Axis::Z);
+        let (z0, z1) = if up { (hi - FACE, hi + FACE) } else { (lo - FACE, lo + FACE) };
+        extra.push(axis_slab(ctx, Axis::Z, z0, z1));
+    } else if let Some(up) = vertical {
+        let (lo, hi) = s.range(Axis::Z);
+        // "the bottom 5 mm", "the upper half", "the top" (a third).
+        let q = p.len.map(|l| l / (hi - lo).max(1e-9)).or(p.frac).unwrap_or(1.0 / 3.0).min(1.0);
+        let (a, b) = if up { (1.0 - q, 1.0) } else { (0.0, q) };
+        if s.axis == Axis::Z {
+            cut(&mut intervals, (a, b));
+        } else {
+            let (z0, z1) = (lo + (hi - lo) * a, lo + (hi - lo) * b);
+            extra.push(crate::prior::structured::z_slab(&ctx.frames, z0, z1));
+        }
+    }
+    if let Some(side) = p.side {
+        match s.referent {
+            Referent::Part(k) => extra.push(Region::Surface { part: object.part_name(k).to_owned(), side }),
+            Referent::Object => {
+                // The object's inside: the inner side of the parts around its centre (a mug's
+                // body, not its handle); its outside: every part's outer side.
+                let c = object.aabb.center();
+                let mut of: Vec<Region> = Vec::new();
+                for (k, name) in object.parts().iter().enumerate() {
+                    let planes = crate::prior::parts::hull_planes(object, k);
+                    let around = !planes.is_empty() && crate::prior::parts::hull_depth(&planes, c) > 0.0;
+                    if side == SurfaceSide::Outer || around {
+                        of.push(Region::Surface { part: name.clone(), side });
+                    }
+                }
+                if !of.is_empty() {
+                    return (vec![if of.len() == 1 { of.remove(0) } else { Region::Union { of } }], notes);
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for (a, b) in intervals {
+        let base = s.interval(object, s.axis, a, b);
+        out.push(if extra.is_empty() {
+            base
+        } else {
+            let mut of = vec![base];
+            of.extend(extra.iter().cloned());
+            Region::Intersection { of }
+        });
+    }
+    let _ = ctx.name;
+    (out, notes)
+}
+
+/// How thick a face is: what lies within this of a part's side is on that face, metres.
+const FACE: f32 = 0.001;
+
+/// The object's slab `lo <= axis <= hi` as a box region.
+fn axis_slab(ctx: &Ctx<'_>, axis: Axis, lo: f32, hi: f32) -> Region {
+    let a = ctx.frames.object_aabb.loosened(1e-3);
+    let i = axis_index(axis);
+    let mut centre = a.center().to_array();
+    let mut half = a.half_extents().to_array();
+    centre[i] = 0.5 * (lo + hi);
+    half[i] = (0.5 * (hi - lo)).max(1e-6);
+    Region::Box { centre, half_extents: half }
+}
+
+/// Where a point lies along the subject, as a fraction (0 = the axis minimum).
+fn point(ctx: &Ctx<'_>, s: &Subject, q: Point) -> Option<f32> {
+    let at = |e: End| if e == End::Min { 0.0 } else { 1.0 };
+    Some(match q {
+        Point::Rear => at(s.front.opposite()),
+        Point::Front => at(s.front),
+        Point::Middle => 0.5,
+        Point::Part(Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
+            Some(e) => at(e),
+            None => {
+                let c = ctx.frames.by_index(k)?.aabb.center()[axis_index(s.axis)];
+                let (lo, hi) = s.range(s.axis);
+                ((c - lo) / (hi - lo).max(1e-9)).clamp(0.0, 1.0)
+            }
+        },
+        Point::Part(Referent::Object) => return None,
+    })
+}
+
+/// The height of a reference: the table (the object's lowest point), a part's top (`up`) or
+/// bottom, the subject's middle.
+fn height(ctx: &Ctx<'_>, s: &Subject, h: Height, up: bool) -> Option<f32> {
+    Some(match h {
+        Height::Table => ctx.frames.object_aabb.mins.z,
+        Height::Centre => s.aabb.center().z,
+        Height::Bottom => s.aabb.mins.z,
+        Height::Top => s.aabb.maxs.z,
+        Height::Part(Referent::Part(k)) => {
+            let f = ctx.frames.by_index(k)?;
+            if up { f.aabb.maxs.z } else { f.aabb.mins.z }
+        }
+        Height::Part(Referent::Object) => return None,
+    })
+}
+
+/// "Next to" with no distance, for a subject beside its neighbour: a quarter of its length,
+/// 1 to 1.5 cm.
+fn default_near(s: &Subject) -> f32 {
+    (s.length() / 4.0).clamp(0.01, 0.015)
+}
+
+/// `r` without `x` (`None`: nothing is left): intervals of one part are cut exactly; a whole
+/// other part is disjoint from `r`'s part and changes nothing; anything else becomes a difference.
+pub(super) fn subtract(r: Region, x: &Region) -> Option<Region> {
+    let difference = |r: Region| Some(Region::Difference { base: Box::new(r), minus: vec![x.clone()] });
+    match (&r, x) {
+        (Region::Part { part: a, along }, Region::Part { part: b, along: xa }) => {
+            if a != b {
+                return Some(r);
+            }
+            let Some(xa) = xa else { return None };
+            let ra = along.unwrap_or(Along { axis: xa.axis, from: 0.0, to: 1.0 });
+            if ra.axis != xa.axis {
+                return difference(r);
+            }
+            let mut pieces = Vec::new();
+            if xa.from > ra.from + 1e-6 {
+                pieces.push((ra.from, xa.from.min(ra.to)));
+            }
+            if xa.to < ra.to - 1e-6 {
+                pieces.push((xa.to.max(ra.from), ra.to));
+            }
+            let mut pieces: Vec<Region> = pieces
+                .into_iter()
+                .filter(|(f, t)| t > f)
+                .map(|(f, t)| Region::Part { part: a.clone(), along: Some(Along { axis: ra.axis, from: f, to: t }) })
+                .collect();
+            match pieces.len() {
+                0 => None,
+                1 => pieces.pop(),
+                _ => Some(Region::Union { of: pieces }),
+            }
+        }
+        (Region::Union { of }, _) => {
+            let mut of: Vec<Region> = of.iter().filter_map(|m| subtract(m.clone(), x)).collect();
+            match of.len() {
+                0 => None,
+                1 => of.pop(),
+                _ => Some(Region::Union { of }),
+            }
+        }
+        (_, Region::Margin { around, margin }) if *margin == 0.0 => subtract(r, around),
+        (_, Region::Union { of }) => of.iter().try_fold(r, |acc, m| subtract(acc, m)),
+        // A whole other part cannot hold a contact on this part's interval.
+        (Region::Intersection { of }, Region::Part { part: b, along: None })
+            if of.iter().any(|m| matches!(m, Region::Part { part, .. } if part != b)) =>
+        {
+            Some(r)
+        }
+        _ => difference(r),
+    }
+}
