@@ -2,7 +2,9 @@
 # Browser end-to-end test of the inspector page: headless Debian chromium driven by
 # playwright-core (installed into tests/e2e/node_modules). Compares the page's and the
 # JavaScript API's counts with `gtpfa filter` on the same .npy, checks the screenshot; then the
-# same for the embedding example page examples/web (tests/e2e/example_web.mjs).
+# same for the embedding example page examples/web (tests/e2e/example_web.mjs); checks that the
+# page's grounding explanation (prior panel and `Pipeline.explain()`) equals `gtpfa filter
+# --explain` for the built-in prior and a prior reply (tests/e2e/explain.mjs).
 #
 #   scripts/e2e.sh            # the test, on dev builds (page and CLI; builds the page unless
 #                             # GTPFA_E2E_NO_BUILD=1)
@@ -37,6 +39,15 @@ lambda=2.5
 "$gtpfa" filter --task pull-cube-tool --candidates "$out/cands.npy" --lambda "$lambda" --beta 1 \
   --report "$out/cli-report.json" | sed -n 1,2p
 
+# The grounding explanation (`--explain`, the lines under `grounding:`) of the built-in prior and
+# of a prior reply with interval words, for tests/e2e/explain.mjs to compare with the page.
+grounding_lines() { awk 'f && /^$/ { exit } f { print } /^grounding:$/ { f = 1 }'; }
+"$gtpfa" filter --task pull-cube-tool --candidates "$out/cands.npy" --explain --top 0 |
+  grounding_lines >"$out/cli-explain-builtin.txt"
+"$gtpfa" filter --task pull-cube-tool --candidates "$out/cands.npy" --explain --top 0 \
+  --prior tests/e2e/fixtures/pull-cube-tool-reply.txt 2>"$out/cli-explain-reply.err" |
+  grounding_lines >"$out/cli-explain-reply.txt"
+
 bench_args=()
 if [ "$bench" = 1 ]; then
   "$gtpfa" sample --task pull-cube-tool -n 10000 --seed 11 -o "$out/bench10k.npy" >/dev/null
@@ -59,6 +70,9 @@ url=$(sed -n 's/^serving .* at \(http[^ ]*\).*/\1/p' "$out/serve.log")
 [ -n "$url" ] || { cat "$out/serve.log"; exit 1; }
 
 node tests/e2e/inspector.mjs "$url" "$out/cands.npy" "$out/cli-report.json" "$lambda" "$out" "${bench_args[@]}"
+
+# The grounding explanation: the page's prior panel and the JavaScript API against `--explain`.
+node tests/e2e/explain.mjs "$url" "$out/cands.npy" "$out/cli-report.json" "$lambda" "$out"
 
 # The embedding example page (the JavaScript API without the inspector UI) against the same CLI
 # report and against the API itself.

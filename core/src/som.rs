@@ -8,6 +8,12 @@
 //! ([`crate::prior::MarkTable`]) drawn bold, each with its number in a white circle centred on
 //! the projected grasp centre. Digits are drawn as seven-segment strokes, so no font is needed.
 //!
+//! With [`SomOptions::draw_regions`] and a prior ([`SomScene::with_prior`]) the object's surface
+//! is tinted by the grounded regions instead of plain part colours: forbidden red
+//! ([`REGION_FORBIDDEN`]), buffer amber, preferred green, by the field each triangle's centroid
+//! lies in ([`crate::prior::CompiledPrior::region_contains_point`]; large triangles are split
+//! first so an interval of a box part shows). Off by default: the VLM's picture shows no prior.
+//!
 //! Rendering is a small software rasteriser (tiny-skia): triangles are depth-sorted back to front
 //! (painter's algorithm), the scene is drawn at twice the output size and averaged down 2×2 for
 //! anti-aliasing. Grasps and marks are an overlay on top of the object, never hidden by it. The
@@ -50,7 +56,7 @@ use crate::gripper::{Gripper, GripperBody};
 use crate::math::{Pose, Vec3};
 use crate::object::ObjectModel;
 use crate::palette::part_colour;
-use crate::prior::MarkTable;
+use crate::prior::{CompiledPrior, MarkTable, Region};
 use crate::scene::Table;
 
 /// Background colour (RGB).
@@ -67,6 +73,12 @@ pub const MARKED: [u8; 3] = [225, 30, 30];
 pub const LABEL_FILL: [u8; 3] = [255, 255, 255];
 /// Digits and circle outlines of the labels.
 pub const LABEL_INK: [u8; 3] = [0, 0, 0];
+/// Tint of the surface in a forbidden region ([`SomOptions::draw_regions`]).
+pub const REGION_FORBIDDEN: [u8; 3] = [230, 40, 40];
+/// Tint of the surface in a buffer region (or within the buffer margin of a forbidden one).
+pub const REGION_BUFFER: [u8; 3] = [255, 176, 0];
+/// Tint of the surface in a preferred region.
+pub const REGION_PREFERRED: [u8; 3] = [40, 210, 80];
 
 /// What to draw.
 #[derive(Clone, Copy, Debug)]
@@ -85,6 +97,8 @@ pub struct SomScene<'a> {
     pub reports: Option<&'a [GraspReport]>,
     /// Marks; their `candidate` indices refer to `candidates`.
     pub marks: &'a MarkTable,
+    /// The prior whose regions tint the object when [`SomOptions::draw_regions`] is on.
+    pub prior: Option<&'a CompiledPrior>,
 }
 
 impl<'a> SomScene<'a> {
@@ -96,7 +110,15 @@ impl<'a> SomScene<'a> {
         candidates: &'a [Grasp],
         marks: &'a MarkTable,
     ) -> Self {
-        Self { object, world_from_object, table: None, gripper, candidates, reports: None, marks }
+        Self { object, world_from_object, table: None, gripper, candidates, reports: None, marks, prior: None }
+    }
+
+    /// With a prior, whose grounded regions tint the object when [`SomOptions::draw_regions`]
+    /// is on.
+    #[must_use]
+    pub fn with_prior(mut self, prior: &'a CompiledPrior) -> Self {
+        self.prior = Some(prior);
+        self
     }
 
     /// With a table plane.
@@ -130,12 +152,40 @@ pub struct SomOptions {
     pub draw_failing: bool,
     /// Radius of the mark label circles, pixels.
     pub label_radius: f32,
+    /// Tint the object by the grounded regions of [`SomScene::prior`] (forbidden red, buffer
+    /// amber, preferred green); off by default, and without a prior nothing changes.
+    pub draw_regions: bool,
 }
 
 impl Default for SomOptions {
     fn default() -> Self {
-        Self { width: 768, height: 576, view: View::default(), camera: None, draw_failing: false, label_radius: 13.0 }
+        Self {
+            width: 768,
+            height: 576,
+            view: View::default(),
+            camera: None,
+            draw_failing: false,
+            label_radius: 13.0,
+            draw_regions: false,
+        }
     }
+}
+
+/// The tint of the surface point `p` (object frame, on part `part`): the colour of the first of
+/// forbidden, buffer (or within the prior's `buffer_margin` of a forbidden region), preferred
+/// that contains it, as the prior's verdicts decide.
+pub fn region_tint(prior: &CompiledPrior, object: &ObjectModel, p: Vec3, part: usize) -> Option<[u8; 3]> {
+    let g = prior.prior();
+    let inside = |r: &Region| prior.region_contains_point(object, r, p, Some(part));
+    if g.forbidden.iter().any(inside) {
+        return Some(REGION_FORBIDDEN);
+    }
+    let near_forbidden = g.buffer_margin > 0.0
+        && g.forbidden.iter().any(|r| inside(&Region::Margin { around: Box::new(r.clone()), margin: g.buffer_margin }));
+    if near_forbidden || g.buffer.iter().any(inside) {
+        return Some(REGION_BUFFER);
+    }
+    g.preferred.iter().any(inside).then_some(REGION_PREFERRED)
 }
 
 /// A rendered Set-of-Mark image.
@@ -192,7 +242,8 @@ pub fn render(scene: &SomScene<'_>, options: &SomOptions) -> Result<SomImage> {
     let jaws: BTreeMap<usize, Jaw> =
         drawn.iter().map(|&i| (i, Jaw::new(scene.gripper, &scene.candidates[i], &wfo))).collect();
 
-    let triangles = world_triangles(scene.object, &wfo);
+    let prior = scene.prior.filter(|_| options.draw_regions);
+    let triangles = world_triangles(scene.object, &wfo, prior);
     let camera = match options.camera {
         Some(c) => {
             check_image_size(c.width, c.height)?;
@@ -265,20 +316,52 @@ fn stroke(width: f32) -> Stroke {
 struct Tri {
     corners: [Vec3; 3],
     part: usize,
+    /// The region tint, when regions are drawn.
+    tint: Option<[u8; 3]>,
 }
 
-fn world_triangles(object: &ObjectModel, wfo: &Pose) -> Vec<Tri> {
+/// Triangles longer than the object's diagonal over this are split when regions are drawn.
+const REGION_DIVISIONS: f32 = 40.0;
+/// At most this many splits into four of one triangle.
+const REGION_MAX_DEPTH: u32 = 4;
+
+fn subdivide(t: [Vec3; 3], max_edge: f32, depth: u32, out: &mut Vec<[Vec3; 3]>) {
+    let longest = t[0].distance(t[1]).max(t[1].distance(t[2])).max(t[2].distance(t[0]));
+    if longest <= max_edge || depth >= REGION_MAX_DEPTH {
+        out.push(t);
+        return;
+    }
+    let [a, b, c] = t;
+    let (ab, bc, ca) = ((a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5);
+    for q in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+        subdivide(q, max_edge, depth + 1, out);
+    }
+}
+
+/// The object's triangles in the world frame; with `prior`, large ones split and each tinted by
+/// its centroid's region ([`region_tint`]).
+fn world_triangles(object: &ObjectModel, wfo: &Pose, prior: Option<&CompiledPrior>) -> Vec<Tri> {
+    let max_edge = ((object.aabb.maxs - object.aabb.mins).length() / REGION_DIVISIONS).max(1e-4);
     let mut out = Vec::new();
+    let mut pieces = Vec::new();
     for (piece, mesh) in object.pieces.iter().zip(object.surfaces.iter()) {
         for t in &mesh.triangles {
-            let Some(corners) = t
-                .iter()
-                .map(|&i| mesh.vertices.get(i as usize).map(|v| wfo.transform_point(*v)))
-                .collect::<Option<Vec<_>>>()
+            let Some(corners) = t.iter().map(|&i| mesh.vertices.get(i as usize).copied()).collect::<Option<Vec<_>>>()
             else {
                 continue;
             };
-            out.push(Tri { corners: [corners[0], corners[1], corners[2]], part: piece.part });
+            let corners = [corners[0], corners[1], corners[2]];
+            let Some(prior) = prior else {
+                out.push(Tri { corners: corners.map(|v| wfo.transform_point(v)), part: piece.part, tint: None });
+                continue;
+            };
+            pieces.clear();
+            subdivide(corners, max_edge, 0, &mut pieces);
+            for q in &pieces {
+                let centroid = (q[0] + q[1] + q[2]) / 3.0;
+                let tint = region_tint(prior, object, centroid, piece.part);
+                out.push(Tri { corners: q.map(|v| wfo.transform_point(v)), part: piece.part, tint });
+            }
         }
     }
     out
@@ -374,7 +457,11 @@ fn draw_object(canvas: &mut Pixmap, object: &ObjectModel, tris: &[Tri], camera: 
             n = -n;
         }
         let shade = 0.45 + 0.55 * n.dot(light).max(0.0);
-        let (_, base) = part_colour(t.part);
+        let (_, part) = part_colour(t.part);
+        // A tinted triangle: mostly the region's colour, a little of the part's.
+        let base = t.tint.map_or(part, |c| {
+            [0, 1, 2].map(|k| (0.3 * f32::from(part[k]) + 0.7 * f32::from(c[k])).round().clamp(0.0, 255.0) as u8)
+        });
         let c = base.map(|v| (f32::from(v) * shade).round().clamp(0.0, 255.0) as u8);
         let mut pb = PathBuilder::new();
         pb.move_to(px[0][0], px[0][1]);
@@ -515,4 +602,53 @@ fn downsample(src: &Pixmap) -> Pixmap {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    /// Pixels close to `c` (a tint over the part colour, shaded).
+    fn count_near(png: &[u8], c: [u8; 3]) -> usize {
+        let img = Pixmap::decode_png(png).unwrap();
+        img.pixels()
+            .iter()
+            .filter(|p| {
+                let (r, g, b) = (p.red(), p.green(), p.blue());
+                // Hue-like test: the dominant channel of the tint dominates.
+                match c {
+                    REGION_FORBIDDEN => r > 120 && u16::from(r) > 2 * u16::from(g) && u16::from(r) > 2 * u16::from(b),
+                    REGION_PREFERRED => g > 100 && u16::from(g) > u16::from(r) + 60 && u16::from(g) > u16::from(b) + 30,
+                    _ => false,
+                }
+            })
+            .count()
+    }
+
+    #[test]
+    fn regions_tint_the_object_only_when_asked() {
+        let task = crate::assets::task("pull-cube-tool").unwrap();
+        let placed = task.target_object();
+        let prior = crate::prior::TaskPrior::builtin("pull-cube-tool", &placed.model).unwrap();
+        let gripper = Gripper::panda();
+        let marks = MarkTable::default();
+        let scene = SomScene::new(&placed.model, placed.world_from_object, &gripper, &[], &marks)
+            .with_table(task.scene.table)
+            .with_prior(&prior.compiled);
+        let plain = render(&scene, &SomOptions::default()).unwrap();
+        let tinted = render(&scene, &SomOptions { draw_regions: true, ..SomOptions::default() }).unwrap();
+        assert_ne!(plain.png, tinted.png);
+        if let Ok(dir) = std::env::var("GTPFA_SOM_TEST_OUT") {
+            std::fs::write(format!("{dir}/som_regions.png"), &tinted.png).unwrap();
+        }
+        // The hook is forbidden (red), the rear of the handle preferred (green).
+        let (red0, red1) = (count_near(&plain.png, REGION_FORBIDDEN), count_near(&tinted.png, REGION_FORBIDDEN));
+        let (green0, green1) = (count_near(&plain.png, REGION_PREFERRED), count_near(&tinted.png, REGION_PREFERRED));
+        assert!(red1 > red0 + 500, "red pixels: {red0} plain, {red1} tinted");
+        assert!(green1 > green0 + 500, "green pixels: {green0} plain, {green1} tinted");
+        // Without a prior, the flag changes nothing.
+        let bare = SomScene { prior: None, ..scene };
+        assert_eq!(render(&bare, &SomOptions { draw_regions: true, ..SomOptions::default() }).unwrap().png, plain.png);
+    }
 }

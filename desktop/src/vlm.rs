@@ -8,9 +8,13 @@
 //!     { "role": "system", "content": "<gtpfa::prior::SYSTEM_PROMPT>" },
 //!     { "role": "user", "content": [
 //!         { "type": "text", "text": "<the prompt>" },
-//!         { "type": "image_url", "image_url": { "url": "data:image/png;base64,<the SoM image>" } } ] } ] }
+//!         { "type": "image_url", "image_url": { "url": "data:image/png;base64,<the SoM image>" } } ] } ],
+//!   "response_format": { "type": "json_schema",
+//!     "json_schema": { "name": "task_prior", "strict": true, "schema": <gtpfa::prior::answer_schema> } } }
 //! ```
 //!
+//! (`response_format` only when a schema is given: `gtpfa vlm` sends one unless `--no-schema`;
+//! a server that rejects it is recognised by [`schema_rejected`] and asked again without it)
 //! and `Authorization: Bearer <key>` when a key is known. The answer is
 //! `choices[0].message.content` (a string, or a list of `{type: "text", text}` parts).
 //!
@@ -20,7 +24,9 @@
 //!
 //! Failures retried with exponential backoff (honouring a `Retry-After` of whole seconds, capped
 //! at 30 s): HTTP 429 and 5xx, refused or dropped connections and timeouts. Not retried: other
-//! HTTP statuses (401, 404, …) and answers that are not chat completions.
+//! HTTP statuses (401, 404, …) and answers that are not chat completions. A 400/422/501 that
+//! rejects the `response_format` is not retried either; [`schema_rejected`] tells it apart so
+//! the caller can ask once more without a schema.
 
 use std::time::Duration;
 
@@ -120,6 +126,9 @@ pub enum VlmError {
         attempts: u32,
         /// The start of the response body.
         excerpt: String,
+        /// The server's error message: `error.message` of an OpenAI-style JSON body, else the
+        /// excerpt.
+        message: String,
     },
     /// The server answered 200 but not with a chat completion.
     #[error("the answer from {url} is not a chat completion: {detail}")]
@@ -150,8 +159,17 @@ pub fn endpoint(
     Ok(Endpoint { url, model, api_key })
 }
 
-/// The request body (see the module docs).
-pub fn request_body(endpoint: &Endpoint, config: &ClientConfig, prompt: &str, png: &[u8]) -> Value {
+/// The `name` of the JSON schema sent as `response_format`.
+pub const SCHEMA_NAME: &str = "task_prior";
+
+/// The request body (see the module docs); `schema` becomes a strict `json_schema` response format.
+pub fn request_body(
+    endpoint: &Endpoint,
+    config: &ClientConfig,
+    prompt: &str,
+    png: &[u8],
+    schema: Option<&Value>,
+) -> Value {
     let image = format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(png));
     let mut body = json!({
         "model": endpoint.model,
@@ -164,10 +182,30 @@ pub fn request_body(endpoint: &Endpoint, config: &ClientConfig, prompt: &str, pn
             ] }
         ]
     });
-    if let (Some(n), Some(o)) = (config.max_tokens, body.as_object_mut()) {
-        o.insert("max_tokens".into(), json!(n));
+    if let Some(o) = body.as_object_mut() {
+        if let Some(n) = config.max_tokens {
+            o.insert("max_tokens".into(), json!(n));
+        }
+        if let Some(schema) = schema {
+            o.insert(
+                "response_format".into(),
+                json!({ "type": "json_schema", "json_schema": { "name": SCHEMA_NAME, "strict": true, "schema": schema } }),
+            );
+        }
     }
     body
+}
+
+/// Whether an error answer says that the server does not take `response_format` /
+/// `json_schema`: HTTP 400, 422 or 501 whose message mentions `response_format`, `json_schema`,
+/// `schema`, `not supported` or `unsupported` (case-insensitive). "response_format of type
+/// json_schema is not supported by this model" is; "invalid api key format" is not.
+pub fn schema_rejected(status: u16, message: &str) -> bool {
+    let m = message.to_ascii_lowercase();
+    matches!(status, 400 | 422 | 501)
+        && ["response_format", "response format", "json_schema", "schema", "not supported", "unsupported"]
+            .iter()
+            .any(|k| m.contains(k))
 }
 
 /// A chat completion's text and how it was obtained.
@@ -182,7 +220,14 @@ pub struct Completion {
 }
 
 /// Sends the prompt and the image and returns the reply text.
-pub fn complete(endpoint: &Endpoint, config: &ClientConfig, prompt: &str, png: &[u8]) -> Result<Completion, VlmError> {
+/// With `schema`, the answer is asked for as JSON in that schema (`response_format`).
+pub fn complete(
+    endpoint: &Endpoint,
+    config: &ClientConfig,
+    prompt: &str,
+    png: &[u8],
+    schema: Option<&Value>,
+) -> Result<Completion, VlmError> {
     // rustls needs a process-wide crypto provider for https; a second install is a no-op error.
     // ring (classical key exchange only, hence the deprecation) keeps the build free of the
     // cmake/C toolchain that aws-lc-rs needs.
@@ -194,7 +239,7 @@ pub fn complete(endpoint: &Endpoint, config: &ClientConfig, prompt: &str, png: &
         .http_status_as_error(false)
         .build()
         .new_agent();
-    let body = request_body(endpoint, config, prompt, png).to_string();
+    let body = request_body(endpoint, config, prompt, png, schema).to_string();
     let url = endpoint.url.clone();
     let mut attempt = 0;
     loop {
@@ -222,7 +267,13 @@ pub fn complete(endpoint: &Endpoint, config: &ClientConfig, prompt: &str, png: &
                     std::thread::sleep(retry_after.unwrap_or(wait));
                     continue;
                 }
-                return Err(VlmError::Http { url, status, attempts: attempt, excerpt: excerpt(&text) });
+                return Err(VlmError::Http {
+                    url,
+                    status,
+                    attempts: attempt,
+                    excerpt: excerpt(&text),
+                    message: error_message(&text),
+                });
             }
             Err(e) => {
                 let retryable = matches!(
@@ -271,6 +322,19 @@ fn parse_completion(url: &str, text: &str, attempts: u32) -> Result<Completion, 
     Ok(Completion { content, model: v.get("model").and_then(Value::as_str).map(str::to_owned), attempts })
 }
 
+/// `error.message` (or `error` as text, or `message`) of a JSON error body, else its excerpt.
+fn error_message(text: &str) -> String {
+    let from_json = serde_json::from_str::<Value>(text).ok().and_then(|v| {
+        let err = v.get("error").unwrap_or(&v);
+        match err.get("message").or_else(|| err.get("detail")) {
+            Some(Value::String(m)) => Some(m.clone()),
+            Some(other) => Some(other.to_string()),
+            None => err.as_str().map(str::to_owned),
+        }
+    });
+    from_json.map_or_else(|| excerpt(text), |m| excerpt(&m))
+}
+
 /// The first 300 characters of a body, on one line.
 fn excerpt(text: &str) -> String {
     let one_line: String = text.split_whitespace().collect::<Vec<_>>().join(" ");
@@ -282,4 +346,42 @@ fn excerpt(text: &str) -> String {
         out.push('…');
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schema_rejection_is_recognised_only_for_format_errors() {
+        assert!(schema_rejected(400, "response_format of type json_schema is not supported by this model"));
+        assert!(schema_rejected(422, "Unsupported value: 'response_format.type'"));
+        assert!(schema_rejected(501, "Not Supported"));
+        assert!(!schema_rejected(400, "invalid api key format"));
+        assert!(!schema_rejected(401, "json_schema is not supported"));
+        assert!(!schema_rejected(500, "json_schema is not supported"));
+    }
+
+    #[test]
+    fn error_messages_from_json_or_text() {
+        assert_eq!(error_message(r#"{"error": {"message": "no json_schema here"}}"#), "no json_schema here");
+        assert_eq!(error_message(r#"{"error": "plain"}"#), "plain");
+        assert_eq!(error_message(r#"{"detail": "fastapi style"}"#), "fastapi style");
+        assert_eq!(
+            error_message("Bad Request:\n response_format unsupported"),
+            "Bad Request: response_format unsupported"
+        );
+    }
+
+    #[test]
+    fn the_schema_goes_into_response_format() {
+        let e = Endpoint { url: "http://x/v1/chat/completions".into(), model: "m".into(), api_key: None };
+        let c = ClientConfig::default();
+        let b = request_body(&e, &c, "p", b"png", Some(&json!({"type": "object"})));
+        assert_eq!(b["response_format"]["type"], "json_schema");
+        assert_eq!(b["response_format"]["json_schema"]["strict"], true);
+        assert_eq!(b["response_format"]["json_schema"]["name"], SCHEMA_NAME);
+        assert_eq!(b["response_format"]["json_schema"]["schema"]["type"], "object");
+        assert!(request_body(&e, &c, "p", b"png", None).get("response_format").is_none());
+    }
 }

@@ -237,11 +237,26 @@ fn filter_refuses_weights_that_are_not_finite() {
 fn filter_with_an_ungroundable_reply_exits_2() {
     let dir = tempfile::tempdir().unwrap();
     let reply = dir.path().join("reply.txt");
-    std::fs::write(&reply, "preferred_grasp_region: the blade\nforbidden_grasp_region: the hook\n").unwrap();
+    // No region field names anything on the tool: an error that lists its parts.
+    std::fs::write(&reply, "preferred_grasp_region: the blade\nforbidden_grasp_region: the scabbard\n").unwrap();
     let out = gtpfa().args(["filter", "--task", "pull-cube-tool", "-n", "50", "--prior"]).arg(&reply).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let e = stderr(&out);
     assert!(e.contains("reply.txt") && e.contains("preferred_grasp_region") && e.contains("handle"), "{e}");
+
+    // One field grounds: the words that do not are a warning, and with --strict an error.
+    std::fs::write(&reply, "preferred_grasp_region: the blade\nforbidden_grasp_region: the hook\n").unwrap();
+    let out = gtpfa().args(["filter", "--task", "pull-cube-tool", "-n", "50", "--prior"]).arg(&reply).output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("warning:") && stderr(&out).contains("the blade"), "{}", stderr(&out));
+    let out = gtpfa()
+        .args(["filter", "--task", "pull-cube-tool", "-n", "50", "--strict", "--prior"])
+        .arg(&reply)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = stderr(&out);
+    assert!(e.contains("--strict") && e.contains("reply.txt") && e.contains("the blade"), "{e}");
 }
 
 #[test]

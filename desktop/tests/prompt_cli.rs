@@ -27,6 +27,10 @@ fn writes_prompt_image_and_mark_table() {
     }
     let prompt = std::fs::read_to_string(dir.path().join("prompt.md")).unwrap();
     assert!(prompt.contains("`hook`") && prompt.contains("forbidden_grasp_region:"));
+    // Text lines and a fenced JSON block by default; the parts' geometry is listed.
+    assert!(prompt.contains("followed by a fenced ```json block") && prompt.contains("\"regions\""), "{prompt}");
+    assert!(prompt.contains("15 cm along x") && prompt.contains("its +x end touches `hook_root`"), "{prompt}");
+    assert!(stdout.contains("answer as text lines and a JSON block"), "{stdout}");
     let png = std::fs::read(dir.path().join("marks.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"));
     let marks = gtpfa::prior::MarkFile::from_json_str(&std::fs::read_to_string(dir.path().join("marks.json")).unwrap())
@@ -54,7 +58,7 @@ fn writes_prompt_image_and_mark_table() {
 }
 
 #[test]
-fn grounded_prompt_from_candidate_file() {
+fn json_prompt_from_candidate_file() {
     let dir = tempfile::tempdir().unwrap();
     let out = gtpfa()
         .current_dir(dir.path())
@@ -64,24 +68,24 @@ fn grounded_prompt_from_candidate_file() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let out = gtpfa()
         .current_dir(dir.path())
-        .args([
-            "prompt",
-            "--task",
-            "poke-cube",
-            "--candidates",
-            "c.npy",
-            "--grounded",
-            "--all-candidates",
-            "--fov",
-            "40",
-        ])
+        .args(["prompt", "--task", "poke-cube", "--candidates", "c.npy", "--json", "--all-candidates", "--fov", "40"])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(text(&out.stdout).contains("200 candidates"));
     let prompt = std::fs::read_to_string(dir.path().join("prompt.md")).unwrap();
-    assert!(prompt.contains("```json") && prompt.contains("\"grounded\""));
+    assert!(prompt.contains("Answer with one JSON object and nothing else"), "{prompt}");
+    assert!(prompt.contains("```json") && prompt.contains("\"regions\"") && !prompt.contains("\"grounded\""));
     assert!(prompt.contains("thin grey ones failed them"));
+    // `--grounded`, the old name of `--json`, still works and writes the same prompt.
+    let out = gtpfa()
+        .current_dir(dir.path())
+        .args(["prompt", "--task", "poke-cube", "--candidates", "c.npy", "--grounded", "--all-candidates"])
+        .args(["--fov", "40", "--out", "old.md", "--image", "old.png"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(std::fs::read_to_string(dir.path().join("old.md")).unwrap(), prompt);
 }
 
 #[test]
@@ -116,7 +120,7 @@ fn bad_input_exits_2() {
 fn help_describes_the_files() {
     let out = gtpfa().args(["prompt", "--help"]).output().unwrap();
     let help = text(&out.stdout);
-    for needle in ["--image", "--marks-json", "gtpfa.marks", "Set-of-Mark", "--grounded"] {
+    for needle in ["--image", "--marks-json", "gtpfa.marks", "Set-of-Mark", "--json", "regions", "rules"] {
         assert!(help.contains(needle), "`gtpfa prompt --help` lacks {needle}:\n{help}");
     }
 }

@@ -1,8 +1,10 @@
 #![allow(clippy::unwrap_used)]
 //! `gtpfa vlm` against a chat-completions server on loopback.
 //!
-//! Exit codes: 0 parsed reply; 2 bad input (no endpoint/model, reply that does not parse);
-//! 1 the call failed (unreachable, HTTP error, not a chat completion).
+//! Exit codes: 0 parsed and grounded reply; 2 bad input (no endpoint/model, reply that does not
+//! parse or ground, any warning with --strict); 1 the call failed (unreachable, HTTP error, not a
+//! chat completion). The request carries the answer's JSON schema unless --no-schema; a server
+//! that rejects it is asked once more for text.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{TcpListener, TcpStream};
@@ -78,7 +80,9 @@ fn answer(mut stream: TcpStream, status: u16, body: &str) -> Seen {
     reader.read_exact(&mut buf).unwrap();
     let reason = match status {
         200 => "OK",
+        400 => "Bad Request",
         401 => "Unauthorized",
+        422 => "Unprocessable Entity",
         429 => "Too Many Requests",
         _ => "Internal Server Error",
     };
@@ -157,7 +161,7 @@ fn sends_prompt_and_png_and_parses_the_reply() {
     assert_eq!(user["role"], "user");
     assert_eq!(user["content"][0]["type"], "text");
     let prompt = user["content"][0]["text"].as_str().unwrap();
-    assert!(prompt.contains("`hook_root`") && prompt.contains("preferred_grasp_region:"), "{prompt}");
+    assert!(prompt.contains("`hook_root`") && prompt.contains("`preferred_grasp_region`"), "{prompt}");
     assert_eq!(prompt, std::fs::read_to_string(dir.path().join("sent.md")).unwrap());
     assert_eq!(user["content"][1]["type"], "image_url");
     let url = user["content"][1]["image_url"]["url"].as_str().unwrap();
@@ -311,4 +315,209 @@ fn help_explains_configuration_and_exit_codes() {
     for needle in ["GTPFA_VLM_BASE_URL", "OPENAI_API_KEY", "GTPFA_VLM_MODEL", "Exit codes", "chat/completions"] {
         assert!(help.contains(needle), "`gtpfa vlm --help` lacks {needle}:\n{help}");
     }
+}
+
+/// A structured JSON answer for l_tool, as a strict schema has it (every member, `null` where
+/// unused); `forbidden` is the list of forbidden part names.
+fn json_answer(forbidden: &[&str], forbidden_text: &str) -> String {
+    let entry = |part: &str| {
+        json!({"part": part, "mark": null, "from_end": null, "start": null, "end": null, "unit": null,
+               "near": null, "within": null, "side": null})
+    };
+    json!({
+        "preferred_grasp_region": "rear half of `handle`",
+        "forbidden_grasp_region": forbidden_text,
+        "optional_buffer_region": "none",
+        "geometric_rule": "no approach from below",
+        "explanation": "the hook must stay free to catch the cube",
+        "regions": {
+            "preferred": [{"part": "handle", "mark": null, "from_end": "rear", "start": 0.0, "end": 0.5,
+                           "unit": "fraction", "near": null, "within": null, "side": null}],
+            "forbidden": forbidden.iter().map(|p| entry(p)).collect::<Vec<_>>(),
+            "buffer": []
+        },
+        "rules": [{"code": "no_approach_from_below", "value": null, "part": null}]
+    })
+    .to_string()
+}
+
+fn request_json(seen: &Seen) -> Value {
+    serde_json::from_str(&seen.body).unwrap()
+}
+
+fn prompt_of(body: &Value) -> &str {
+    body["messages"][1]["content"][0]["text"].as_str().unwrap()
+}
+
+/// The explanation line of a field (`forbidden: …`) on stdout.
+fn explain_line<'a>(stdout: &'a str, field: &str) -> &'a str {
+    stdout
+        .lines()
+        .map(str::trim)
+        .find(|l| l.starts_with(&format!("{field}:")))
+        .unwrap_or_else(|| panic!("no `{field}:` grounding line:\n{stdout}"))
+}
+
+#[test]
+fn sends_the_answer_schema_and_grounds_the_structured_answer() {
+    let dir = tempfile::tempdir().unwrap();
+    let answer = json_answer(&["hook", "hook_root"], "`hook` and `hook_root`");
+    let (base, server) = serve(vec![(200, completion(&answer))]);
+    let out = gtpfa_vlm(dir.path())
+        .args(["--endpoint", &base, "--model", "m", "--strict", "--save-prompt", "sent.md"])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert!(out.status.success(), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(stdout.contains("grounding on `l_tool`") && stdout.contains("forbidden from structured"), "{stdout}");
+    let forbidden = explain_line(&stdout, "forbidden");
+    assert!(forbidden.contains("part `hook`") && forbidden.contains("part `hook_root`"), "{forbidden}");
+    let preferred = explain_line(&stdout, "preferred");
+    assert!(preferred.contains("handle"), "{preferred}");
+    assert!(explain_line(&stdout, "rules").contains("structured"), "{stdout}");
+    assert!(!stderr.contains("warning:") && !stderr.contains("note:"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(dir.path().join("reply.txt")).unwrap(), answer);
+
+    let seen = server.join().unwrap();
+    assert_eq!(seen.len(), 1);
+    let body = request_json(&seen[0]);
+    let rf = &body["response_format"];
+    assert_eq!(rf["type"], "json_schema", "{rf}");
+    assert_eq!(rf["json_schema"]["strict"], true);
+    assert_eq!(rf["json_schema"]["name"], "task_prior");
+    let schema = &rf["json_schema"]["schema"];
+    let parts = schema["properties"]["regions"]["properties"]["forbidden"]["items"]["properties"]["part"]["enum"]
+        .as_array()
+        .unwrap();
+    for part in ["handle", "hook_root", "hook"] {
+        assert!(parts.iter().any(|p| p == part), "part {part} is not in the schema's enum {parts:?}");
+    }
+    let marks =
+        gtpfa::prior::MarkFile::from_json_str(&std::fs::read_to_string(dir.path().join("reply.marks.json")).unwrap())
+            .unwrap();
+    let ids = schema["properties"]["regions"]["properties"]["preferred"]["items"]["properties"]["mark"]["enum"]
+        .as_array()
+        .unwrap();
+    for m in &marks.marks {
+        assert!(ids.iter().any(|i| i == m.id), "mark {} is not in the schema", m.id);
+    }
+    let prompt = prompt_of(&body);
+    assert!(prompt.contains("Answer with one JSON object and nothing else"), "{prompt}");
+    assert!(prompt.contains("15 cm along x"), "the prompt lists the parts' geometry");
+    assert_eq!(prompt, std::fs::read_to_string(dir.path().join("sent.md")).unwrap());
+}
+
+#[test]
+fn a_server_without_json_schema_is_asked_again_for_text() {
+    let cases = [
+        (400, r#"{"error": {"message": "response_format of type json_schema is not supported by this model"}}"#),
+        (422, "Unsupported parameter: response_format"),
+    ];
+    for (status, error) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let (base, server) = serve(vec![(status, error.to_owned()), (200, completion(REPLY))]);
+        let out = gtpfa_vlm(dir.path())
+            .args(["--endpoint", &base, "--model", "m", "--retries", "3", "--save-prompt", "sent.md"])
+            .output()
+            .unwrap();
+        let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+        assert!(out.status.success(), "HTTP {status}: stdout:\n{stdout}\nstderr:\n{stderr}");
+        let msg = if status == 400 {
+            "response_format of type json_schema is not supported by this model"
+        } else {
+            "Unsupported parameter: response_format"
+        };
+        let note = format!(
+            "note: {base}/chat/completions does not accept response_format json_schema (HTTP {status}: {msg}); asked again for text"
+        );
+        assert!(stderr.contains(&note), "wanted {note}\nin\n{stderr}");
+        assert!(stdout.contains("2 attempt(s)"), "{stdout}");
+        assert!(explain_line(&stdout, "forbidden").contains("hook"), "{stdout}");
+        let seen = server.join().unwrap();
+        assert_eq!(seen.len(), 2, "one request with the schema, one without");
+        let (first, second) = (request_json(&seen[0]), request_json(&seen[1]));
+        assert_eq!(first["response_format"]["type"], "json_schema");
+        assert!(second.get("response_format").is_none(), "{}", second["response_format"]);
+        assert!(prompt_of(&first).contains("one JSON object and nothing else"));
+        let text_prompt = prompt_of(&second);
+        assert!(text_prompt.contains("followed by a fenced ```json block"), "{text_prompt}");
+        assert_eq!(text_prompt, std::fs::read_to_string(dir.path().join("sent.md")).unwrap(), "the prompt sent last");
+    }
+}
+
+#[test]
+fn a_400_about_something_else_is_not_retried_without_the_schema() {
+    let dir = tempfile::tempdir().unwrap();
+    // One canned answer: a second request (a wrong fallback) would find nobody listening.
+    let (base, server) = serve(vec![(400, r#"{"error": {"message": "invalid api key format"}}"#.into())]);
+    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m", "--retries", "3"]).output().unwrap();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("HTTP 400") && stderr.contains("invalid api key format"), "{stderr}");
+    assert!(stderr.contains("1 attempt(s)") && !stderr.contains("note:"), "{stderr}");
+    assert!(!dir.path().join("reply.txt").exists());
+    assert_eq!(server.join().unwrap().len(), 1);
+}
+
+#[test]
+fn no_schema_asks_for_text_and_a_json_block() {
+    let dir = tempfile::tempdir().unwrap();
+    let reply = "preferred_grasp_region: rear half of `handle`
+forbidden_grasp_region: `hook`
+optional_buffer_region: none
+geometric_rule: no approach from below
+explanation: the hook must stay free
+```json
+{\"regions\": {\"preferred\": [{\"part\": \"handle\", \"from_end\": \"rear\", \"start\": 0, \"end\": 0.5}],
+               \"forbidden\": [{\"part\": \"hook\"}, {\"part\": \"hook_root\"}], \"buffer\": []},
+ \"rules\": [{\"code\": \"no_approach_from_below\"}]}
+```";
+    let (base, server) = serve(vec![(200, completion(reply))]);
+    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m", "--no-schema"]).output().unwrap();
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert!(out.status.success(), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(explain_line(&stdout, "forbidden").contains("part `hook_root`"), "{stdout}");
+    let seen = server.join().unwrap();
+    let body = request_json(&seen[0]);
+    assert!(body.get("response_format").is_none());
+    assert!(prompt_of(&body).contains("followed by a fenced ```json block"));
+}
+
+#[test]
+fn a_structured_entry_naming_no_part_is_a_warning_and_strict_makes_it_an_error() {
+    let answer = json_answer(&["blade"], "`hook`");
+    for strict in [false, true] {
+        let dir = tempfile::tempdir().unwrap();
+        let (base, server) = serve(vec![(200, completion(&answer))]);
+        let mut cmd = gtpfa_vlm(dir.path());
+        cmd.args(["--endpoint", &base, "--model", "m"]);
+        if strict {
+            cmd.arg("--strict");
+        }
+        let out = cmd.output().unwrap();
+        let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+        assert!(
+            stderr.contains("warning:") && stderr.contains("regions.forbidden[0]") && stderr.contains("`blade`"),
+            "{stderr}"
+        );
+        // The forbidden field falls back to its text.
+        assert!(explain_line(&stdout, "forbidden").contains("hook"), "{stdout}");
+        if strict {
+            assert_eq!(out.status.code(), Some(2), "{stderr}");
+            assert!(stderr.contains("--strict") && stderr.contains("reply.txt"), "{stderr}");
+        } else {
+            assert!(out.status.success(), "{stderr}");
+        }
+        assert_eq!(std::fs::read_to_string(dir.path().join("reply.txt")).unwrap(), answer);
+        server.join().unwrap();
+    }
+}
+
+#[test]
+fn a_reply_where_nothing_grounds_exits_2_and_is_kept() {
+    reply_exits_2_and_is_kept(
+        "preferred_grasp_region: the frobnicator\nforbidden_grasp_region: the wibblewobble\n",
+        "nothing.txt",
+        "does not ground on `l_tool`",
+    );
 }

@@ -8,8 +8,10 @@
 //!   object shaded by part, functional parts starred, the table, every candidate as a gripper
 //!   (yellow raw; green kept, orange buffer, red dropped; g* cyan; the picked one white);
 //! - the candidate table ([`table`]): sortable, filterable by verdict and reason;
-//! - the prior panel and charts ([`panels`]): five fields, grounded rules with toggles, λ/β
-//!   sliders, per-reason bar chart, S histogram.
+//! - the prior panel and charts ([`panels`]): five fields, how each field was grounded (words →
+//!   region, the text of `gtpfa filter --explain`) and the prior's warnings, grounded rules with
+//!   toggles, λ/β sliders, per-reason bar chart, S histogram; "show regions" tints the object in
+//!   the 3D view by the grounded regions (forbidden red, buffer amber, preferred green).
 //!
 //! A dropped point cloud ([`FileKind::Points`]) switches to point-cloud mode: the points in the
 //! 3D view, the candidates judged by graspnetAPI's evaluation rule on them (pass,
@@ -382,6 +384,17 @@ impl Inspector {
                 ui.checkbox(&mut v.buffer, "buffer");
                 ui.checkbox(&mut v.drop, "dropped");
                 ui.checkbox(&mut v.geometry_fail, "geometry fails");
+                ui.separator();
+                ui.checkbox(&mut self.view.show_regions, "show regions")
+                    .on_hover_text("tint the object's surface by the prior's grounded regions");
+                if self.view.show_regions {
+                    use view3d::RegionField::{Buffer, Forbidden, Preferred};
+                    let legend =
+                        [(Forbidden, "forbidden region"), (Buffer, "buffer region"), (Preferred, "preferred region")];
+                    for (f, name) in legend {
+                        ui.colored_label(f.color(), name);
+                    }
+                }
             }
             ui.label(
                 egui::RichText::new(format!(

@@ -26,6 +26,49 @@ pub fn rule_label(rule: &GeometricRule) -> String {
     }
 }
 
+/// The lines of the grounding explanation the prior panel shows: [`gtpfa::prior::TaskPrior::explain`],
+/// a line per field (`forbidden: part \`hook\` — 'the hook'`), the text `gtpfa filter --explain`
+/// prints under its `grounding:` heading.
+pub fn explanation_lines(session: &Session) -> Vec<String> {
+    session.prior().explain().lines().map(str::to_owned).collect()
+}
+
+/// How each field of the prior was grounded (words → region, coloured as "show regions"
+/// tints them) and where from (the reply's text, its structured block, or a grounded form given
+/// in the prior file).
+fn grounding_ui(ui: &mut egui::Ui, session: &Session) {
+    use crate::view3d::RegionField;
+    ui.strong("Grounding: region — the words it came from");
+    let prior = session.prior();
+    for f in &prior.grounding {
+        // The field's line of the explanation, as `explain` writes it.
+        let line = gtpfa::prior::explain_fields(std::slice::from_ref(f));
+        let line = line.trim_end_matches('\n');
+        let color = match f.field.as_str() {
+            "forbidden" => Some(RegionField::Forbidden.color()),
+            "buffer" => Some(RegionField::Buffer.color()),
+            "preferred" => Some(RegionField::Preferred.color()),
+            _ => None,
+        };
+        // Monospace: its font (Hack) has the `∈` and `→` of the explanation, the proportional
+        // one does not.
+        let text = match color {
+            Some(c) => egui::RichText::new(line).monospace().color(c),
+            None => egui::RichText::new(line).monospace(),
+        };
+        let from = match f.source.as_str() {
+            "text" => "the reply's text",
+            "structured" => "the reply's structured answer",
+            "given" => "the grounded form in the prior file",
+            other => other,
+        };
+        ui.add(egui::Label::new(text).wrap()).on_hover_text(format!("{}: grounded from {from}", f.field));
+    }
+    if prior.grounding.is_empty() {
+        ui.label(egui::RichText::new("no grounding recorded").weak());
+    }
+}
+
 /// The prior panel. Changes go straight into the session (which re-scores on the next update).
 pub fn prior_ui(ui: &mut egui::Ui, session: &mut Session) {
     ui.heading("Task prior");
@@ -44,6 +87,9 @@ pub fn prior_ui(ui: &mut egui::Ui, session: &mut Session) {
             ui.end_row();
         }
     });
+
+    ui.separator();
+    grounding_ui(ui, session);
 
     ui.separator();
     ui.strong("Grounded");
@@ -75,7 +121,9 @@ pub fn prior_ui(ui: &mut egui::Ui, session: &mut Session) {
         }
     }
     for w in &session.prior().warnings.clone() {
-        ui.colored_label(ui.visuals().warn_fg_color, format!("warning: {w}"));
+        // Monospace, as the explanation: a warning may quote a region in its words (`∈`).
+        let text = egui::RichText::new(format!("warning: {w}")).monospace().color(ui.visuals().warn_fg_color);
+        ui.add(egui::Label::new(text).wrap());
     }
 
     ui.separator();

@@ -6,6 +6,8 @@ use egui::{Color32, Sense, Vec2};
 use glam::{Mat4, Vec3};
 use gtpfa::gripper::GripperBody;
 use gtpfa::math::Pose;
+use gtpfa::object::ObjectModel;
+use gtpfa::prior::{CompiledPrior, GroundedPrior, Region};
 
 use crate::render3d::{BoxInstance, MeshVertex, SceneGeometry, ViewCallback};
 use gtpfa::pipeline::Bucket;
@@ -33,6 +35,118 @@ pub mod colors {
     pub const PICKED: Color32 = Color32::from_rgb(255, 255, 255);
     /// Point-cloud points.
     pub const POINT: Color32 = Color32::from_rgb(150, 160, 175);
+    /// The object's surface in a forbidden region of the prior ("show regions").
+    pub const REGION_FORBIDDEN: Color32 = Color32::from_rgb(230, 40, 40);
+    /// The object's surface in a buffer region (or within the buffer margin of a forbidden one).
+    pub const REGION_BUFFER: Color32 = Color32::from_rgb(255, 176, 0);
+    /// The object's surface in a preferred region.
+    pub const REGION_PREFERRED: Color32 = Color32::from_rgb(40, 210, 80);
+}
+
+/// Which field of the prior a point of the object's surface lies in, for the "show regions"
+/// tint. A point in several is tinted by the first of forbidden, buffer, preferred (the order
+/// of the prior's decision: forbidden wins).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum RegionField {
+    /// In a forbidden region.
+    Forbidden,
+    /// In a buffer region, or within the prior's `buffer_margin` of a forbidden region.
+    Buffer,
+    /// In a preferred region.
+    Preferred,
+}
+
+impl RegionField {
+    /// The tint colour (sRGB).
+    pub fn color(self) -> Color32 {
+        match self {
+            Self::Forbidden => colors::REGION_FORBIDDEN,
+            Self::Buffer => colors::REGION_BUFFER,
+            Self::Preferred => colors::REGION_PREFERRED,
+        }
+    }
+}
+
+/// The field of `prior` that the surface point `p` (object frame, on part `part`) lies in, with
+/// the test the verdicts use for contacts ([`CompiledPrior::region_contains_point`]).
+pub fn region_field_at(
+    prior: &CompiledPrior,
+    object: &ObjectModel,
+    p: Vec3,
+    part: Option<usize>,
+) -> Option<RegionField> {
+    let g = prior.prior();
+    let inside = |r: &Region| prior.region_contains_point(object, r, p, part);
+    if g.forbidden.iter().any(inside) {
+        return Some(RegionField::Forbidden);
+    }
+    let near_forbidden = g.buffer_margin > 0.0
+        && g.forbidden.iter().any(|r| inside(&Region::Margin { around: Box::new(r.clone()), margin: g.buffer_margin }));
+    if near_forbidden || g.buffer.iter().any(inside) {
+        return Some(RegionField::Buffer);
+    }
+    g.preferred.iter().any(inside).then_some(RegionField::Preferred)
+}
+
+/// A triangle of the object as the region tint draws it (object frame): a mesh triangle, or a
+/// piece of one where it is large (a box's face is one triangle pair, too coarse for "the rear
+/// 70 % of the handle").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TintedTriangle {
+    /// The part it lies on.
+    pub part: usize,
+    /// Corners, object frame.
+    pub corners: [Vec3; 3],
+    /// The field its centroid lies in.
+    pub field: Option<RegionField>,
+}
+
+/// Triangles longer than the object's diagonal over this are split for the tint.
+const TINT_DIVISIONS: f32 = 40.0;
+/// At most this many splits into four of one mesh triangle (4⁴ = 256 pieces).
+const TINT_MAX_DEPTH: u32 = 4;
+
+fn subdivide(t: [Vec3; 3], max_edge: f32, depth: u32, out: &mut Vec<[Vec3; 3]>) {
+    let longest = (t[0].distance(t[1])).max(t[1].distance(t[2])).max(t[2].distance(t[0]));
+    if longest <= max_edge || depth >= TINT_MAX_DEPTH {
+        out.push(t);
+        return;
+    }
+    let [a, b, c] = t;
+    let (ab, bc, ca) = ((a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5);
+    for q in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+        subdivide(q, max_edge, depth + 1, out);
+    }
+}
+
+/// The object's triangles, split where large, each with the field of `prior` its centroid lies
+/// in ([`region_field_at`]), piece by piece.
+pub fn tinted_triangles(prior: &CompiledPrior, object: &ObjectModel) -> Vec<TintedTriangle> {
+    let diagonal = (object.aabb.maxs - object.aabb.mins).length();
+    let max_edge = (diagonal / TINT_DIVISIONS).max(1e-4);
+    let mut out = Vec::new();
+    let mut pieces = Vec::new();
+    for (piece, mesh) in object.pieces.iter().zip(object.surfaces.iter()) {
+        for t in &mesh.triangles {
+            pieces.clear();
+            subdivide(t.map(|k| mesh.vertices[k as usize]), max_edge, 0, &mut pieces);
+            for &corners in &pieces {
+                let c = (corners[0] + corners[1] + corners[2]) / 3.0;
+                let field = region_field_at(prior, object, c, Some(piece.part));
+                out.push(TintedTriangle { part: piece.part, corners, field });
+            }
+        }
+    }
+    out
+}
+
+/// What the region tint was computed for: the object (its address and scene name) and the
+/// grounded prior.
+#[derive(Clone, Debug, PartialEq)]
+struct TintKey {
+    object: usize,
+    scene: String,
+    prior: GroundedPrior,
 }
 
 /// At most this many points of a point cloud are drawn; above it every k-th point is (the
@@ -151,6 +265,11 @@ pub struct View3d {
     pub color_mode: ColorMode,
     /// Which candidates to draw.
     pub visibility: Visibility,
+    /// Tint the object's surface by the prior's regions (forbidden red, buffer amber, preferred
+    /// green).
+    pub show_regions: bool,
+    /// The per-triangle fields, computed once per object and prior.
+    tints: Option<(TintKey, Arc<Vec<TintedTriangle>>)>,
     geometry: Arc<SceneGeometry>,
     key: Option<GeometryKey>,
     framed_for: Option<String>,
@@ -167,6 +286,7 @@ struct GeometryKey {
     color_mode: ColorMode,
     visibility: Visibility,
     picked: Option<usize>,
+    show_regions: bool,
 }
 
 impl Default for View3d {
@@ -175,6 +295,8 @@ impl Default for View3d {
             camera: OrbitCamera::framing(Vec3::ZERO, 0.2),
             color_mode: ColorMode::Filtered,
             visibility: Visibility::default(),
+            show_regions: true,
+            tints: None,
             geometry: Arc::default(),
             key: None,
             framed_for: None,
@@ -249,6 +371,30 @@ impl View3d {
         &self.geometry
     }
 
+    /// The triangles "show regions" draws, with their fields (as of the last frame that drew
+    /// regions; empty before).
+    pub fn region_triangles(&self) -> &[TintedTriangle] {
+        self.tints.as_ref().map_or(&[], |(_, t)| t.as_slice())
+    }
+
+    /// The tinted triangles for the session's object and prior, from the cache when neither
+    /// changed.
+    fn tints_for(&mut self, session: &Session) -> Arc<Vec<TintedTriangle>> {
+        let key = TintKey {
+            object: std::ptr::from_ref(session.object()) as usize,
+            scene: session.scene_name().to_owned(),
+            prior: session.prior().compiled.prior().clone(),
+        };
+        if let Some((k, t)) = &self.tints
+            && *k == key
+        {
+            return Arc::clone(t);
+        }
+        let t = Arc::new(tinted_triangles(&session.prior().compiled, session.object()));
+        self.tints = Some((key, Arc::clone(&t)));
+        t
+    }
+
     /// What the view says about the points it draws (point-cloud mode; empty otherwise).
     pub fn points_drawn_text(&self) -> &str {
         &self.points_text
@@ -279,11 +425,14 @@ impl View3d {
             color_mode: self.color_mode,
             visibility: self.visibility,
             picked,
+            show_regions: self.show_regions,
         };
         if self.key.as_ref() == Some(&key) {
             return;
         }
-        let mesh_changed = self.key.as_ref().is_none_or(|k| k.scene != key.scene || k.generation != key.generation);
+        let mesh_changed = self.key.as_ref().is_none_or(|k| {
+            k.scene != key.scene || k.generation != key.generation || k.show_regions != key.show_regions
+        });
         let mut g = (*self.geometry).clone();
         if mesh_changed {
             g.mesh_version += 1;
@@ -292,7 +441,8 @@ impl View3d {
                 g.triangles.clear();
                 self.labels.clear();
             } else {
-                g.triangles = scene_triangles(session);
+                let tints = self.show_regions.then(|| self.tints_for(session));
+                g.triangles = scene_triangles(session, tints.as_deref().map(Vec::as_slice));
                 self.labels = part_labels(session);
             }
             self.points_text = cloud_points(session, &mut g.points);
@@ -475,20 +625,40 @@ fn cloud_points(session: &Session, out: &mut Vec<BoxInstance>) -> String {
     }
 }
 
-/// Object triangles (shaded by part) and the table, world frame.
-fn scene_triangles(session: &Session) -> Vec<MeshVertex> {
+/// `base` tinted towards `tint` (a region colour): mostly the tint, with a little of the part
+/// colour left so parts stay apart.
+fn tinted(base: [f32; 4], tint: Color32) -> [f32; 4] {
+    let t = rgba(tint);
+    [0.3 * base[0] + 0.7 * t[0], 0.3 * base[1] + 0.7 * t[1], 0.3 * base[2] + 0.7 * t[2], 1.0]
+}
+
+/// Object triangles (shaded by part; with `tinted`, those triangles instead, tinted by their
+/// field, see [`tinted_triangles`]) and the table, world frame.
+fn scene_triangles(session: &Session, tints: Option<&[TintedTriangle]>) -> Vec<MeshVertex> {
     let object = session.object();
     let world_from_object = session.world_from_object();
     let mut out = Vec::new();
-    for (piece, mesh) in object.pieces.iter().zip(object.surfaces.iter()) {
-        let name = object.part_name(piece.part);
-        let functional = object.is_functional_index(piece.part);
-        let color = rgba(part_color(name, functional));
-        for t in &mesh.triangles {
-            let p = t.map(|k| world_from_object.transform_point(mesh.vertices[k as usize]));
-            let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or(Vec3::Z);
-            for v in p {
-                out.push(MeshVertex { position: v.into(), normal: n.into(), color });
+    let mut push = |corners: [Vec3; 3], color: [f32; 4]| {
+        let p = corners.map(|v| world_from_object.transform_point(v));
+        let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or(Vec3::Z);
+        for v in p {
+            out.push(MeshVertex { position: v.into(), normal: n.into(), color });
+        }
+    };
+    let part_rgba = |k: usize| rgba(part_color(object.part_name(k), object.is_functional_index(k)));
+    match tints {
+        Some(tints) => {
+            for t in tints {
+                let base = part_rgba(t.part);
+                push(t.corners, t.field.map_or(base, |f| tinted(base, f.color())));
+            }
+        }
+        None => {
+            for (piece, mesh) in object.pieces.iter().zip(object.surfaces.iter()) {
+                let color = part_rgba(piece.part);
+                for t in &mesh.triangles {
+                    push(t.map(|k| mesh.vertices[k as usize]), color);
+                }
             }
         }
     }

@@ -217,3 +217,87 @@ fn a_point_cloud_classifies_the_candidates_and_a_task_leaves_the_mode() {
     assert_eq!(h.state().session.counts().total, 50, "the task's candidates were not sampled and checked");
     assert!(!h.get_by_label("Sample").accesskit_node().is_disabled());
 }
+
+#[test]
+fn the_prior_panel_explains_the_grounding() {
+    let mut h = harness("pull-cube-tool", 40);
+    let explain = h.state().session.prior().explain();
+    let forbidden = explain.lines().find(|l| l.starts_with("forbidden:")).expect("no forbidden line").to_owned();
+    assert!(forbidden.contains("part `hook`"), "{forbidden}");
+    // The panel shows the explanation's lines as they are (the text of `gtpfa filter --explain`).
+    h.get_by_label(&forbidden);
+    assert_eq!(gtpfa_inspector::panels::explanation_lines(&h.state().session).join("\n") + "\n", explain);
+
+    // A reply with words that ground to nothing: its line says so and the warning is shown.
+    let reply = "preferred_grasp_region: the rear half of the handle\n\
+                 forbidden_grasp_region: the hook, and the flux capacitor\n\
+                 optional_buffer_region: none\ngeometric_rule: none\nexplanation: test\n";
+    h.state_mut().open_file("reply.txt", reply.as_bytes()).expect("the reply grounds");
+    h.run();
+    let explain = h.state().session.prior().explain();
+    let forbidden = explain.lines().find(|l| l.starts_with("forbidden:")).unwrap().to_owned();
+    assert!(forbidden.contains("flux capacitor"), "{forbidden}");
+    h.get_by_label(&forbidden);
+    let warning = h.state().session.prior().warnings.iter().find(|w| w.contains("flux capacitor")).cloned();
+    let warning = warning.expect("no warning for the words that ground to nothing");
+    h.get_by_label(&format!("warning: {warning}"));
+}
+
+#[test]
+fn show_regions_tints_the_object_by_the_prior() {
+    use gtpfa_inspector::view3d::RegionField;
+    let field_of = |h: &Harness<'static, Inspector>, part: &str| -> Vec<Option<RegionField>> {
+        let k = h.state().session.object().part_index(part).unwrap();
+        h.state().view.region_triangles().iter().filter(|t| t.part == k).map(|t| t.field).collect()
+    };
+    let mut h = harness("pull-cube-tool", 40);
+    // The built-in prior forbids the hook and the hook root and prefers the rear 75 % of the
+    // handle, with a 1 cm buffer around the forbidden parts.
+    let hook = field_of(&h, "hook");
+    assert!(!hook.is_empty() && hook.iter().all(|f| *f == Some(RegionField::Forbidden)), "{:?}", hook.first());
+    let handle = field_of(&h, "handle");
+    let n = |v: &[Option<RegionField>], f| v.iter().filter(|x| **x == Some(f)).count();
+    assert!(n(&handle, RegionField::Preferred) > handle.len() / 2, "the handle's rear is not preferred");
+    assert!(n(&handle, RegionField::Buffer) > 0, "no buffer band on the handle next to the hook root");
+    // The large faces of the box parts are split, so an interval of the handle shows.
+    let handle_mesh_triangles = {
+        let o = h.state().session.object();
+        let k = o.part_index("handle").unwrap();
+        o.pieces
+            .iter()
+            .zip(o.surfaces.iter())
+            .filter(|(p, _)| p.part == k)
+            .map(|(_, m)| m.triangles.len())
+            .sum::<usize>()
+    };
+    assert!(handle.len() > 4 * handle_mesh_triangles, "{} tinted triangles", handle.len());
+
+    let rgb = |c: egui::Color32| [f32::from(c.r()) / 255.0, f32::from(c.g()) / 255.0, f32::from(c.b()) / 255.0];
+    let red = rgb(RegionField::Forbidden.color());
+    let reddish = |v: &[f32; 4]| (0..3).all(|i| (v[i] - red[i]).abs() < 0.3);
+    let count_red = |h: &Harness<'static, Inspector>| {
+        h.state().view.geometry().triangles.iter().filter(|v| reddish(&v.color)).count()
+    };
+    let tinted = count_red(&h);
+    assert!(tinted >= 3, "no triangle is drawn red");
+
+    // Off: the part colours only.
+    h.get_by_label("show regions").click();
+    h.run();
+    assert!(!h.state().view.show_regions);
+    let after = count_red(&h);
+    assert!(after < tinted / 4, "turning the regions off left {after} red vertices of {tinted}");
+
+    // On again, with another prior: the tint follows the prior.
+    h.get_by_label("show regions").click();
+    h.run();
+    let reply = "preferred_grasp_region: the hook\nforbidden_grasp_region: the handle\n\
+                 optional_buffer_region: none\ngeometric_rule: none\nexplanation: test\n";
+    h.state_mut().open_file("swap.txt", reply.as_bytes()).unwrap();
+    h.run();
+    assert!(h.state().view.show_regions, "the second click did not turn the regions on");
+    let hook = field_of(&h, "hook");
+    assert!(hook.iter().all(|f| *f == Some(RegionField::Preferred)), "{:?}", &hook[..3]);
+    let handle = field_of(&h, "handle");
+    assert!(handle.iter().all(|f| *f == Some(RegionField::Forbidden)), "{:?}", &handle[..3]);
+}

@@ -29,6 +29,8 @@ struct RuleInfo {
 /// ```js
 /// const p = new Pipeline("pull-cube-tool");
 /// p.loadCandidates("cands.npy", bytes);    // throws Error("cands.npy: bad GraspNet .npy: …")
+/// p.loadPrior("reply.txt", text);         // a VLM reply, grounded on the object's parts
+/// console.log(p.explain());               // "preferred: handle x ∈ [0.000, 0.075] m — 'the rear half…'\n…"
 /// p.setWeights(2.0, 1.0);
 /// const r = p.run();                      // { counts: { total, geometry_pass, geometry_fail, keep, buffer, drop }, selected, … }
 /// ```
@@ -117,6 +119,24 @@ impl Pipeline {
             })
             .collect();
         to_js(&rules)
+    }
+
+    /// How the prior was grounded, a line per field (`forbidden: part \`hook\` — 'the hook'`): the
+    /// text `gtpfa filter --explain` prints under its `grounding:` heading.
+    pub fn explain(&self) -> String {
+        self.session.prior().explain()
+    }
+
+    /// The prior's warnings: everything in it that was not taken as written (words that ground
+    /// to nothing, ambiguous phrases, unusable structured entries).
+    pub fn warnings(&self) -> Vec<String> {
+        self.session.prior().warnings.clone()
+    }
+
+    /// How each field of the prior was grounded: `[{ field, source, phrases: [{ words, region,
+    /// rule, grounded_as }], unmatched }]` (the report's `grounding` member).
+    pub fn grounding(&self) -> Result<JsValue, JsError> {
+        to_js(&self.session.prior().grounding)
     }
 
     /// Runs what is stale (checks, prior, scoring) and returns the summary:

@@ -196,6 +196,31 @@ impl WebHandle {
         to_js(&m)
     }
 
+    /// The grounding explanation the prior panel shows, a line per field (as `Pipeline.explain()`
+    /// and `gtpfa filter --explain`).
+    pub fn explain(&self) -> Result<String, JsError> {
+        self.with_app(|app| {
+            let lines = gtpfa_inspector::panels::explanation_lines(&app.inspector.session);
+            lines.iter().map(|l| format!("{l}\n")).collect::<String>()
+        })
+    }
+
+    /// The prior's warnings, as the prior panel shows them.
+    pub fn warnings(&self) -> Result<Vec<String>, JsError> {
+        self.with_app(|app| app.inspector.session.prior().warnings.clone())
+    }
+
+    /// Whether the 3D view tints the object by the prior's regions; `on` sets it first when given.
+    #[wasm_bindgen(js_name = showRegions)]
+    pub fn show_regions(&self, on: Option<bool>) -> Result<bool, JsError> {
+        self.with_app(|app| {
+            if let Some(on) = on {
+                app.inspector.view.show_regions = on;
+            }
+            app.inspector.view.show_regions
+        })
+    }
+
     /// The kept candidates as `.npy` bytes (the page's "Export kept" without the download).
     #[wasm_bindgen(js_name = keptNpy)]
     pub fn kept_npy(&self) -> Result<Vec<u8>, JsError> {

@@ -5,13 +5,18 @@
 //! `geometry_fail`, `keep`, `buffer` or `drop`), so selecting `verdict == "keep"` never gives a
 //! candidate that fails the geometry checks; the prior's own verdict is in `prior_verdict`.
 //! Version 1 had only the prior's verdict, named `verdict`, also on geometry failures.
+//!
+//! Beside the prior's five fields (`prior`) and its grounded form (`grounded`), `grounding`
+//! says how each field was read: a [`crate::prior::FieldGrounding`] per field (`preferred`,
+//! `forbidden`, `buffer`, `rules`) with its phrases (words → region, in metres) and the words
+//! that grounded to nothing; `warnings` lists everything not taken as written.
 
 use std::collections::BTreeMap;
 
 use serde::Serialize;
 
 use super::Filtered;
-use crate::prior::{GroundedPrior, PriorText, TaskPrior};
+use crate::prior::{FieldGrounding, GroundedPrior, PriorText, TaskPrior};
 
 use super::{ScoredCandidate, SelectionWeights};
 
@@ -28,7 +33,7 @@ pub struct FilterReport<'a> {
     pub scene: &'a str,
     /// Gripper name.
     pub gripper: &'a str,
-    /// The prior used (its five fields, grounded form and warnings go into the report).
+    /// The prior used (its five fields, grounded form, grounding and warnings go into the report).
     pub prior: &'a TaskPrior,
     /// The pipeline's results (weights, counts, reasons, g*, every candidate's terms).
     pub filtered: &'a Filtered,
@@ -50,6 +55,7 @@ struct File<'a> {
     weights: SelectionWeights,
     prior: &'a PriorText,
     grounded: &'a GroundedPrior,
+    grounding: &'a [FieldGrounding],
     warnings: &'a [String],
     counts: BTreeMap<String, usize>,
     reasons: &'a BTreeMap<String, usize>,
@@ -83,6 +89,7 @@ impl FilterReport<'_> {
             weights: f.weights,
             prior: &self.prior.text,
             grounded: self.prior.compiled.prior(),
+            grounding: &self.prior.grounding,
             warnings: &self.prior.warnings,
             counts: f.counts.by_name(),
             reasons: &f.reasons,

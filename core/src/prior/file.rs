@@ -71,7 +71,7 @@ impl TaskPrior {
                 for (k, v) in marks {
                     g.marks.entry(*k).or_insert_with(|| v.clone());
                 }
-                Grounding::given(g, object)
+                Grounding::given(g, object, &parsed.text)
             }
             None => ground_reply(&parsed, object, marks)?,
         };

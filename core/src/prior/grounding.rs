@@ -79,17 +79,29 @@ impl Grounding {
         explain_fields(&self.fields)
     }
 
-    /// The explanation of a grounded form given as is (a prior file's `[grounded]` table).
-    pub fn given(prior: GroundedPrior, object: &ObjectModel) -> Self {
+    /// The explanation of a grounded form given as is (a prior file's `[grounded]` table); the
+    /// words quoted are the reply's field, marked as given.
+    pub fn given(prior: GroundedPrior, object: &ObjectModel, text: &super::PriorText) -> Self {
+        let quote = |t: &str| {
+            if is_none_value(t) { "(grounded form)".to_owned() } else { format!("{} (grounded form)", t.trim()) }
+        };
+        let words = [
+            quote(&text.preferred_grasp_region),
+            quote(&text.forbidden_grasp_region),
+            quote(&text.optional_buffer_region),
+            quote(&text.geometric_rule),
+        ];
         let mut fields = Vec::new();
-        for (name, list) in FIELD_NAMES.iter().zip([&prior.preferred, &prior.forbidden, &prior.buffer]) {
+        for ((name, list), words) in
+            FIELD_NAMES.iter().zip([&prior.preferred, &prior.forbidden, &prior.buffer]).zip(&words)
+        {
             fields.push(FieldGrounding {
                 field: (*name).into(),
                 source: "given".into(),
                 phrases: list
                     .iter()
                     .map(|r| Phrase {
-                        words: "(grounded form)".into(),
+                        words: words.clone(),
                         region: Some(r.clone()),
                         rule: None,
                         grounded_as: r.describe_on(object),
@@ -105,7 +117,7 @@ impl Grounding {
                 .rules
                 .iter()
                 .map(|r| Phrase {
-                    words: "(grounded form)".into(),
+                    words: words[3].clone(),
                     region: None,
                     rule: Some(r.clone()),
                     grounded_as: r.code().into(),
@@ -181,13 +193,8 @@ pub fn ground_reply(reply: &ParsedReply, object: &ObjectModel, marks: &BTreeMap<
                 unmatched: vec![],
             },
             None => {
-                // "everything else" in the forbidden field: other than the preferred regions; "the
-                // rest" of a buffer: other than the forbidden ones.
-                let others: Vec<Region> = match i {
-                    1 => regions[0].clone(),
-                    2 => regions[1].clone(),
-                    _ => vec![],
-                };
+                // "everything else", "the rest": other than what the fields before name.
+                let others: Vec<Region> = regions[..i].iter().flatten().cloned().collect();
                 let read = super::words::ground_field(field, value, object, marks, &others, &mut warnings);
                 if reply.structured.is_some() && !is_none_value(value) && !read.phrases.is_empty() {
                     // The block said nothing usable for this field; the words did.

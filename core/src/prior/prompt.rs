@@ -1,13 +1,16 @@
 //! The task-prior prompt: what the VLM is asked, in Markdown.
 //!
 //! [`build_prompt`] writes the request that goes with the Set-of-Mark image
-//! ([`crate::som`]): the task, the object's parts (with their colours in the image and which of
-//! them are functional), the numbered marks, the questions to think about, and the answer format
-//! that [`super::parse_reply`] reads — the five `key: value` lines, or, with
-//! [`PromptOptions::grounded_json`], one JSON object that also carries a `grounded` member in the
-//! serde form of [`super::GroundedPrior`]. The VLM is asked to name regions only by the listed
-//! part names, mark numbers and a fixed set of qualifiers ([`QUALIFIERS`]) so that grounding can
-//! map the words back to geometry.
+//! ([`crate::som`]): the task, the object's parts (their colours in the image, which of them are
+//! functional, and their geometry: size, long axis, which end touches which neighbour, which end
+//! is the front), the numbered marks, the questions to think about, and the answer format that
+//! [`super::parse_reply`] reads. The answer is the five text fields plus the structured block
+//! ([`super::StructuredAnswer`]: `regions` and `rules` in terms of the listed parts, intervals
+//! along them, mark numbers and [`super::RULE_CODES`]), either as one JSON object
+//! ([`PromptOptions::json`], the shape of [`super::answer_schema`]) or as five `key: value` lines
+//! followed by a fenced ```` ```json ```` block. In the text fields the VLM is asked to name
+//! regions only by the listed part names, mark numbers and a fixed set of qualifiers
+//! ([`QUALIFIERS`]) so that grounding can map the words back to geometry.
 //!
 //! The worked example in the prompt is about an object that is not the one in the image (a
 //! kitchen spatula), so it does not suggest an answer.
@@ -17,17 +20,23 @@
 //! let task = gtpfa::assets::task("pull-cube-tool").unwrap();
 //! let prompt = build_prompt(&task.spec.instruction, &task.target_object().model, &MarkTable::default(), &PromptOptions::default());
 //! assert!(prompt.contains("`hook`") && prompt.contains("functional"));
+//! assert!(prompt.contains("15 cm along x") && prompt.contains("its +x end touches `hook_root`"));
 //! for field in gtpfa::prior::FIELDS {
 //!     assert!(prompt.contains(&format!("{field}:")), "the prompt asks for {field}");
 //! }
+//! // The text format: five lines, then a fenced JSON block with `regions` and `rules`.
+//! assert!(prompt.contains("```json") && prompt.contains("\"regions\""));
+//! let json = build_prompt("x", &task.target_object().model, &MarkTable::default(), &PromptOptions { json: true, ..Default::default() });
+//! assert!(json.contains("one JSON object"));
 //! ```
 
 use std::fmt::Write as _;
 
-use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use serde::{Deserialize, Serialize};
 
-use super::{Along, FIELDS, GeometricRule, GroundedPrior, MarkTable, Region};
+pub use super::parts::part_aabb;
+use super::parts::{End, PartFrame, PartFrames};
+use super::{FIELDS, MarkTable, RULE_CODES, RegionRef, RuleRef};
 use crate::math::{Pose, Vec3};
 use crate::object::{Axis, ObjectModel};
 use crate::palette::part_colour;
@@ -58,13 +67,17 @@ coordinates for the gripper; you name object regions and rules, in exactly the f
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PromptOptions {
-    /// Ask for one JSON object with the five fields and a `grounded` member
-    /// ([`super::GroundedPrior`]) instead of five `key: value` lines.
-    pub grounded_json: bool,
+    /// Ask for the answer as one JSON object (the five fields, `regions` and `rules`: the shape
+    /// of [`super::answer_schema`]) instead of five `key: value` lines followed by a fenced
+    /// JSON block with `regions` and `rules`. (`grounded_json`, the old name, is read too.)
+    #[serde(alias = "grounded_json")]
+    pub json: bool,
     /// Where the object stands (`world_from_object`), to describe the marks' approach directions
     /// in world words ("from above").
     pub world_from_object: Pose,
-    /// List each part's extent in the object frame (useful for `along` intervals).
+    /// List each part's geometry: size along its long axis and across, its extent in the
+    /// object frame, which end touches which neighbour and which end is the front (what the
+    /// structured block's `from_end`, `start` and `end` refer to).
     pub part_extents: bool,
     /// The image also shows failing candidates (grey); say so.
     pub failing_drawn: bool,
@@ -75,7 +88,7 @@ pub struct PromptOptions {
 impl Default for PromptOptions {
     fn default() -> Self {
         Self {
-            grounded_json: false,
+            json: false,
             world_from_object: Pose::IDENTITY,
             part_extents: true,
             failing_drawn: false,
@@ -138,8 +151,9 @@ pub fn build_prompt(instruction: &str, object: &ObjectModel, marks: &MarkTable, 
     );
 
     vocabulary_section(w, object, marks);
-    if options.grounded_json {
-        json_answer_section(w, object, marks);
+    structured_section(w, marks, options.json);
+    if options.json {
+        json_answer_section(w);
     } else {
         lines_answer_section(w);
     }
@@ -165,20 +179,105 @@ fn object_section(w: &mut String, object: &ObjectModel, options: &PromptOptions)
     }
     let _ = writeln!(w);
     if options.part_extents {
-        let _ = writeln!(w, "Extent of each part in the object's own frame (metres, min to max):\n");
-        for (k, name) in object.parts().iter().enumerate() {
-            if let Some(b) = part_aabb(object, k) {
-                let (lo, hi) = (b.mins, b.maxs);
-                let _ = writeln!(
-                    w,
-                    "- `{name}`: x {:.3} to {:.3}, y {:.3} to {:.3}, z {:.3} to {:.3}",
-                    lo.x, hi.x, lo.y, hi.y, lo.z, hi.z
-                );
-            }
-        }
-        let up = options.world_from_object.rotation.inverse() * Vec3::Z;
-        let _ = writeln!(w, "\nIn that frame, straight up (away from the table) is {}.\n", direction_words(up));
+        geometry_section(w, object, options);
     }
+}
+
+fn geometry_section(w: &mut String, object: &ObjectModel, options: &PromptOptions) {
+    let frames = PartFrames::new(object);
+    let _ = writeln!(
+        w,
+        "Each part's size and place in the object's own frame (x, y, z; box from min to max in metres), \
+         its long axis, what touches its two ends along that axis, and which end is its front (towards \
+         the functional parts; the other end is its rear):\n"
+    );
+    for f in &frames.parts {
+        let _ = writeln!(w, "{}", part_line(object, f));
+    }
+    let up = options.world_from_object.rotation.inverse() * Vec3::Z;
+    let _ = writeln!(w, "\nIn that frame, straight up (away from the table) is {}.\n", direction_words(up));
+}
+
+/// One part's geometry line: ``- `handle`: 15 cm along x, 5 × 5 cm across (y, z); … ``.
+fn part_line(object: &ObjectModel, f: &PartFrame) -> String {
+    let k = f.index;
+    let mut s = format!("- `{}`", f.name);
+    let aliases = object.part_aliases(k);
+    let mut about = Vec::new();
+    if !aliases.is_empty() {
+        about.push(format!("also called {}", aliases.iter().map(|a| format!("`{a}`")).collect::<Vec<_>>().join(", ")));
+    }
+    if let Some(d) = object.part_description(k) {
+        about.push(d.trim().to_owned());
+    }
+    if !about.is_empty() {
+        let _ = write!(s, " ({})", about.join("; "));
+    }
+    let across: Vec<Axis> = [Axis::X, Axis::Y, Axis::Z].into_iter().filter(|a| *a != f.axis).collect();
+    let extent = |a: Axis| {
+        let (lo, hi) = f.range(a);
+        hi - lo
+    };
+    let _ = write!(
+        s,
+        ": {} cm along {}, {} × {} cm across ({}, {}); box",
+        cm(f.length()),
+        axis_name(f.axis),
+        cm(extent(across[0])),
+        cm(extent(across[1])),
+        axis_name(across[0]),
+        axis_name(across[1])
+    );
+    for (i, a) in [Axis::X, Axis::Y, Axis::Z].into_iter().enumerate() {
+        let (lo, hi) = f.range(a);
+        let _ = write!(s, "{} {} {lo:.3} to {hi:.3}", if i == 0 { "" } else { "," }, axis_name(a));
+    }
+    s.push_str(" m. ");
+    let names = |list: &[usize]| list.iter().map(|&j| format!("`{}`", object.part_name(j))).collect::<Vec<_>>();
+    let touching = |end: End, list: &[usize]| {
+        let n = names(list);
+        if n.is_empty() {
+            format!("its {} end is free", end_name(f.axis, end))
+        } else {
+            format!("its {} end touches {}", end_name(f.axis, end), n.join(" and "))
+        }
+    };
+    let _ = write!(s, "{}, {}", capitalise(&touching(End::Min, &f.at_min)), touching(End::Max, &f.at_max));
+    let beside = names(&f.beside);
+    if !beside.is_empty() {
+        let _ = write!(
+            s,
+            "; {} {} it along its side",
+            beside.join(" and "),
+            if beside.len() == 1 { "touches" } else { "touch" }
+        );
+    }
+    let _ = write!(s, ". Front: its {} end.", end_name(f.axis, f.front));
+    s
+}
+
+fn axis_name(a: Axis) -> &'static str {
+    match a {
+        Axis::X => "x",
+        Axis::Y => "y",
+        Axis::Z => "z",
+    }
+}
+
+/// `+x`, `-y`: the end of a part along its axis.
+fn end_name(a: Axis, e: End) -> String {
+    format!("{}{}", if e == End::Min { "-" } else { "+" }, axis_name(a))
+}
+
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    c.next().map_or_else(String::new, |f| f.to_uppercase().chain(c).collect())
+}
+
+/// Metres as centimetres with at most one decimal: `15`, `2.5`.
+fn cm(m: f32) -> String {
+    let tenths = (f64::from(m) * 1000.0).round() / 10.0;
+    if tenths.fract() == 0.0 { format!("{tenths:.0}") } else { format!("{tenths:.1}") }
 }
 
 fn image_section(w: &mut String, object: &ObjectModel, marks: &MarkTable, options: &PromptOptions) {
@@ -226,7 +325,13 @@ fn vocabulary_section(w: &mut String, object: &ObjectModel, marks: &MarkTable) {
     let _ = writeln!(w, "## Words to use\n");
     let names: Vec<String> = object.parts().iter().map(|p| format!("`{p}`")).collect();
     let _ = writeln!(w, "Describe regions only with:\n");
-    let _ = writeln!(w, "- the part names {};", names.join(", "));
+    let aliases = (0..object.parts().len()).any(|k| !object.part_aliases(k).is_empty());
+    let _ = writeln!(
+        w,
+        "- the part names {}{};",
+        names.join(", "),
+        if aliases { " (or the other names listed for them above)" } else { "" }
+    );
     if !marks.marks.is_empty() {
         let _ = writeln!(
             w,
@@ -244,88 +349,132 @@ fn vocabulary_section(w: &mut String, object: &ObjectModel, marks: &MarkTable) {
     );
 }
 
+fn structured_section(w: &mut String, marks: &MarkTable, json: bool) {
+    let _ = writeln!(w, "## The structured part of the answer\n");
+    let _ = writeln!(
+        w,
+        "Besides the five text fields, state the same regions and rules once more in machine-readable form, \
+         with the part names{} above:\n",
+        if marks.marks.is_empty() { "" } else { " and mark numbers" }
+    );
+    let _ = writeln!(
+        w,
+        "- `regions`: an object with three lists, `preferred`, `forbidden` and `buffer` (an empty list when \
+         there is nothing to say). Each entry is one region:"
+    );
+    let _ = writeln!(w, "  - `part`: a part name from the list above (or one of its other names);");
+    if !marks.marks.is_empty() {
+        let _ = writeln!(w, "  - or instead `mark`: a mark number from the image (the area around that mark);");
+    }
+    let _ = writeln!(
+        w,
+        "  - `start`, `end`, `unit`: only the stretch of the part from `start` to `end` along its long axis, \
+         measured from `from_end`; `unit` is `fraction` (of the part's length: 0 to 1, the default), \
+         `percent`, `m`, `cm` or `mm`. Without `start` and `end` the entry is the whole part;"
+    );
+    let _ = writeln!(
+        w,
+        "  - `from_end`: the end `start` and `end` are measured from: `rear` (the default) or `front` (the \
+         ends named in the part list), `min` or `max` (the end at the smaller or larger coordinate along the \
+         part's axis), or the name of the neighbouring part that touches that end;"
+    );
+    let _ = writeln!(
+        w,
+        "  - `near` and `within`: only what lies within `within` of the part named by `near` (in `unit`; in \
+         metres when `unit` is a fraction);"
+    );
+    let _ = writeln!(
+        w,
+        "  - `side`: `outer` or `inner` (the outside or inside of a wall), `top` or `bottom` (the upper or \
+         lower half of the part)."
+    );
+    let _ = writeln!(w, "- `rules`: a list of rules, each with a `code`:");
+    for (i, code) in RULE_CODES.iter().enumerate() {
+        let end = if i + 1 == RULE_CODES.len() { "." } else { ";" };
+        let _ = writeln!(w, "  - `{code}`{}{end}", rule_hint(code));
+    }
+    if json {
+        let _ = writeln!(
+            w,
+            "\nEvery region entry has all of the members `part`, `mark`, `from_end`, `start`, `end`, `unit`, \
+             `near`, `within`, `side`, and every rule `code`, `value`, `part`: set those you do not use to \
+             `null`.\n"
+        );
+    } else {
+        let _ = writeln!(w, "\nLeave out the members you do not use.\n");
+    }
+    let _ = writeln!(
+        w,
+        "The structured part is what the robot uses; the text fields say the same in words (and are used where \
+         the structured part has nothing for a field).\n"
+    );
+}
+
+fn rule_hint(code: &str) -> &'static str {
+    match code {
+        "approach_cone" => ": the hand comes from above, at most `value` degrees from straight down (default 60)",
+        "no_approach_from_below" => ": the hand never comes from below",
+        "centre_inside_body" => ": the point between the fingers lies inside the object's main body",
+        "away_from_edges" => ": the fingers touch at least `value` metres away from edges and corners (default 0.005)",
+        "contacts_not_on" => ": no finger touches the part named by `part`",
+        "min_centre_height" => {
+            ": the point between the fingers is at least `value` metres above the table (default 0.01)"
+        }
+        _ => "",
+    }
+}
+
 fn lines_answer_section(w: &mut String) {
     let _ = writeln!(w, "## Answer format\n");
-    let _ = writeln!(w, "Answer with exactly these five lines, each `key: value` on one line, and nothing else:\n");
-    let _ = writeln!(w, "```text");
+    let _ = writeln!(
+        w,
+        "Answer with exactly these five lines, each `key: value` on one line, followed by a fenced ```json block \
+         holding one JSON object with `regions` and `rules`, and nothing else:\n"
+    );
+    let _ = writeln!(w, "````text");
     for f in FIELDS {
         let _ = writeln!(w, "{f}: <{}>", field_hint(f));
     }
-    let _ = writeln!(w, "```\n");
+    let _ = writeln!(w, "```json");
     let _ = writeln!(
         w,
-        "For instance, for a kitchen spatula with parts `grip` and `blade` and the task \"flip the pancake\", a good answer would be:\n"
+        "{{\"regions\": {{\"preferred\": [...], \"forbidden\": [...], \"buffer\": [...]}}, \"rules\": [...]}}"
     );
-    let _ = writeln!(w, "```text");
+    let _ = writeln!(w, "```");
+    let _ = writeln!(w, "````\n");
+    example_intro(w);
+    let _ = writeln!(w, "````text");
     for (f, v) in FIELDS.iter().zip(example_text()) {
         let _ = writeln!(w, "{f}: {v}");
     }
-    let _ = writeln!(w, "```");
+    let _ = writeln!(w, "```json\n{}\n```", example_json(false, false));
+    let _ = writeln!(w, "````");
 }
 
-fn json_answer_section(w: &mut String, object: &ObjectModel, marks: &MarkTable) {
+fn json_answer_section(w: &mut String) {
     let _ = writeln!(w, "## Answer format\n");
     let _ = writeln!(
         w,
-        "Answer with one JSON object and nothing else. It has the five text fields {} (strings; `\"none\"` \
-         when a field does not apply) and a `grounded` member that states the same answer in machine-readable \
-         form.\n",
+        "Answer with one JSON object and nothing else. It has the five text fields {} (strings; \
+         `\"none\"` when a field does not apply) and the structured members `regions` and \
+         `rules` described above.\n",
         FIELDS.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(", ")
     );
-    let _ = writeln!(w, "`grounded` has these members (all optional):\n");
-    let _ = writeln!(w, "- `preferred`, `forbidden`, `buffer`: lists of regions (below);");
-    let _ = writeln!(w, "- `buffer_margin`: metres around every forbidden region that count as buffer too;");
-    let _ = writeln!(w, "- `rules`: list of geometric rules (below);");
-    let _ = writeln!(w, "- `require_preferred`: `true` to discard grasps that touch no preferred region.\n");
-    let _ = writeln!(w, "Leave out `marks`: we fill it in from the marks in the image.\n");
-    let part = object.parts().first().map_or("part", String::as_str);
-    let regions = [
-        ("a whole part", Region::part(part)),
-        (
-            "an interval of a part along an object axis, as fractions of the part's extent (0 = its smallest coordinate on that axis, 1 = its largest)",
-            Region::Part { part: part.into(), along: Some(Along { axis: Axis::X, from: 0.0, to: 0.5 }) },
-        ),
-        ("the area around a mark", Region::Mark { id: marks.marks.first().map_or(1, |m| m.id) }),
-        ("a box in the object frame", Region::Box { centre: [0.0, 0.0, 0.0], half_extents: [0.02, 0.02, 0.02] }),
-        ("a ball in the object frame", Region::Sphere { centre: [0.0, 0.0, 0.0], radius: 0.02 }),
-        ("the half-space `normal · p <= offset`", Region::HalfSpace { normal: [0.0, 0.0, 1.0], offset: 0.0 }),
-        ("any of several regions", Region::Union { of: vec![Region::Mark { id: 1 }, Region::Mark { id: 2 }] }),
-        (
-            "a region minus others",
-            Region::Difference { base: Box::new(Region::part(part)), minus: vec![Region::Mark { id: 1 }] },
-        ),
-        ("a region grown by a margin (metres)", Region::Margin { around: Box::new(Region::part(part)), margin: 0.01 }),
-    ];
-    let _ = writeln!(w, "Regions (the `kind` member says which):\n");
-    for (what, r) in &regions {
-        let _ = writeln!(w, "- {what}: `{}`", serde_json::to_string(r).unwrap_or_default());
+    let _ = writeln!(w, "The text fields:\n");
+    for f in FIELDS {
+        let _ = writeln!(w, "- `{f}`: {}", field_hint(f));
     }
-    let rules = [
-        (
-            "approach direction within a cone around a world axis (default straight down)",
-            GeometricRule::ApproachCone { axis: [0.0, 0.0, -1.0], max_angle_deg: 45.0 },
-        ),
-        (
-            "no upward component in the approach (`max_up` 0 forbids any)",
-            GeometricRule::NoApproachFromBelow { max_up: 0.0 },
-        ),
-        ("the middle of the grasp inside the object's main body", GeometricRule::CentreInsideBody),
-        (
-            "contacts at least this far from box edges and corners (metres)",
-            GeometricRule::AwayFromEdges { min_distance: 0.005 },
-        ),
-        ("no contact on a part", GeometricRule::ContactsNotOn { part: part.into() }),
-        ("grasp centre at least this high above the table (metres)", GeometricRule::MinCentreHeight { height: 0.01 }),
-    ];
-    let _ = writeln!(w, "\nRules (the `rule` member says which):\n");
-    for (what, r) in &rules {
-        let _ = writeln!(w, "- {what}: `{}`", serde_json::to_string(r).unwrap_or_default());
-    }
+    let _ = writeln!(w);
+    example_intro(w);
+    let _ = writeln!(w, "```json\n{}\n```", example_json(true, true));
+}
+
+fn example_intro(w: &mut String) {
     let _ = writeln!(
         w,
-        "\nFor instance, for a kitchen spatula with parts `grip` and `blade` and the task \"flip the pancake\", a good answer would be:\n"
+        "For instance, for a kitchen spatula with the parts `grip` (20 cm along x; its +x end touches `blade`; \
+         front: its +x end) and `blade` (functional) and the task \"flip the pancake\", a good answer would be:\n"
     );
-    let _ = writeln!(w, "```json\n{}\n```", example_json());
 }
 
 fn field_hint(f: &str) -> &'static str {
@@ -341,42 +490,95 @@ fn field_hint(f: &str) -> &'static str {
 fn example_text() -> [&'static str; 5] {
     [
         "middle-to-rear of `grip`",
-        "`blade`; front half of `grip` next to `blade`",
-        "middle of `grip`",
-        "approach from above; no approach from below",
+        "`blade`; the 3 cm of `grip` next to `blade`",
+        "the next 2 cm of `grip`",
+        "approach from above; keep contacts off `blade`",
         "the blade has to slide under the pancake, so the fingers stay on the grip, away from the blade",
     ]
 }
 
-/// The worked example as the JSON answer: the five fields and a valid [`GroundedPrior`].
-fn example_json() -> String {
-    let grounded = GroundedPrior {
-        preferred: vec![Region::part_along("grip", Axis::X, 0.0, 0.6)],
-        forbidden: vec![Region::part("blade")],
-        buffer: vec![Region::part_along("grip", Axis::X, 0.6, 1.0)],
-        buffer_margin: 0.01,
-        rules: vec![
-            GeometricRule::NoApproachFromBelow { max_up: 0.0 },
-            GeometricRule::ContactsNotOn { part: "blade".into() },
-        ],
-        require_preferred: false,
-        marks: Default::default(),
+/// The worked example's structured block: preferred, forbidden, buffer, rules.
+fn example_structured() -> ([Vec<RegionRef>; 3], Vec<RuleRef>) {
+    let grip = |from: &str, start: f64, end: f64, unit: &str| RegionRef {
+        part: Some("grip".into()),
+        from_end: Some(from.into()),
+        start: Some(start),
+        end: Some(end),
+        unit: Some(unit.into()),
+        ..RegionRef::default()
     };
-    let mut map = serde_json::Map::new();
-    for (f, v) in FIELDS.iter().zip(example_text()) {
-        map.insert((*f).into(), serde_json::Value::String(v.into()));
-    }
-    let mut g = serde_json::to_value(&grounded).unwrap_or_default();
-    if let Some(o) = g.as_object_mut() {
-        o.remove("marks");
-    }
-    map.insert("grounded".into(), g);
-    serde_json::to_string_pretty(&serde_json::Value::Object(map)).unwrap_or_default()
+    (
+        [
+            vec![grip("rear", 0.0, 0.6, "fraction")],
+            vec![RegionRef { part: Some("blade".into()), ..RegionRef::default() }, grip("blade", 0.0, 3.0, "cm")],
+            vec![grip("blade", 3.0, 5.0, "cm")],
+        ],
+        vec![
+            RuleRef { code: "approach_cone".into(), value: Some(45.0), part: None },
+            RuleRef { code: "contacts_not_on".into(), value: None, part: Some("blade".into()) },
+        ],
+    )
 }
 
-/// The bounding box of part `k` in the object frame.
-pub fn part_aabb(object: &ObjectModel, k: usize) -> Option<Aabb> {
-    object.pieces.iter().filter(|p| p.part == k).map(|p| p.aabb).reduce(|a, b| a.merged(&b))
+/// The worked example as JSON: the structured block, with the five text fields when
+/// `with_text`; `full` writes every member (`null` where unused), as a strict schema wants.
+fn example_json(with_text: bool, full: bool) -> String {
+    let (regions, rules) = example_structured();
+    let mut s = String::from("{\n");
+    if with_text {
+        for (f, v) in FIELDS.iter().zip(example_text()) {
+            let _ = writeln!(s, "  \"{f}\": {},", serde_json::Value::from(v));
+        }
+    }
+    s.push_str("  \"regions\": {\n");
+    for (i, (name, list)) in ["preferred", "forbidden", "buffer"].iter().zip(&regions).enumerate() {
+        let entries: Vec<String> = list.iter().map(|r| format!("      {}", region_json(r, full))).collect();
+        let _ = write!(s, "    \"{name}\": [\n{}\n    ]", entries.join(",\n"));
+        s.push_str(if i < 2 { ",\n" } else { "\n" });
+    }
+    s.push_str("  },\n  \"rules\": [\n");
+    let entries: Vec<String> = rules.iter().map(|r| format!("    {}", rule_json(r, full))).collect();
+    let _ = write!(s, "{}\n  ]\n}}", entries.join(",\n"));
+    s
+}
+
+/// `{"part": "grip", "from_end": "rear", …}` in the members' order; `null` members only when `full`.
+fn object_json(members: &[(&str, serde_json::Value)], full: bool) -> String {
+    let items: Vec<String> =
+        members.iter().filter(|(_, v)| full || !v.is_null()).map(|(k, v)| format!("\"{k}\": {v}")).collect();
+    format!("{{{}}}", items.join(", "))
+}
+
+fn region_json(r: &RegionRef, full: bool) -> String {
+    use serde_json::Value;
+    let s = |x: &Option<String>| x.as_deref().map_or(Value::Null, Value::from);
+    let n = |x: Option<f64>| x.map_or(Value::Null, Value::from);
+    object_json(
+        &[
+            ("part", s(&r.part)),
+            ("mark", r.mark.map_or(Value::Null, Value::from)),
+            ("from_end", s(&r.from_end)),
+            ("start", n(r.start)),
+            ("end", n(r.end)),
+            ("unit", s(&r.unit)),
+            ("near", s(&r.near)),
+            ("within", n(r.within)),
+            ("side", s(&r.side)),
+        ],
+        full,
+    )
+}
+
+fn rule_json(r: &RuleRef, full: bool) -> String {
+    use serde_json::Value;
+    object_json(
+        &[
+            ("code", Value::from(r.code.as_str())),
+            ("value", r.value.map_or(Value::Null, Value::from)),
+            ("part", r.part.as_deref().map_or(Value::Null, Value::from)),
+        ],
+        full,
+    )
 }
 
 /// "from above", "from below", "from the side" for a world approach direction.

@@ -6,6 +6,7 @@ mod attribution_training;
 mod check_equivalence;
 mod check_geometry;
 mod grasp_frames;
+mod grounding_corpus;
 mod gripper_files;
 mod hostile_inputs;
 mod io_fuzz_regressions;

@@ -6,8 +6,8 @@ use gtpfa::grasp::Grasp;
 use gtpfa::gripper::Gripper;
 use gtpfa::math::{Pose, Vec3};
 use gtpfa::prior::{
-    FIELDS, GeometricRule, GroundedPrior, MarkFile, MarkOptions, MarkTable, PromptOptions, QUALIFIERS, Region,
-    build_prompt, choose_marks, parse_reply,
+    FIELDS, GroundedPrior, MarkFile, MarkOptions, MarkTable, PromptOptions, QUALIFIERS, RULE_CODES, Region, RegionRef,
+    TaskPrior, answer_schema, build_prompt, choose_marks, parse_reply,
 };
 use gtpfa::sampler::AntipodalSampler;
 
@@ -118,12 +118,11 @@ fn mark_file_round_trips_and_rejects_bad_files() {
     assert!(MarkFile::from_json_str("{").is_err());
 }
 
-fn pull_prompt(grounded: bool) -> (String, MarkTable) {
+fn pull_prompt(json: bool) -> (String, MarkTable) {
     let (t, grasps, reports) = candidates("pull-cube-tool", 1000);
     let placed = t.target_object();
     let table = choose_marks(&placed.model, &grasps, Some(&reports), &MarkOptions::default()).unwrap();
-    let opts =
-        PromptOptions { grounded_json: grounded, world_from_object: placed.world_from_object, ..Default::default() };
+    let opts = PromptOptions { json, world_from_object: placed.world_from_object, ..Default::default() };
     (build_prompt(&t.spec.instruction, &placed.model, &table, &opts), table)
 }
 
@@ -146,38 +145,145 @@ fn prompt_names_task_parts_marks_and_fields() {
     for q in QUALIFIERS {
         assert!(p.contains(&format!("\"{q}\"")), "qualifier {q} is not offered");
     }
-    assert!(!p.contains("```json"), "no JSON unless asked");
-    // The worked example is itself a valid reply.
+    for code in RULE_CODES {
+        assert!(p.contains(&format!("- `{code}`")), "rule code {code} is not described");
+    }
+    for member in ["`from_end`", "`start`", "`end`", "`unit`", "`near`", "`within`", "`side`", "`mark`"] {
+        assert!(p.contains(member), "the structured block's {member} is not described");
+    }
+    assert!(!p.contains("one JSON object and nothing else"), "text lines unless JSON is asked for");
+    // The worked example is itself a valid reply: five lines and a fenced JSON block.
     let example = p.split("a good answer would be:").nth(1).unwrap();
-    let block = example.split("```text").nth(1).unwrap().split("```").next().unwrap();
+    let block = example.split("````text\n").nth(1).unwrap().split("\n````").next().unwrap();
     let r = parse_reply(block).unwrap();
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
-    assert_eq!(r.text.forbidden_grasp_region, "`blade`; front half of `grip` next to `blade`");
+    assert_eq!(r.text.forbidden_grasp_region, "`blade`; the 3 cm of `grip` next to `blade`");
+    let s = r.structured.expect("the example carries the structured block");
+    assert_eq!(s.regions.forbidden[0], RegionRef { part: Some("blade".into()), ..Default::default() });
+    assert_eq!(s.regions.forbidden[1].from_end.as_deref(), Some("blade"));
+    assert_eq!(s.rules.len(), 2);
+    example_grounds_on_a_spatula(block);
+}
+
+/// The spatula the worked example is about: a 20 cm `grip` along x whose +x end touches `blade`.
+fn spatula() -> gtpfa::object::ObjectModel {
+    let toml = r#"
+name = "spatula"
+functional_parts = ["blade"]
+[[pieces]]
+part = "grip"
+shape = { type = "box", half_extents = [0.1, 0.012, 0.01] }
+pose = { translation = [0.1, 0.0, 0.0] }
+[[pieces]]
+part = "blade"
+shape = { type = "box", half_extents = [0.04, 0.04, 0.003] }
+pose = { translation = [0.24, 0.0, 0.0] }
+"#;
+    gtpfa::object::ObjectModel::from_toml_str(toml, &mut gtpfa::object::no_files).unwrap()
+}
+
+/// The example reply grounds on the spatula from its structured block, with no warnings.
+fn example_grounds_on_a_spatula(reply: &str) {
+    let spatula = spatula();
+    let frames = gtpfa::prior::PartFrames::new(&spatula);
+    let grip = frames.get("grip").unwrap();
+    assert!((grip.length() - 0.2).abs() < 1e-6);
+    assert_eq!(grip.front, gtpfa::prior::End::Max, "the prompt says the grip's front is its +x end");
+    let prior = TaskPrior::new(reply, None, &spatula, &Default::default()).unwrap();
+    assert!(prior.warnings.is_empty(), "{:?}", prior.warnings);
+    assert!(prior.grounding.iter().all(|f| f.source == "structured"), "{:?}", prior.grounding);
+    let explain = prior.explain();
+    assert!(explain.contains("forbidden: part `blade`"), "{explain}");
 }
 
 #[test]
-fn grounded_prompt_examples_follow_the_grounded_schema() {
-    let (p, _) = pull_prompt(true);
-    assert!(p.contains("`grounded`"));
-    let example = p.split("```json").nth(1).unwrap().split("```").next().unwrap();
-    let r = parse_reply(example).unwrap();
-    let g = r.grounded.expect("the JSON example carries a grounded prior");
-    assert_eq!(g.forbidden, vec![Region::part("blade")]);
-    assert!(g.rules.contains(&GeometricRule::NoApproachFromBelow { max_up: 0.0 }));
-    // Every one-line region and rule example deserialises into the real types.
-    let mut regions = 0;
-    let mut rules = 0;
-    for line in p.lines().filter(|l| l.starts_with("- ") && l.ends_with("}`")) {
-        let json = &line[line.find(": `{").unwrap() + 3..line.len() - 1];
-        if json.contains("\"kind\"") {
-            serde_json::from_str::<Region>(json).unwrap_or_else(|e| panic!("region example {json}: {e}"));
-            regions += 1;
-        } else {
-            serde_json::from_str::<GeometricRule>(json).unwrap_or_else(|e| panic!("rule example {json}: {e}"));
-            rules += 1;
+fn json_prompt_example_follows_the_answer_schema() {
+    let (p, table) = pull_prompt(true);
+    assert!(p.contains("Answer with one JSON object and nothing else"));
+    assert!(p.contains("set those you do not use to `null`"));
+    let example = p.split("a good answer would be:").nth(1).unwrap();
+    let block = example.split("```json").nth(1).unwrap().split("```").next().unwrap();
+    let r = parse_reply(block).unwrap();
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    assert!(r.grounded.is_none());
+    assert_eq!(r.structured.as_ref().unwrap().regions.forbidden.len(), 2);
+    example_grounds_on_a_spatula(block);
+    // The example has exactly the members the strict schema requires, at every level, and its
+    // values are in the schema's enumerations (on the spatula).
+    let v: serde_json::Value = serde_json::from_str(block).unwrap();
+    let ids: Vec<u32> = table.marks.iter().map(|m| m.id).collect();
+    let schema = answer_schema(&spatula(), &ids);
+    fn keys(v: &serde_json::Value) -> Vec<String> {
+        let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+        k.sort();
+        k
+    }
+    fn required(s: &serde_json::Value) -> Vec<String> {
+        let mut k: Vec<String> =
+            s["required"].as_array().unwrap().iter().map(|x| x.as_str().unwrap().to_owned()).collect();
+        k.sort();
+        k
+    }
+    assert_eq!(keys(&v), required(&schema));
+    let rs = &schema["properties"]["regions"];
+    assert_eq!(keys(&v["regions"]), required(rs));
+    for list in ["preferred", "forbidden", "buffer"] {
+        let item = &rs["properties"][list]["items"];
+        for entry in v["regions"][list].as_array().unwrap() {
+            assert_eq!(keys(entry), required(item), "{entry}");
+            for (k, x) in entry.as_object().unwrap() {
+                if let Some(e) = item["properties"][k]["enum"].as_array() {
+                    assert!(e.contains(x), "{k} = {x} is not in the schema's enum {e:?}");
+                }
+            }
         }
     }
-    assert_eq!((regions, rules), (9, 6), "every region kind and rule is shown once");
+    let rule_item = &schema["properties"]["rules"]["items"];
+    for rule in v["rules"].as_array().unwrap() {
+        assert_eq!(keys(rule), required(rule_item), "{rule}");
+    }
+}
+
+#[test]
+fn prompt_lists_part_geometry() {
+    let (p, _) = pull_prompt(false);
+    // l_tool: the handle is the 15 cm bar along x whose +x end meets the hook root.
+    let handle = p.lines().find(|l| l.starts_with("- `handle`")).expect("a geometry line for `handle`");
+    assert!(handle.contains(": 15 cm along x, 5 × 5 cm across (y, z)"), "{handle}");
+    assert!(handle.contains("x 0.000 to 0.150"), "{handle}");
+    assert!(handle.contains("Its -x end is free"), "{handle}");
+    assert!(handle.contains("its +x end touches `hook_root`"), "{handle}");
+    assert!(handle.contains("Front: its +x end"), "{handle}");
+    let root = p.lines().find(|l| l.starts_with("- `hook_root`")).unwrap();
+    assert!(root.contains(": 5 cm along x") && root.contains("Its -x end touches `handle`"), "{root}");
+    let hook = p.lines().find(|l| l.starts_with("- `hook`")).unwrap();
+    assert!(hook.contains(": 7.5 cm along y"), "{hook}");
+    // Aliases and descriptions come from the object file.
+    let tool = gtpfa::assets::object("l_tool").unwrap();
+    let k = tool.part_index("handle").unwrap();
+    for a in tool.part_aliases(k) {
+        assert!(handle.contains(&format!("`{a}`")), "alias {a} missing: {handle}");
+    }
+    if let Some(d) = tool.part_description(k) {
+        assert!(handle.contains(d.trim()), "{handle}");
+    }
+    // Without part extents the geometry is left out.
+    let t = gtpfa::assets::task("pull-cube-tool").unwrap();
+    let bare = build_prompt(
+        "x",
+        &t.target_object().model,
+        &MarkTable::default(),
+        &PromptOptions { part_extents: false, ..Default::default() },
+    );
+    assert!(!bare.contains("15 cm along x"));
+}
+
+#[test]
+fn prompt_options_read_the_old_grounded_json_name() {
+    let o: PromptOptions = serde_json::from_str(r#"{"grounded_json": true}"#).unwrap();
+    assert!(o.json);
+    let o: PromptOptions = serde_json::from_str(r#"{"json": true}"#).unwrap();
+    assert!(o.json);
 }
 
 #[test]

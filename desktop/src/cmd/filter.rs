@@ -55,6 +55,14 @@ pub struct Args {
     /// Full JSON report: every candidate's terms, verdict and reason.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Print how the prior was grounded (a line per field: region in metres — the words it came
+    /// from) under a `grounding:` heading before the results.
+    #[arg(long)]
+    pub explain: bool,
+    /// Treat every prior warning (words that ground to nothing, an ambiguous phrase, an unusable
+    /// structured entry, …) as an error: exit code 2, listing the warnings.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// Reads a mark table written by `gtpfa prompt` (`marks.json`, format `gtpfa.marks`).
@@ -104,6 +112,19 @@ pub fn run(a: &Args) -> Result<()> {
     let enabled: Vec<bool> =
         prior.compiled.prior().rules.iter().map(|r| !a.disable_rules.iter().any(|c| c == r.code())).collect();
     prior.compiled.rule_enabled = enabled;
+    if a.strict && !prior.warnings.is_empty() {
+        let list: Vec<String> = prior.warnings.iter().map(|w| format!("  {w}")).collect();
+        let source = a
+            .prior
+            .as_ref()
+            .map_or_else(|| format!("the built-in prior of `{}`", a.scene.task), |p| p.display().to_string());
+        return inputs::bad(format!(
+            "--strict: {source} has {} warning{}:\n{}",
+            list.len(),
+            if list.len() == 1 { "" } else { "s" },
+            list.join("\n")
+        ));
+    }
     for w in &prior.warnings {
         eprintln!("warning: {w}");
     }
@@ -130,6 +151,13 @@ pub fn run(a: &Args) -> Result<()> {
         crate::output::write_file(path, file.to_json()?.as_bytes())?;
     }
 
+    if a.explain {
+        outln!("grounding:")?;
+        for line in prior.explain().lines() {
+            outln!("{line}")?;
+        }
+        outln!()?;
+    }
     outln!("{name}, gripper {}: {} candidates (λ = {}, β = {})", gripper.name, grasps.len(), a.lambda, a.beta)?;
     outln!(
         "  geometry fails {:>6}   prior keeps {:>6}   buffer {:>6}   drops {:>6}",

@@ -1,13 +1,15 @@
 //! `gtpfa prompt`: the task-prior prompt, its Set-of-Mark image and the mark table.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
 use gtpfa::camera::View;
 use gtpfa::check::{CheckConfig, GraspReport, check_grasp};
 use gtpfa::grasp::Grasp;
-use gtpfa::prior::{MarkFile, MarkOptions, PromptOptions, build_prompt, choose_marks};
+use gtpfa::object::ObjectModel;
+use gtpfa::prior::{MarkFile, MarkOptions, PromptOptions, answer_schema, build_prompt, choose_marks};
 use gtpfa::som::{SomOptions, SomScene, render};
 use rayon::prelude::*;
 
@@ -32,9 +34,6 @@ pub struct PromptInputs {
     /// draw the failing ones (grey).
     #[arg(long)]
     pub all_candidates: bool,
-    /// Ask for a JSON reply that also carries a machine-readable `grounded` prior.
-    #[arg(long)]
-    pub grounded: bool,
     /// Image width, pixels.
     #[arg(long, default_value_t = 768)]
     pub width: u32,
@@ -52,11 +51,15 @@ pub struct PromptInputs {
     pub fov: Option<f32>,
 }
 
-/// A prompt, its image and its mark table, ready to write or send.
+/// A prompt (in both answer formats), its image and its mark table, ready to write or send.
 #[derive(Debug)]
 pub struct Prepared {
-    /// The prompt (Markdown).
-    pub prompt: String,
+    /// The prompt (Markdown) that asks for one JSON object ([`PromptOptions::json`]).
+    pub prompt_json: String,
+    /// The prompt that asks for five `key: value` lines and a fenced JSON block.
+    pub prompt_text: String,
+    /// The target object (what the answer is grounded on).
+    pub object: Arc<ObjectModel>,
     /// The Set-of-Mark PNG.
     pub png: Vec<u8>,
     /// The mark table file.
@@ -116,22 +119,39 @@ pub fn prepare(a: &PromptInputs) -> Result<Prepared> {
     let render_ms = t0.elapsed().as_secs_f64() * 1e3;
 
     let prompt_options = PromptOptions {
-        grounded_json: a.grounded,
         world_from_object: placed.world_from_object,
         failing_drawn: a.all_candidates,
         ..PromptOptions::default()
     };
-    let prompt = build_prompt(&instruction, &placed.model, &table, &prompt_options);
+    let prompt_text = build_prompt(&instruction, &placed.model, &table, &prompt_options);
+    let prompt_json =
+        build_prompt(&instruction, &placed.model, &table, &PromptOptions { json: true, ..prompt_options });
     let task_name = (!a.scene.alone).then_some(name.as_str());
     let marks = MarkFile::new(&placed.model.name, task_name, &table, Some(image.camera));
     Ok(Prepared {
-        prompt,
+        prompt_json,
+        prompt_text,
+        object: placed.model.clone(),
         png: image.png,
         marks,
         counts: (grasps.len(), passing),
         size: (image.camera.width, image.camera.height),
         render_ms,
     })
+}
+
+impl Prepared {
+    /// The prompt for one answer format: one JSON object (`json`) or text lines and a JSON block.
+    pub fn prompt(&self, json: bool) -> &str {
+        if json { &self.prompt_json } else { &self.prompt_text }
+    }
+
+    /// The JSON schema of a whole answer on the target object with these marks
+    /// ([`gtpfa::prior::answer_schema`]).
+    pub fn schema(&self) -> serde_json::Value {
+        let ids: Vec<u32> = self.marks.marks.iter().map(|m| m.id).collect();
+        answer_schema(&self.object, &ids)
+    }
 }
 
 /// Arguments of `gtpfa prompt`.
@@ -143,9 +163,17 @@ and the mark table (JSON, format `gtpfa.marks`: mark id -> candidate row, grasp 
 region the mark stands for, a ball around the grasp centre). Give the prompt and the image to a
 VLM (or use `gtpfa vlm`), then ground its reply's mark ids with the mark table.
 
+The prompt lists each part's size, long axis, neighbours at each end and front end, and asks for
+the five text fields (preferred_grasp_region, forbidden_grasp_region, optional_buffer_region,
+geometric_rule, explanation) plus a structured block: `regions` {preferred, forbidden, buffer}
+(entries: part or mark, from_end, start/end with a unit, near/within, side) and `rules` (by code).
+By default the answer is five `key: value` lines followed by a fenced ```json block with
+`regions` and `rules`; --json asks for one JSON object holding all of it (what `gtpfa vlm` asks
+for by default, with the matching JSON schema as response_format).
+
 Examples:
   gtpfa prompt --task pull-cube-tool --out prompt.md --image marks.png        # also marks.json
-  gtpfa prompt --task poke-cube --candidates c.npy --marks 8 --grounded --out poke.md --image poke.png")]
+  gtpfa prompt --task poke-cube --candidates c.npy --marks 8 --json --out poke.md --image poke.png")]
 pub struct Args {
     #[command(flatten)]
     pub inputs: PromptInputs,
@@ -158,6 +186,10 @@ pub struct Args {
     /// Where to write the mark table; default: the image path with extension .json.
     #[arg(long)]
     pub marks_json: Option<PathBuf>,
+    /// Ask for the answer as one JSON object (five text fields, `regions`, `rules`) instead of
+    /// five `key: value` lines and a fenced JSON block (`--grounded`, the old name, works too).
+    #[arg(long, alias = "grounded")]
+    pub json: bool,
 }
 
 /// `path` with its extension replaced, for default sibling files.
@@ -175,11 +207,17 @@ pub fn run(a: &Args) -> Result<()> {
     if marks_path == a.image || marks_path == a.out || a.out == a.image {
         return inputs::bad("--out, --image and --marks-json must be three different files");
     }
-    crate::output::write_file(&a.out, p.prompt.as_bytes())?;
+    let prompt = p.prompt(a.json);
+    crate::output::write_file(&a.out, prompt.as_bytes())?;
     crate::output::write_file(&a.image, &p.png)?;
     crate::output::write_file(&marks_path, p.marks.to_json().as_bytes())?;
     outln!("{} candidates, {} pass the geometry checks, {} marked", p.counts.0, p.counts.1, p.marks.marks.len())?;
-    outln!("prompt: {} ({} characters)", a.out.display(), p.prompt.chars().count())?;
+    outln!(
+        "prompt: {} ({} characters, answer as {})",
+        a.out.display(),
+        prompt.chars().count(),
+        if a.json { "one JSON object" } else { "text lines and a JSON block" }
+    )?;
     outln!(
         "image:  {} ({}×{}, {} KiB, rendered in {:.0} ms)",
         a.image.display(),

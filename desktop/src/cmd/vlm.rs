@@ -1,22 +1,34 @@
-//! `gtpfa vlm`: build the prompt and image, ask an OpenAI-compatible VLM, save and parse the reply.
+//! `gtpfa vlm`: build the prompt and image, ask an OpenAI-compatible VLM (with the answer's JSON
+//! schema as `response_format`, falling back to text once when the server does not take it),
+//! save and parse the reply, and ground it on the target object.
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use gtpfa::prior::parse_reply;
+use gtpfa::prior::{TaskPrior, parse_reply};
 
 use super::prompt::{PromptInputs, prepare, sibling};
 use crate::inputs;
 use crate::stdout::outln;
-use crate::vlm::{self, ClientConfig};
+use crate::vlm::{self, ClientConfig, VlmError};
 
 /// Arguments of `gtpfa vlm`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "\
 Sends `POST {endpoint}/chat/completions` (OpenAI-compatible: the prompt as text, the Set-of-Mark
-image as a base64 PNG data URL), saves the raw reply to --out and the mark table next to it, and
-prints the five parsed fields.
+image as a base64 PNG data URL), saves the raw reply to --out and the mark table next to it,
+prints the five parsed fields, then grounds the reply on the task's target object and prints
+which words or structured entries became which region (a line per field) and the warnings.
+
+Answer format: by default the prompt asks for ONE JSON object (the five text fields plus the
+structured block `regions` {preferred, forbidden, buffer} and `rules`) and the request carries
+`response_format: {type: json_schema, json_schema: {name: task_prior, strict: true, schema}}` with
+the object's part names, ends, mark ids and rule codes as enumerations. --no-schema sends no
+response_format and asks for five `key: value` lines followed by a fenced ```json block with
+`regions` and `rules`. A server that answers HTTP 400/422/501 about response_format/json_schema
+(not supported, unsupported, …) is asked once more that way, with a note on stderr.
+--save-prompt saves the prompt sent last.
 
 Configuration: flags first, then the environment:
   --endpoint   GTPFA_VLM_BASE_URL, else OPENAI_BASE_URL   (e.g. http://localhost:8000/v1)
@@ -24,10 +36,11 @@ Configuration: flags first, then the environment:
   --api-key    GTPFA_VLM_API_KEY, else OPENAI_API_KEY     (optional: sent as a Bearer token)
 HTTP 429/5xx, refused connections and timeouts are retried --retries times with doubling waits.
 
-Exit codes: 0 the reply parses; 2 bad input: missing endpoint/model, bad flags or files, or a
-reply that does not parse as a task prior (it is still saved to --out, so you can fix it by hand);
-1 the call failed: server unreachable, HTTP error status, or an answer that is not a chat
-completion.
+Exit codes: 0 the reply parses and grounds; 2 bad input: missing endpoint/model, bad flags or
+files, a reply that does not parse as a task prior or where no region field grounds to anything
+on the object, or (with --strict) any warning (the reply is still saved to --out, so you can fix
+it by hand); 1 the call failed: server unreachable, HTTP error status, or an answer that is not a
+chat completion.
 
 Examples:
   gtpfa vlm --task pull-cube-tool --endpoint http://localhost:8000/v1 --model qwen2.5-vl --out reply.txt
@@ -71,6 +84,16 @@ pub struct Args {
     /// `max_tokens` for the reply.
     #[arg(long)]
     pub max_tokens: Option<u32>,
+    /// Send no JSON schema (`response_format`) and ask for five `key: value` lines followed by a
+    /// fenced JSON block instead of one JSON object.
+    #[arg(long)]
+    pub no_schema: bool,
+    /// Treat every parse or grounding warning as an error (exit 2).
+    #[arg(long)]
+    pub strict: bool,
+    /// Old flag: the JSON answer is the default now; ignored.
+    #[arg(long, hide = true)]
+    pub grounded: bool,
 }
 
 /// Runs `gtpfa vlm`.
@@ -106,22 +129,41 @@ pub fn run(a: &Args) -> Result<()> {
         return inputs::bad("--out and --marks-json must be different files");
     }
     crate::output::write_file(&marks_path, p.marks.to_json().as_bytes())?;
-    if let Some(path) = &a.save_prompt {
-        crate::output::write_file(path, p.prompt.as_bytes())?;
-    }
+    let json = !a.no_schema;
+    let schema = json.then(|| p.schema());
+    let save_prompt = |prompt: &str| -> Result<()> {
+        match &a.save_prompt {
+            Some(path) => crate::output::write_file(path, prompt.as_bytes()),
+            None => Ok(()),
+        }
+    };
+    save_prompt(p.prompt(json))?;
     if let Some(path) = &a.save_image {
         crate::output::write_file(path, &p.png)?;
     }
     eprintln!(
-        "asking {} ({}) with a {}-character prompt and a {}×{} image with {} marks…",
+        "asking {} ({}) with a {}-character prompt and a {}×{} image with {} marks, for {}…",
         endpoint.url,
         endpoint.model,
-        p.prompt.chars().count(),
+        p.prompt(json).chars().count(),
         p.size.0,
         p.size.1,
-        p.marks.marks.len()
+        p.marks.marks.len(),
+        if json { "one JSON object (response_format json_schema)" } else { "text lines and a JSON block" }
     );
-    let reply = vlm::complete(&endpoint, &config, &p.prompt, &p.png)?;
+    let reply = match vlm::complete(&endpoint, &config, p.prompt(json), &p.png, schema.as_ref()) {
+        Err(VlmError::Http { status, message, attempts, .. }) if json && vlm::schema_rejected(status, &message) => {
+            eprintln!(
+                "note: {} does not accept response_format json_schema (HTTP {status}: {message}); asked again for text",
+                endpoint.url
+            );
+            save_prompt(p.prompt(false))?;
+            let mut again = vlm::complete(&endpoint, &config, p.prompt(false), &p.png, None)?;
+            again.attempts += attempts;
+            again
+        }
+        other => other?,
+    };
     crate::output::write_file(&a.out, reply.content.as_bytes())?;
     outln!(
         "reply: {} (model {}, {} attempt(s))",
@@ -151,8 +193,23 @@ pub fn run(a: &Args) -> Result<()> {
     if parsed.grounded.is_some() {
         outln!("  (the reply carries a grounded prior)")?;
     }
-    for w in &parsed.warnings {
+    let prior = TaskPrior::new(&reply.content, None, &p.object, &p.marks.regions).with_context(|| {
+        format!("the reply saved to {} does not ground on `{}`", a.out.display(), p.object.name)
+    })?;
+    let sources: Vec<String> = prior.grounding.iter().map(|f| format!("{} from {}", f.field, f.source)).collect();
+    outln!("grounding on `{}` ({}):", p.object.name, sources.join(", "))?;
+    for line in prior.explain().lines() {
+        outln!("  {line}")?;
+    }
+    for w in &prior.warnings {
         eprintln!("warning: {w}");
+    }
+    if a.strict && !prior.warnings.is_empty() {
+        return inputs::bad(format!(
+            "--strict: the reply saved to {} has {} warning(s) (above)",
+            a.out.display(),
+            prior.warnings.len()
+        ));
     }
     Ok(())
 }

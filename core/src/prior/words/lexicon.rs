@@ -148,6 +148,14 @@ impl Lexicon {
         object_words.extend(kinds);
         object_words.extend(OBJECT_WORDS.iter().map(|w| (*w).to_owned()));
         for w in object_words {
+            // Task verbs in names ("peg_poke", "cube_pick") name no object.
+            const VERBS: [&str; 16] = [
+                "pick", "place", "push", "pull", "poke", "lift", "stack", "pour", "grasp", "hold", "open", "close",
+                "move", "put", "insert", "turn",
+            ];
+            if VERBS.contains(&w.as_str()) {
+                continue;
+            }
             if w.len() >= 3 && !GENERIC.contains(&w.as_str()) && !part_words.contains(&&w) {
                 entries.push(Entry { words: vec![w], referent: Referent::Object, strength: Strength::Object });
             }

@@ -311,20 +311,41 @@ fn split_clauses(tokens: &[Token]) -> Vec<(usize, usize, bool)> {
     let mut out = Vec::new();
     let mut start = 0;
     let mut open_between = false;
+    let mut in_relative = false;
     let mut i = 0;
     while i < tokens.len() {
         let t = &tokens[i];
         let mut cut = 0; // tokens the separator takes
         match &t.tok {
-            // A parenthesis stays in its clause: "the face towards the goal (+x)".
-            Tok::Sep('(' | ')') => {}
-            Tok::Sep(_) => cut = 1,
+            // A short parenthesis stays in its clause ("the face towards the goal (+x)", "the rod
+            // (shaft)"); a longer one is a clause of its own.
+            Tok::Sep('(') => {
+                let close =
+                    tokens[i..].iter().position(|t| matches!(t.tok, Tok::Sep(')'))).map_or(tokens.len(), |k| i + k);
+                if close - i > 3 {
+                    cut = 1;
+                }
+            }
+            Tok::Sep(')') => {
+                let open = tokens[..i].iter().rposition(|t| matches!(t.tok, Tok::Sep('(')));
+                if open.is_some_and(|o| i - o > 3) {
+                    cut = 1;
+                }
+            }
+            Tok::Sep(_) => {
+                cut = 1;
+                in_relative = false;
+            }
             Tok::Word(_) if i > start && starts_exclusion(tokens, i) => {
                 // (an exclusion inside a clause starts a clause of its own)
                 out.push((start, i));
                 start = i;
             }
+            // "centred where the red and blue halves meet": no clause starts inside a relative
+            // clause.
+            Tok::Word(w) if in_relative && matches!(w.as_str(), "and" | "or") => {}
             Tok::Word(w) => match w.as_str() {
+                "where" | "which" | "whose" if i > start => in_relative = true,
                 "between" => open_between = true,
                 "and" if open_between => open_between = false,
                 "but" if tokens.get(i + 1).is_some_and(|t| t.is("not")) => {}
@@ -361,10 +382,35 @@ fn split_clauses(tokens: &[Token]) -> Vec<(usize, usize, bool)> {
     if start < tokens.len() {
         out.push((start, tokens.len()));
     }
-    out.into_iter()
+    // "near the red end, i.e. the outer half of the red side": what follows "i.e." restates.
+    let restates = |a: usize| {
+        let before: Vec<&str> = tokens[a.saturating_sub(5)..a].iter().filter_map(Token::word).collect();
+        before.ends_with(&["i", "e"])
+            || before.ends_with(&["ie"])
+            || before.ends_with(&["namely"])
+            || before.ends_with(&["that", "is"])
+    };
+    let out: Vec<(usize, usize)> = out
+        .into_iter()
+        .filter(|&(a, b)| {
+            // The "i" and "e" of "i.e." and the "that is" are not clauses.
+            let words: Vec<&str> = tokens[a..b].iter().filter_map(Token::word).collect();
+            !matches!(words.as_slice(), ["i"] | ["e"] | ["ie"] | ["namely"] | ["that", "is"])
+        })
+        .collect();
+    let mut merged: Vec<(usize, usize)> = Vec::new();
+    for (a, b) in out {
+        if restates(a) && merged.last().is_some() {
+            merged.pop();
+        }
+        merged.push((a, b));
+    }
+    merged
+        .into_iter()
         .map(|(a, b)| {
             let sep = |k: usize| {
-                matches!(tokens[k].tok, Tok::Sep(',' | ';'))
+                matches!(tokens[k].tok, Tok::Sep(',' | ';' | '(' | ')'))
+                    || tokens[k].is("but")
                     || tokens[k].is("and")
                     || tokens[k].is("or")
                     || tokens[k].is("nor")

@@ -37,6 +37,10 @@ pub(super) enum Rel {
     Band(f32, Height),
     /// between LENGTH and LENGTH from a height or a part's end.
     Range(f32, f32, Height),
+    /// between LENGTH and LENGTH from an end named by words ("from its free end").
+    RangeFromEnd(f32, f32, EndWord),
+    /// from LENGTH below to LENGTH above a height (offsets, metres, below negative).
+    ZRange(f32, f32, Height),
     /// within LENGTH of a point along the subject ("within 5 cm of the middle").
     WithinPos(f32, Point),
 }
@@ -250,7 +254,8 @@ pub(super) fn parse_clause(
             Tok::Num(_) | Tok::Sep(_) => {}
             Tok::Word(w) => {
                 let w = w.as_str();
-                if RELATIVE.contains(&w) && relative_from == usize::MAX {
+                // (an exclusion such as "that is not" is not a relative clause)
+                if RELATIVE.contains(&w) && relative_from == usize::MAX && !starts_exclusion(tokens, i) {
                     relative_from = i;
                 }
                 // "the side (facing) away from the handle": the half opposite it.
@@ -262,6 +267,74 @@ pub(super) fn parse_clause(
                         p.rels.push(Rel::Opposite(r));
                         i = end;
                         continue;
+                    }
+                }
+                // "from 8 cm to 16 cm (measured) from the butt", "from 5 mm below to 5 mm above the
+                // centre".
+                if w == "from"
+                    && let Some(Tok::Len(d1)) = tokens.get(i + 1).map(|t| &t.tok)
+                {
+                    let (d1, mut k) = (*d1, i + 2);
+                    let dir1 = match word_at(tokens, k) {
+                        Some("below" | "under") => {
+                            k += 1;
+                            Some(-1.0)
+                        }
+                        Some("above") => {
+                            k += 1;
+                            Some(1.0)
+                        }
+                        _ => None,
+                    };
+                    if word_at(tokens, k) == Some("to")
+                        && let Some(Tok::Len(d2)) = tokens.get(k + 1).map(|t| &t.tok)
+                    {
+                        let d2 = *d2;
+                        let mut j = k + 2;
+                        let dir2 = match word_at(tokens, j) {
+                            Some("below" | "under") => {
+                                j += 1;
+                                Some(-1.0)
+                            }
+                            Some("above") => {
+                                j += 1;
+                                Some(1.0)
+                            }
+                            _ => None,
+                        };
+                        if let (Some(a), Some(b)) = (dir1, dir2) {
+                            let h = (j..tokens.len().min(j + 3)).find_map(|k| match word_at(tokens, k) {
+                                Some("centre" | "center" | "middle" | "equator" | "midpoint") => {
+                                    Some((Height::Centre, k + 1))
+                                }
+                                Some("bottom" | "base" | "table") => Some((Height::Bottom, k + 1)),
+                                Some("top") => Some((Height::Top, k + 1)),
+                                _ => None,
+                            });
+                            if let Some((h, end)) = h {
+                                let (lo, hi) = (a * d1, b * d2);
+                                p.rels.push(Rel::ZRange(lo.min(hi), lo.max(hi), h));
+                                i = end;
+                                continue;
+                            }
+                        }
+                        if dir1.is_none() && dir2.is_none() {
+                            if word_at(tokens, j) == Some("measured") {
+                                j += 1;
+                            }
+                            if matches!(word_at(tokens, j), Some("from")) {
+                                if let Some((e, end)) = end_after(tokens, j + 1) {
+                                    p.rels.push(Rel::RangeFromEnd(d1, d2, e));
+                                    i = end;
+                                    continue;
+                                }
+                                if let Some((end, r)) = mention_after(j + 1, &mut used) {
+                                    p.rels.push(Rel::Range(d1, d2, Height::Part(r)));
+                                    i = end;
+                                    continue;
+                                }
+                            }
+                        }
                     }
                 }
                 // "from its midpoint to its rear end": two points along it.
@@ -312,7 +385,9 @@ pub(super) fn parse_clause(
                     || seq(tokens, i, &["opposite"])
                     || seq(tokens, i, &["across", "from"])
                 {
-                    let opposite = w == "opposite" || w == "across";
+                    // "the end opposite the poking end" is the far end, not a half.
+                    let at_end = (i.saturating_sub(2)..i).any(|k| matches!(word_at(tokens, k), Some("end" | "ends")));
+                    let opposite = (w == "opposite" || w == "across") && !at_end;
                     let n = if w == "opposite" {
                         1
                     } else if w == "most" {
@@ -338,10 +413,16 @@ pub(super) fn parse_clause(
                             }
                         }
                         RelKind::Within | RelKind::Beyond => {
-                            let d = tokens[i..tokens.len().min(after + 3)].iter().find_map(|t| match t.tok {
+                            let len_of = |t: &Token| match t.tok {
                                 Tok::Len(d) => Some(d),
                                 _ => None,
-                            });
+                            };
+                            // The length after the word ("within 2 cm of"), else before it ("a 2 cm
+                            // margin around").
+                            let d = tokens[i..tokens.len().min(after + 3)]
+                                .iter()
+                                .find_map(len_of)
+                                .or_else(|| tokens[i.saturating_sub(4)..i].iter().rev().find_map(len_of));
                             let skip = tokens[after..].iter().take(3).position(|t| matches!(t.tok, Tok::Len(_)));
                             let from = skip.map_or(after, |k| after + k + 1);
                             // "within 5 mm of the bottom (face)": a height.
@@ -404,6 +485,12 @@ pub(super) fn parse_clause(
                                 });
                                 if let Some((h, end)) = anchor {
                                     p.rels.push(Rel::Range(*d1, *d2, h));
+                                    i = end;
+                                    continue;
+                                }
+                                // "… from its rear end", "… from the butt": along, from an end.
+                                if let Some((e, end)) = end_after(tokens, k0) {
+                                    p.rels.push(Rel::RangeFromEnd(*d1, *d2, e));
                                     i = end;
                                     continue;
                                 }
@@ -671,7 +758,7 @@ pub(super) enum RelKind {
 
 /// A relation word at `i`: how many tokens it takes and its kind.
 fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
-    let near: [&[&str]; 32] = [
+    let near: [&[&str]; 35] = [
         &["next", "to"],
         &["closest", "to"],
         &["close", "to"],
@@ -692,6 +779,9 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
         &["leading", "to"],
         &["bordering"],
         &["adjoining"],
+        &["right", "behind"],
+        &["just", "behind"],
+        &["behind"],
         &["adjoins"],
         &["abutting"],
         &["touching"],
@@ -707,6 +797,12 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
     ];
     if seq(tokens, i, &["between"]) {
         return Some((1, RelKind::Between));
+    }
+    // "a 2 cm margin around the head": within 2 cm of it.
+    if matches!(word_at(tokens, i), Some("around" | "surrounding" | "round"))
+        && tokens[..i].iter().rev().take(4).any(|t| matches!(t.tok, Tok::Len(_)))
+    {
+        return Some((1, RelKind::Within));
     }
     if seq(tokens, i, &["within"]) || seq(tokens, i, &["up", "to"]) {
         return Some((if seq(tokens, i, &["up", "to"]) { 2 } else { 1 }, RelKind::Within));
@@ -755,7 +851,11 @@ pub(super) fn starts_exclusion(tokens: &[Token], i: usize) -> bool {
     EXCLUSIONS.iter().any(|h| seq(tokens, i, h))
 }
 
-pub(super) const EXCLUSIONS: [&[&str]; 9] = [
+pub(super) const EXCLUSIONS: [&[&str]; 13] = [
+    &["that", "is", "not"],
+    &["which", "is", "not"],
+    &["that", "isnt"],
+    &["that", "are", "not"],
     &["except"],
     &["excluding"],
     &["exclude"],
@@ -816,6 +916,17 @@ fn vertical_relation(
             return vertical_relation(tokens, j + 1, mentions, used, pronoun, prev_vertical);
         }
     }
+    // "below a height of 4 cm", "above 2 cm": heights over the bottom.
+    let mut k = j;
+    if seq(tokens, k, &["a", "height", "of"]) {
+        k += 3;
+    } else if seq(tokens, k, &["height"]) {
+        k += 1;
+    }
+    if let Some(Tok::Len(h)) = tokens.get(k).map(|t| &t.tok) {
+        let rel = if up { Rel::Above(*h, Height::Bottom) } else { Rel::Below(-*h, Height::Bottom) };
+        return Some((rel, k + 1));
+    }
     let band = seq(tokens, j, &["or", "below"]) || seq(tokens, j, &["or", "above"]);
     if band {
         j += 2;
@@ -872,4 +983,23 @@ fn vertical_relation(
         Rel::Below(d, height)
     };
     Some((rel, end))
+}
+
+/// An end named by words at `from` ("its rear end", "the butt", "its free end", "the front"):
+/// the end and the index after it.
+fn end_after(tokens: &[Token], from: usize) -> Option<(EndWord, usize)> {
+    for k in from..tokens.len().min(from + 3) {
+        let e = match word_at(tokens, k) {
+            Some("rear" | "back" | "butt") => EndWord::Rear,
+            Some("front" | "tip") => EndWord::Front,
+            Some("free") => EndWord::Free,
+            Some("outer") => EndWord::Outer,
+            Some("inner") => EndWord::Inner,
+            Some("the" | "its" | "their") => continue,
+            _ => return None,
+        };
+        let end = if matches!(word_at(tokens, k + 1), Some("end")) { k + 2 } else { k + 1 };
+        return Some((e, end));
+    }
+    None
 }

@@ -70,7 +70,8 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::Within(d, Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
                 Some(e) if Referent::Part(k) != s.referent => {
-                    cut(&mut intervals, s.from_end(e, 0.0, d / len));
+                    let d = d - gap(ctx, s, e, k);
+                    cut(&mut intervals, s.from_end(e, 0.0, d.max(0.0) / len));
                     along_used = true;
                 }
                 _ => extra.push(Region::Margin { around: Box::new(Region::part(object.part_name(k))), margin: d }),
@@ -84,7 +85,8 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::Beyond(d, Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
                 Some(e) if Referent::Part(k) != s.referent => {
-                    cut(&mut intervals, s.from_end(e, d / len, 1.0));
+                    let d = d - gap(ctx, s, e, k);
+                    cut(&mut intervals, s.from_end(e, d.max(0.0) / len, 1.0));
                     along_used = true;
                 }
                 _ => {
@@ -167,6 +169,16 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                 if let Some(e) = s.end_towards(k, &ctx.frames) {
                     cut(&mut intervals, s.from_end(e, d1 / len, d2 / len));
                     along_used = true;
+                }
+            }
+            Rel::RangeFromEnd(d1, d2, e) => {
+                let e = end_of(e, s, object);
+                cut(&mut intervals, s.from_end(e, d1 / len, d2 / len));
+                along_used = true;
+            }
+            Rel::ZRange(lo, hi, h) => {
+                if let Some(z) = height(ctx, s, h, true).zip(height(ctx, s, h, false)).map(|(a, b)| 0.5 * (a + b)) {
+                    zlim = (zlim.0.max(z + lo), zlim.1.min(z + hi));
                 }
             }
             Rel::Range(d1, d2, h) => {
@@ -285,9 +297,9 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         extra.push(axis_slab(ctx, Axis::Z, z0, z1));
     }
     // Walls, side faces and a part's outside: without the top and bottom faces.
-    if p.wall || p.side == Some(SurfaceSide::Outer) && matches!(s.referent, Referent::Part(_)) {
+    if p.wall {
         let (lo, hi) = s.range(Axis::Z);
-        extra.push(axis_slab(ctx, Axis::Z, lo + FACE, hi - FACE));
+        extra.push(axis_slab(ctx, Axis::Z, lo + FACE / 2.0, hi - FACE / 2.0));
     }
     // Height: top / bottom along the object's z.
     // "the top", "the bottom" of something bulky (a cube, a mug) is its face; of something
@@ -344,6 +356,28 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     }
     let _ = ctx.name;
     (out, notes)
+}
+
+/// How far part `k` lies beyond the subject's end `e` along its axis (0 when it touches).
+fn gap(ctx: &Ctx<'_>, s: &Subject, e: End, k: usize) -> f32 {
+    let Some(f) = ctx.frames.by_index(k) else { return 0.0 };
+    let i = axis_index(s.axis);
+    let (lo, hi) = s.range(s.axis);
+    match e {
+        End::Max => (f.aabb.mins[i] - hi).max(0.0),
+        End::Min => (lo - f.aabb.maxs[i]).max(0.0),
+    }
+}
+
+/// The end an end word names on a subject.
+fn end_of(e: EndWord, s: &Subject, object: &crate::object::ObjectModel) -> End {
+    match e {
+        EndWord::Front => s.front,
+        EndWord::Rear | EndWord::Both => s.front.opposite(),
+        EndWord::Free => s.free_end(),
+        EndWord::Outer => s.outer_end(object),
+        EndWord::Inner => s.outer_end(object).opposite(),
+    }
 }
 
 /// How thick a face is: what lies within this of a part's side is on that face, metres.

@@ -130,7 +130,8 @@ pub fn ground_rules(text: &str, object: &ObjectModel, warnings: &mut Vec<String>
             matched = true;
         }
         // "do not touch the hook", "no contact with the rim": a part named with a negation.
-        if negated && !below && !above {
+        let edges = has("edge") || has("edges") || has("corner") || has("corners");
+        if negated && !below && !above && !edges {
             for m in lexicon.mentions(c) {
                 if let Referent::Part(k) = m.referent {
                     push(&mut fg, words, GeometricRule::ContactsNotOn { part: object.part_name(k).to_owned() });
