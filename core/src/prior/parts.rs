@@ -94,14 +94,14 @@ impl PartFrame {
 
     /// The interval from `d0` to `d1` metres away from `end` along the part's axis, as fractions
     /// (clamped to the part; the second value says whether clamping was needed).
-    pub fn from_end_metres(&self, end: End, d0: f32, d1: f32) -> (Along, bool) {
+    pub fn metres_from_end(&self, end: End, d0: f32, d1: f32) -> (Along, bool) {
         let len = self.length().max(1e-9);
-        self.from_end_fraction(end, d0 / len, d1 / len)
+        self.fraction_from_end(end, d0 / len, d1 / len)
     }
 
     /// The interval from fraction `f0` to `f1` of the part's length, counted from `end`
     /// (clamped to [0, 1]; the second value says whether clamping was needed).
-    pub fn from_end_fraction(&self, end: End, f0: f32, f1: f32) -> (Along, bool) {
+    pub fn fraction_from_end(&self, end: End, f0: f32, f1: f32) -> (Along, bool) {
         let (a, b) = (f0.min(f1), f0.max(f1));
         let clamped = a < -1e-6 || b > 1.0 + 1e-6;
         let (a, b) = (a.clamp(0.0, 1.0), b.clamp(0.0, 1.0));

@@ -211,13 +211,13 @@ pub struct Rejected {
     pub why: String,
 }
 
+/// What [`resolve`] gives: per field (preferred, forbidden, buffer) the entries in words and
+/// their regions, the rules, and the entries left out.
+pub type Resolved = ([Vec<(String, Region)>; 3], Vec<(String, GeometricRule)>, Vec<Rejected>);
+
 /// The structured block's regions and rules, resolved on `object`. Each entry that cannot be
 /// used is returned as [`Rejected`] (the others still count).
-pub fn resolve(
-    answer: &StructuredAnswer,
-    object: &ObjectModel,
-    marks: &BTreeMap<u32, Region>,
-) -> ([Vec<(String, Region)>; 3], Vec<(String, GeometricRule)>, Vec<Rejected>) {
+pub fn resolve(answer: &StructuredAnswer, object: &ObjectModel, marks: &BTreeMap<u32, Region>) -> Resolved {
     let frames = PartFrames::new(object);
     let mut rejected = Vec::new();
     let mut out: [Vec<(String, Region)>; 3] = Default::default();
@@ -352,9 +352,9 @@ fn resolve_region(
             }
         };
         let (a, clamped) = if metric {
-            frame.from_end_metres(from, (start * scale) as f32, (end * scale) as f32)
+            frame.metres_from_end(from, (start * scale) as f32, (end * scale) as f32)
         } else {
-            frame.from_end_fraction(from, (start * scale) as f32, (end * scale) as f32)
+            frame.fraction_from_end(from, (start * scale) as f32, (end * scale) as f32)
         };
         if clamped {
             return Err(if metric {

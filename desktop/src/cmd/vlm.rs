@@ -193,9 +193,8 @@ pub fn run(a: &Args) -> Result<()> {
     if parsed.grounded.is_some() {
         outln!("  (the reply carries a grounded prior)")?;
     }
-    let prior = TaskPrior::new(&reply.content, None, &p.object, &p.marks.regions).with_context(|| {
-        format!("the reply saved to {} does not ground on `{}`", a.out.display(), p.object.name)
-    })?;
+    let prior = TaskPrior::new(&reply.content, None, &p.object, &p.marks.regions)
+        .with_context(|| format!("the reply saved to {} does not ground on `{}`", a.out.display(), p.object.name))?;
     let sources: Vec<String> = prior.grounding.iter().map(|f| format!("{} from {}", f.field, f.source)).collect();
     outln!("grounding on `{}` ({}):", p.object.name, sources.join(", "))?;
     for line in prior.explain().lines() {

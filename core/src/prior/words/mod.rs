@@ -196,8 +196,7 @@ pub fn ground_field(
         }
         // "everything else", "the rest of the head": without what the other fields name.
         if p.rest {
-            regions =
-                regions.into_iter().filter_map(|r| others.iter().try_fold(r, |acc, x| subtract(acc, x))).collect();
+            regions = regions.into_iter().filter_map(|r| others.iter().try_fold(r, subtract)).collect();
         }
         if p.negated {
             for r in regions {

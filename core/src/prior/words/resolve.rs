@@ -59,7 +59,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::MiddleTo(Referent::Part(k)) => {
                 if let Some(e) = s.end_towards(k, &ctx.frames) {
-                    cut(&mut intervals, s.from_end(e, 0.0, 0.5));
+                    cut(&mut intervals, s.counted_from(e, 0.0, 0.5));
                     along_used = true;
                 }
             }
@@ -71,7 +71,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             Rel::Within(d, Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
                 Some(e) if Referent::Part(k) != s.referent => {
                     let d = d - gap(ctx, s, e, k);
-                    cut(&mut intervals, s.from_end(e, 0.0, d.max(0.0) / len));
+                    cut(&mut intervals, s.counted_from(e, 0.0, d.max(0.0) / len));
                     along_used = true;
                 }
                 _ => extra.push(Region::Margin { around: Box::new(Region::part(object.part_name(k))), margin: d }),
@@ -86,11 +86,11 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             Rel::Beyond(d, Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
                 Some(e) if Referent::Part(k) != s.referent => {
                     let d = d - gap(ctx, s, e, k);
-                    cut(&mut intervals, s.from_end(e, d.max(0.0) / len, 1.0));
+                    cut(&mut intervals, s.counted_from(e, d.max(0.0) / len, 1.0));
                     along_used = true;
                 }
                 _ => {
-                    let base = std::mem::replace(&mut extra, vec![]);
+                    let base = std::mem::take(&mut extra);
                     extra = base;
                     extra.push(Region::Difference {
                         base: Box::new(s.whole(object)),
@@ -106,7 +106,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::Away(Referent::Part(k)) => {
                 if let Some(e) = s.end_towards(k, &ctx.frames) {
-                    cut(&mut intervals, s.from_end(e, 1.0 / 3.0, 1.0));
+                    cut(&mut intervals, s.counted_from(e, 1.0 / 3.0, 1.0));
                     along_used = true;
                 }
             }
@@ -167,13 +167,13 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::Range(d1, d2, Height::Part(Referent::Part(k))) => {
                 if let Some(e) = s.end_towards(k, &ctx.frames) {
-                    cut(&mut intervals, s.from_end(e, d1 / len, d2 / len));
+                    cut(&mut intervals, s.counted_from(e, d1 / len, d2 / len));
                     along_used = true;
                 }
             }
             Rel::RangeFromEnd(d1, d2, e) => {
                 let e = end_of(e, s, object);
-                cut(&mut intervals, s.from_end(e, d1 / len, d2 / len));
+                cut(&mut intervals, s.counted_from(e, d1 / len, d2 / len));
                 along_used = true;
             }
             Rel::ZRange(lo, hi, h) => {
@@ -223,15 +223,15 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         && let Some(e) = end
     {
         // "the red end face": a thin layer at that end.
-        cut(&mut intervals, s.from_end(e, 0.0, FACE / len));
+        cut(&mut intervals, s.counted_from(e, 0.0, FACE / len));
     } else if p.middle_to.is_some() {
         let e = if p.middle_to == Some(EndWord::Front) { s.front } else { rear };
-        cut(&mut intervals, s.from_end(e, 0.0, 0.75));
+        cut(&mut intervals, s.counted_from(e, 0.0, 0.75));
     } else if p.middle {
         let q = amount.filter(|q| *q < 1.0).unwrap_or(0.5);
         cut(&mut intervals, (0.5 - q / 2.0, 0.5 + q / 2.0));
     } else if p.tip && p.len.is_none() && p.frac.is_none() {
-        cut(&mut intervals, s.from_end(end.unwrap_or(s.front), 0.0, 0.2));
+        cut(&mut intervals, s.counted_from(end.unwrap_or(s.front), 0.0, 0.2));
     } else if let Some(e) = end {
         let q = match amount {
             Some(q) => q,
@@ -246,7 +246,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         if q > 1.0 + 1e-6 {
             notes.push(format!("{:.3} m is longer than `{}` ({len:.3} m): took all of it", q * len, s.name));
         }
-        cut(&mut intervals, s.from_end(e, 0.0, q.min(1.0)));
+        cut(&mut intervals, s.counted_from(e, 0.0, q.min(1.0)));
     } else if p.end_word == Some(EndWord::Both)
         || (amount.is_some() && vertical.is_none() && (p.len.is_some() || p.first_last))
     {
@@ -259,12 +259,12 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                     s.name
                 ));
             }
-            let a = s.from_end(End::Min, 0.0, q);
-            let b = s.from_end(End::Max, 0.0, q);
+            let a = s.counted_from(End::Min, 0.0, q);
+            let b = s.counted_from(End::Max, 0.0, q);
             intervals = vec![a, b];
         } else {
             notes.push(format!("which end of `{}` is not said: took the rear", s.name));
-            cut(&mut intervals, s.from_end(rear, 0.0, q));
+            cut(&mut intervals, s.counted_from(rear, 0.0, q));
         }
     } else if amount.is_some_and(|q| (q - 0.5).abs() > 1e-6) && vertical.is_none() && !along_used && p.rels.is_empty() {
         notes.push(format!("a fraction of `{}` without an end: took all of it", s.name));
@@ -476,7 +476,7 @@ pub(super) fn subtract(r: Region, x: &Region) -> Option<Region> {
             }
         }
         (_, Region::Margin { around, margin }) if *margin == 0.0 => subtract(r, around),
-        (_, Region::Union { of }) => of.iter().try_fold(r, |acc, m| subtract(acc, m)),
+        (_, Region::Union { of }) => of.iter().try_fold(r, subtract),
         // A whole other part cannot hold a contact on this part's interval.
         (Region::Intersection { of }, Region::Part { part: b, along: None })
             if of.iter().any(|m| matches!(m, Region::Part { part, .. } if part != b)) =>

@@ -175,7 +175,7 @@ impl Subject {
     }
 
     /// Fractions `[a, b]` of the length counted from `end`, as axis fractions.
-    pub fn from_end(&self, end: End, a: f32, b: f32) -> (f32, f32) {
+    pub fn counted_from(&self, end: End, a: f32, b: f32) -> (f32, f32) {
         let (a, b) = (a.min(b).clamp(0.0, 1.0), a.max(b).clamp(0.0, 1.0));
         match end {
             End::Min => (a, b),
