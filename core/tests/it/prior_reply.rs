@@ -248,3 +248,104 @@ fn selection_scores_every_term_and_picks_the_best_eligible() {
         }
     }
 }
+
+#[test]
+fn hostile_replies_warn_or_fail_with_the_field_and_words() {
+    let tool = gtpfa::assets::object("l_tool").unwrap();
+    let marks = BTreeMap::new();
+    // Every region field "none"-like: a neutral prior, no error.
+    let p = TaskPrior::new(
+        "preferred_grasp_region: n/a\nforbidden_grasp_region: -\noptional_buffer_region: none\ngeometric_rule: \nexplanation: x",
+        None,
+        &tool,
+        &marks,
+    )
+    .unwrap();
+    assert!(p.compiled.prior().preferred.is_empty() && p.compiled.prior().forbidden.is_empty());
+
+    // Another language: nothing grounds, an error naming the parts and their aliases.
+    let e = TaskPrior::new(
+        "preferred_grasp_region: la parte trasera del mango\nforbidden_grasp_region: el gancho",
+        None,
+        &tool,
+        &marks,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("la parte trasera del mango") && e.contains("`hook_root`") && e.contains("bar"), "{e}");
+
+    // A 10 MB reply: read (cut, with a warning), not hung and not a panic.
+    let long = format!(
+        "preferred_grasp_region: the rear half of the handle {}\nforbidden_grasp_region: the hook",
+        "and the handle ".repeat(700_000)
+    );
+    assert!(long.len() > 10_000_000);
+    let p = TaskPrior::new(&long, None, &tool, &marks).unwrap();
+    assert!(p.warnings.iter().any(|w| w.contains("very long")), "{:?}", &p.warnings[..p.warnings.len().min(3)]);
+    assert_eq!(p.compiled.prior().forbidden, vec![Region::part("hook")]);
+
+    // JSON with an extra key: a warning naming it; the fields still count.
+    let p = TaskPrior::new(
+        r#"{"preferred_grasp_region": "the bar", "forbidden_grasp_region": "the hook", "confidence": 0.9}"#,
+        None,
+        &tool,
+        &marks,
+    )
+    .unwrap();
+    assert!(p.warnings.iter().any(|w| w.contains("`confidence`")), "{:?}", p.warnings);
+    assert_eq!(p.compiled.prior().preferred, vec![Region::part("handle")]);
+
+    // A structured block with a part that does not exist, an interval outside [0, 1] and a
+    // negative distance: each entry is a warning naming where it stands; the usable ones count.
+    let reply = r#"{"preferred_grasp_region": "the bar", "forbidden_grasp_region": "the hook",
+        "regions": {"preferred": [{"part": "blade"}, {"part": "handle", "start": 0.5, "end": 1.4},
+                                  {"part": "handle", "from_end": "hook_root", "start": -2, "end": 3, "unit": "cm"},
+                                  {"part": "bar", "from_end": "rear", "start": 0, "end": 50, "unit": "percent"}],
+                    "forbidden": [], "buffer": []},
+        "rules": []}"#;
+    let p = TaskPrior::new(reply, None, &tool, &marks).unwrap();
+    for at in ["regions.preferred[0]", "regions.preferred[1]", "regions.preferred[2]"] {
+        assert!(p.warnings.iter().any(|w| w.contains(at)), "{at}: {:?}", p.warnings);
+    }
+    assert!(p.warnings.iter().any(|w| w.contains("`blade`")));
+    assert!(p.warnings.iter().any(|w| w.contains("negative")));
+    // The one usable entry: the rear half of the handle, exactly.
+    assert_eq!(p.compiled.prior().preferred, vec![Region::part_along("handle", Axis::X, 0.0, 0.5)]);
+    // The forbidden field had no entries: read from its text.
+    assert_eq!(p.compiled.prior().forbidden, vec![Region::part("hook")]);
+}
+
+#[test]
+fn a_structured_answer_grounds_exactly() {
+    // Hand-computed: the L-tool's handle spans x ∈ [0, 0.15]; the 3 cm from the end touching
+    // the hook root are x ∈ [0.12, 0.15], i.e. fractions 0.8–1.
+    let tool = gtpfa::assets::object("l_tool").unwrap();
+    let reply = "preferred_grasp_region: rear two thirds of the bar\nforbidden_grasp_region: hook and 3 cm of bar\n\
+        optional_buffer_region: none\ngeometric_rule: top-down\nexplanation: x\n```json\n\
+        {\"regions\": {\"preferred\": [{\"part\": \"handle\", \"from_end\": \"rear\", \"start\": 0, \"end\": 66.6667, \"unit\": \"percent\"}],\
+         \"forbidden\": [{\"part\": \"hook\"}, {\"part\": \"bar\", \"from_end\": \"hook_root\", \"start\": 0, \"end\": 30, \"unit\": \"mm\"}],\
+         \"buffer\": [{\"part\": \"handle\", \"near\": \"hook_root\", \"within\": 1, \"unit\": \"cm\"}]},\
+         \"rules\": [{\"code\": \"approach_cone\", \"value\": 45}]}\n```\n";
+    let p = TaskPrior::new(reply, None, &tool, &BTreeMap::new()).unwrap();
+    let g = p.compiled.prior();
+    let close = |r: &Region, from: f32, to: f32| match r {
+        Region::Part { part, along: Some(a) } => part == "handle" && (a.from - from).abs() < 1e-4 && (a.to - to).abs() < 1e-4,
+        _ => false,
+    };
+    assert!(close(&g.preferred[0], 0.0, 2.0 / 3.0), "{:?}", g.preferred);
+    assert_eq!(g.forbidden[0], Region::part("hook"));
+    assert!(close(&g.forbidden[1], 0.8, 1.0), "{:?}", g.forbidden);
+    assert_eq!(
+        g.buffer,
+        vec![Region::Intersection {
+            of: vec![
+                Region::part("handle"),
+                Region::Margin { around: Box::new(Region::part("hook_root")), margin: 0.01 }
+            ]
+        }]
+    );
+    assert_eq!(g.rules, vec![GeometricRule::ApproachCone { axis: [0.0, 0.0, -1.0], max_angle_deg: 45.0 }]);
+    // The explanation says the fields came from the structured block.
+    assert!(p.grounding.iter().take(3).all(|f| f.source == "structured" || f.phrases.is_empty()), "{:?}", p.grounding);
+    assert!(p.explain().contains("handle x ∈ [0.120, 0.150] m"), "{}", p.explain());
+}

@@ -107,6 +107,9 @@ pub fn ground_field(
     let mut spans: Vec<(usize, usize)> = Vec::new();
     let mut last_base: Option<Parsed> = None;
     for &(a, b, after_comma) in &clauses {
+        // A parenthesis without a part of its own restates the clause before:
+        // "the far half of the blade (the end away from the handle)".
+        let in_parens = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep('('));
         let pronoun = parsed.iter().rev().find_map(|p: &Parsed| p.subjects.first().copied());
         let prev_vertical = parsed.last().and_then(|p: &Parsed| p.vertical);
         let p = parse_clause(&ctx, &tokens[a..b], pronoun, prev_vertical);
@@ -114,8 +117,12 @@ pub fn ground_field(
         // subject of its own narrows the clause before.
         // A clause that starts with "the" names something new ("the hook, the tip"); one that
         // starts with a relation or a modifier narrows ("the grip, rear 70 %").
-        let narrows =
-            !p.rels.is_empty() || p.subjects.is_empty() && p.has_modifier() && !starts_with_article(&tokens[a..b]);
+        if in_parens && p.subjects.is_empty() && !parsed.is_empty() && (p.negated || !p.has_modifier()) {
+            continue;
+        }
+        let same_subject = p.subjects.is_empty() || parsed.last().is_some_and(|q| q.subjects == p.subjects);
+        let narrows = !p.rels.is_empty()
+            || same_subject && p.has_modifier() && (in_parens || !starts_with_article(&tokens[a..b]));
         if after_comma
             && !p.negated
             && narrows
@@ -178,8 +185,13 @@ pub fn ground_field(
         } else {
             p.subjects.clone()
         };
-        if subjects.is_empty() && p.references().is_empty() && !p.has_modifier() {
-            if p.content_words {
+        // "Nothing needs to be forbidden", "which should stay untouched": remarks, not regions.
+        let remark = tokens[c.0..c.1]
+            .first()
+            .and_then(Token::word)
+            .is_some_and(|w| matches!(w, "nothing" | "none" | "no" | "which" | "that" | "this" | "these" | "where"));
+        if subjects.is_empty() && p.references().is_empty() && (!p.has_modifier() || remark) {
+            if p.content_words && !remark {
                 fg.unmatched.push(words);
             }
             continue;
@@ -199,6 +211,12 @@ pub fn ground_field(
             regions = regions.into_iter().filter_map(|r| others.iter().try_fold(r, subtract)).collect();
         }
         if p.negated {
+            // Excluding the whole object would leave nothing: a remark ("the fingers must not
+            // reach the cube below"), not an exclusion.
+            if p.subjects == [Referent::Object] && !p.has_modifier() {
+                warnings.push(format!("`{field}`: '{words}' would exclude the whole object; ignored"));
+                continue;
+            }
             for r in regions {
                 exclusions.push((words.clone(), r));
             }
@@ -408,7 +426,7 @@ fn split_clauses(tokens: &[Token]) -> Vec<(usize, usize, bool)> {
         .into_iter()
         .map(|(a, b)| {
             let sep = |k: usize| {
-                matches!(tokens[k].tok, Tok::Sep(',' | ';' | '(' | ')'))
+                matches!(tokens[k].tok, Tok::Sep(',' | '(' | ')'))
                     || tokens[k].is("but")
                     || tokens[k].is("and")
                     || tokens[k].is("or")

@@ -137,8 +137,9 @@ impl Parsed {
     /// Takes the modifiers of a clause that narrows this one.
     pub(super) fn refine(&mut self, other: Parsed) {
         self.rels.extend(other.rels);
-        self.frac = other.frac.or(self.frac);
-        self.len = other.len.or(self.len);
+        // A quantity already said stays ("the middle 60 %, leaving 20 % free at each end").
+        self.frac = self.frac.or(other.frac);
+        self.len = self.len.or(other.len);
         self.first_last |= other.first_last;
         self.end_word = other.end_word.or(self.end_word);
         self.tip |= other.tip;
@@ -248,6 +249,40 @@ pub(super) fn parse_clause(
     let mut i = 0;
     while i < tokens.len() {
         let t = &tokens[i];
+        // "3 to 9 cm up from the bottom", "2 to 10 cm from the butt": a range of distances.
+        if let (Tok::Len(d1), true, Some(Tok::Len(d2))) =
+            (&t.tok, word_at(tokens, i + 1) == Some("to"), tokens.get(i + 2).map(|t| &t.tok))
+        {
+            let mut k = i + 3;
+            while matches!(word_at(tokens, k), Some("up" | "along" | "measured" | "counting" | "counted" | "in")) {
+                k += 1;
+            }
+            if matches!(word_at(tokens, k), Some("from" | "above" | "of")) {
+                let h = (k + 1..tokens.len().min(k + 4)).find_map(|j| {
+                    if let Some((idx, m)) = mentions.iter().enumerate().find(|(_, m)| m.start == j) {
+                        return Some((Height::Part(m.referent), m.end, Some(idx)));
+                    }
+                    match word_at(tokens, j) {
+                        Some("bottom" | "base" | "table" | "ground" | "floor") => Some((Height::Bottom, j + 1, None)),
+                        Some("top") => Some((Height::Top, j + 1, None)),
+                        _ => None,
+                    }
+                });
+                if let Some((h, end, idx)) = h {
+                    if let Some(idx) = idx {
+                        used[idx] = true;
+                    }
+                    p.rels.push(Rel::Range(*d1, *d2, h));
+                    i = end;
+                    continue;
+                }
+                if let Some((e, end)) = end_after(tokens, k + 1) {
+                    p.rels.push(Rel::RangeFromEnd(*d1, *d2, e));
+                    i = end;
+                    continue;
+                }
+            }
+        }
         match &t.tok {
             Tok::Len(d) => p.len = Some(*d),
             Tok::Frac(f) => p.frac = Some(*f),
@@ -559,7 +594,24 @@ pub(super) fn parse_clause(
                     continue;
                 }
                 match w {
-                    "first" | "last" => p.first_last = true,
+                    "first" => p.first_last = true,
+                    // "its last 2 cm": at its free end (unless a reference says which end).
+                    "last" => {
+                        p.first_last = true;
+                        if p.end_word.is_none() {
+                            p.end_word = Some(EndWord::Free);
+                        }
+                    }
+                    // "the far end", "the far half": away from the object's centre.
+                    "far"
+                        if matches!(word_at(tokens, i + 1), Some("end" | "half" | "side" | "third"))
+                            || matches!(tokens.get(i + 1).map(|t| &t.tok), Some(Tok::Frac(_))) =>
+                    {
+                        p.end_word = Some(EndWord::Outer);
+                        if word_at(tokens, i + 1) == Some("end") {
+                            i += 1;
+                        }
+                    }
                     "hemisphere" | "hemispheres" => p.frac = Some(0.5),
                     "front" | "forward" | "distal" | "leading" => p.end_word = Some(EndWord::Front),
                     "face" | "faces" | "facet" | "underside" | "underneath" => {
@@ -666,6 +718,15 @@ pub(super) fn parse_clause(
             p.subjects.push(m.referent);
         }
     }
+    // "the rear 60 % of it": the clause before's subject.
+    if p.subjects.iter().all(|s| *s == Referent::Object)
+        && let Some(r) = pronoun
+        && tokens[..tokens.len().min(relative_from)]
+            .windows(3)
+            .any(|w| !matches!(w[0].tok, Tok::Len(_)) && w[1].is("of") && matches!(w[2].word(), Some("it" | "them")))
+    {
+        p.subjects = vec![r];
+    }
     // A part and the object named together ("the handle of the hammer"): the part.
     if p.subjects.len() > 1 {
         p.subjects.retain(|s| *s != Referent::Object);
@@ -743,7 +804,9 @@ fn negation_at(field: Field, tokens: &[Token], i: usize) -> usize {
     if field == Field::Forbidden {
         // "not the handle" excludes; "do not grasp the head", "avoid the head" restate.
         let bare = matches!(word_at(tokens, i), Some("not" | "no")) && m == n;
-        return if bare { n } else { 0 };
+        // "the end away from the handle": a position, not a restatement.
+        let away = i > 0 && matches!(word_at(tokens, i), Some("away" | "far")) && n == 2;
+        return if bare || away { n } else { 0 };
     }
     m
 }
@@ -838,7 +901,9 @@ fn end_word_after(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option
         match word_at(tokens, j) {
             Some("end" | "front" | "tip") => return Some(EndWord::Front),
             Some("rear" | "back") => return Some(EndWord::Rear),
-            Some("the" | "its" | "their" | "free" | "far" | "working") => {}
+            Some("far" | "outer") => return Some(EndWord::Outer),
+            Some("free") => return Some(EndWord::Free),
+            Some("the" | "its" | "their" | "working") => {}
             _ => return None,
         }
     }

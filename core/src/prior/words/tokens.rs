@@ -170,6 +170,18 @@ fn combine(raw: Vec<Token>) -> Vec<Token> {
             Tok::Word(w) => number_word(w),
             _ => None,
         };
+        // "5 and 10 cm", "3 to 9 cm": the first number takes the second's unit.
+        if let (Tok::Num(v), Some(conj), Some(Tok::Num(_)), Some(u)) = (
+            &t.tok,
+            raw.get(i + 1).and_then(Token::word),
+            raw.get(i + 2).map(|t| &t.tok),
+            raw.get(i + 3).and_then(Token::word).and_then(unit),
+        ) && matches!(conj, "and" | "to" | "or")
+        {
+            out.push(Token { tok: Tok::Len((f64::from(*v) * u) as f32), span: t.span });
+            i += 1;
+            continue;
+        }
         if let (Some(v), Some(n)) = (num, next) {
             let span = (t.span.0, n.span.1);
             if let Some(w) = n.word() {
