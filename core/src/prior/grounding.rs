@@ -110,6 +110,16 @@ impl Grounding {
                 unmatched: vec![],
             });
         }
+        if prior.buffer_margin > 0.0
+            && let Some(buffer) = fields.get_mut(2)
+        {
+            buffer.phrases.push(Phrase {
+                words: words[2].clone(),
+                region: None,
+                rule: None,
+                grounded_as: format!("within {:.0} mm of a forbidden region", prior.buffer_margin * 1e3),
+            });
+        }
         fields.push(FieldGrounding {
             field: "rules".into(),
             source: "given".into(),

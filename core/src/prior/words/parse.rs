@@ -486,6 +486,21 @@ pub(super) fn parse_clause(
                                 i = end;
                                 continue;
                             }
+                            if let Some(d) = d
+                                && !mentions.iter().any(|m| m.start >= from && m.start <= from + 4)
+                                && let Some((e, end)) = end_after(
+                                    tokens,
+                                    from + usize::from(matches!(word_at(tokens, from), Some("from" | "of" | "away"))),
+                                )
+                            {
+                                p.rels.push(if kind == RelKind::Within {
+                                    Rel::RangeFromEnd(0.0, d, e)
+                                } else {
+                                    Rel::RangeFromEnd(d, f32::INFINITY, e)
+                                });
+                                i = end;
+                                continue;
+                            }
                             if let (Some(d), Some((end, r))) = (d, mention_after(from, &mut used)) {
                                 p.rels.push(if kind == RelKind::Within {
                                     Rel::Within(d, r)
@@ -529,6 +544,23 @@ pub(super) fn parse_clause(
                                     i = end;
                                     continue;
                                 }
+                            }
+                            // "between the equator and 1 cm above it": a band of heights.
+                            if let Some((Point::Middle, end_a)) = point_at(tokens, after, &mentions, 3)
+                                && word_at(tokens, end_a) == Some("and")
+                                && let Some(Tok::Len(d)) = tokens.get(end_a + 1).map(|t| &t.tok)
+                                && let Some(dir) = word_at(tokens, end_a + 2).and_then(|w| match w {
+                                    "above" => Some(1.0),
+                                    "below" => Some(-1.0),
+                                    _ => None,
+                                })
+                            {
+                                let d = dir * *d;
+                                p.rels.push(Rel::ZRange(d.min(0.0), d.max(0.0), Height::Centre));
+                                let skip =
+                                    usize::from(matches!(word_at(tokens, end_a + 3), Some("it" | "that" | "this")));
+                                i = end_a + 3 + skip;
+                                continue;
                             }
                             // "between the rear end and the middle": two points along it.
                             if let Some((a, end_a)) = point_at(tokens, after, &mentions, 3)
@@ -654,6 +686,11 @@ pub(super) fn parse_clause(
                         p.middle = false;
                     }
                     "ends" => p.end_word = Some(EndWord::Both),
+                    "each" | "either" if matches!(word_at(tokens, i + 1), Some("end" | "ends" | "side")) => {
+                        p.end_word = Some(EndWord::Both);
+                        i += 2;
+                        continue;
+                    }
                     "both" if matches!(word_at(tokens, i + 1), Some("ends" | "sides" | "halves")) => {
                         p.end_word = Some(EndWord::Both);
                     }
@@ -777,6 +814,9 @@ fn negation_at(field: Field, tokens: &[Token], i: usize) -> usize {
         &["must", "not"],
         &["should", "not"],
     ];
+    if seq(tokens, i, &["no", "more", "than"]) || seq(tokens, i, &["not", "more", "than"]) {
+        return 0;
+    }
     let mut n = 0;
     for s in soft {
         if seq(tokens, i, s) {
@@ -821,7 +861,7 @@ pub(super) enum RelKind {
 
 /// A relation word at `i`: how many tokens it takes and its kind.
 fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
-    let near: [&[&str]; 35] = [
+    let near: [&[&str]; 37] = [
         &["next", "to"],
         &["closest", "to"],
         &["close", "to"],
@@ -855,6 +895,8 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
         &["attaches", "to"],
         &["connects", "to"],
         &["closest"],
+        &["at", "the"],
+        &["at", "its"],
         &["at"],
         &["from"],
     ];
@@ -870,8 +912,19 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
     if seq(tokens, i, &["within"]) || seq(tokens, i, &["up", "to"]) {
         return Some((if seq(tokens, i, &["up", "to"]) { 2 } else { 1 }, RelKind::Within));
     }
+    // A length followed by "from" or "away": a distance ("at least 4 cm from the head"), not an
+    // amount ("at least 4 cm of shaft").
+    let distance_follows = |k: usize| {
+        matches!(tokens.get(k).map(|t| &t.tok), Some(Tok::Len(_)))
+            && matches!(word_at(tokens, k + 1), Some("from" | "away" | "off" | "clear"))
+    };
+    for b in [&["no", "more", "than"][..], &["not", "more", "than"], &["at", "most"], &["less", "than"], &["under"]] {
+        if seq(tokens, i, b) && distance_follows(i + b.len()) {
+            return Some((b.len(), RelKind::Within));
+        }
+    }
     for b in [&["more", "than"][..], &["at", "least"], &["further", "than"], &["farther", "than"], &["over"]] {
-        if seq(tokens, i, b) && matches!(tokens.get(i + b.len()).map(|t| &t.tok), Some(Tok::Len(_))) {
+        if seq(tokens, i, b) && distance_follows(i + b.len()) {
             return Some((b.len(), RelKind::Beyond));
         }
     }
@@ -883,6 +936,10 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
         if seq(tokens, i + 1, &["of"]) && i > 0 && word_at(tokens, i - 1) == Some("within") {
             return None;
         }
+    }
+    // "at least", "at most": not a place.
+    if seq(tokens, i, &["at", "least"]) || seq(tokens, i, &["at", "most"]) {
+        return None;
     }
     for n in near {
         if seq(tokens, i, n) {

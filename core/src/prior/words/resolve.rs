@@ -173,7 +173,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::RangeFromEnd(d1, d2, e) => {
                 let e = end_of(e, s, object);
-                cut(&mut intervals, s.counted_from(e, d1 / len, d2 / len));
+                cut(&mut intervals, s.counted_from(e, d1 / len, (d2 / len).min(1.0)));
                 along_used = true;
             }
             Rel::ZRange(lo, hi, h) => {

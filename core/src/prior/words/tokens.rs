@@ -99,6 +99,17 @@ pub fn tokenize(text: &str) -> Vec<Token> {
                 }
             }
             raw.push(Token { tok: Tok::Num(value), span: (i, end) });
+            // "2-9 cm", "2–9 cm": a range.
+            let rest = &text[end..];
+            if let Some(dash) = rest.strip_prefix('-').or_else(|| rest.strip_prefix('–'))
+                && dash.starts_with(|c: char| c.is_ascii_digit())
+            {
+                let n = rest.len() - dash.len();
+                raw.push(Token { tok: Tok::Word("to".into()), span: (end, end + n) });
+                for _ in 0..1 {
+                    chars.next();
+                }
+            }
         } else if (c == '+' && !text[i + 1..].starts_with(['x', 'y', 'z', 'X', 'Y', 'Z'])) || c == '&' {
             raw.push(Token { tok: Tok::Sep(','), span: (i, i + 1) });
             chars.next();
