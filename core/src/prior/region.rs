@@ -161,6 +161,9 @@ impl Region {
             }
             Self::Union { of } => of.iter().map(|r| r.describe_on(object)).collect::<Vec<_>>().join(" or "),
             Self::Intersection { of } => of.iter().map(d).collect::<Vec<_>>().join(" and "),
+            Self::Difference { base, minus } if minus.len() > 3 => {
+                format!("{} except {} boxes (its edge bands)", d(base), minus.len())
+            }
             Self::Difference { base, minus } => {
                 format!("{} except {}", d(base), minus.iter().map(d).collect::<Vec<_>>().join(", "))
             }

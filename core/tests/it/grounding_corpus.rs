@@ -4,7 +4,8 @@
 //! The corpus lives in `core/tests/data/replies/`:
 //!
 //! * `objects/`: objects of the corpus besides the built-in ones (hammer, mug, bottle, an L-tool
-//!   with aliases, a screwdriver, a spatula, and a wrench used only by the held-out set);
+//!   with aliases, a screwdriver, a spatula, a wrench, a knife, and a ladle used only by the
+//!   held-out set);
 //!   `make_objects.py` writes their meshes.
 //! * `dev/`: the development corpus; every case must pass.
 //! * `heldout/`: other words, other styles, one object of its own; at least 95 % must pass.
@@ -41,8 +42,8 @@ const SLACK: f64 = 0.03;
 const DEV_PASS_RATE: f64 = 0.95;
 
 /// Share of held-out cases that must pass: a guard against regressions, set under the rate
-/// measured when the set was written (35/40 = 87.5 %). The issue asks for 95 %; not reached yet.
-const HELDOUT_PASS_RATE: f64 = 0.85;
+/// measured when the set was new (35/42 = 83.3 %). The issue asks for 95 %; not reached yet.
+const HELDOUT_PASS_RATE: f64 = 0.80;
 
 /// One corpus file.
 #[derive(Debug, Deserialize)]
@@ -382,14 +383,15 @@ fn corpus_is_well_formed() {
     }
     let (_, dev_objects) = load_set("dev");
     let (_, heldout_objects) = load_set("heldout");
-    // The earlier held-out sets (their screwdriver, spatula and wrench cases included) were
-    // opened and moved into dev/ (`h1_*` to `h3_*`), so those objects are no longer unseen; the
-    // knife is the held-out set's own object now (`h4_*`).
+    // The earlier held-out sets (their screwdriver, spatula, wrench and knife cases included)
+    // were opened and moved into dev/ (`h1_*` to `h4_*`), so those objects are no longer unseen;
+    // the ladle is the held-out set's own object now (`h5_*`).
     assert!(heldout_objects.contains_key("screwdriver.toml"));
     assert!(heldout_objects.contains_key("spatula.toml"));
     assert!(heldout_objects.contains_key("wrench.toml"));
-    assert!(!dev_objects.contains_key("knife.toml"), "the knife is for the held-out set only");
     assert!(heldout_objects.contains_key("knife.toml"));
+    assert!(!dev_objects.contains_key("ladle.toml"), "the ladle is for the held-out set only");
+    assert!(heldout_objects.contains_key("ladle.toml"));
 }
 
 /// The harness accepts a grounding equal to the expectation: every case, grounded through its

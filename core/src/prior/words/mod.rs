@@ -121,14 +121,16 @@ pub fn ground_field(
             continue;
         }
         let same_subject = p.subjects.is_empty() || parsed.last().is_some_and(|q| q.subjects == p.subjects);
+        // After "and"/"or" only a relation narrows ("the top and bottom faces" are two).
+        let comma = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep(',' | '(' | ')'));
         let narrows = !p.rels.is_empty()
-            || same_subject && p.has_modifier() && (in_parens || !starts_with_article(&tokens[a..b]));
+            || comma && same_subject && p.has_modifier() && (in_parens || !starts_with_article(&tokens[a..b]));
         if after_comma
             && !p.negated
             && narrows
             && let Some(prev) = parsed.last_mut()
             && !prev.negated
-            && !prev.subjects.is_empty()
+            && (!prev.subjects.is_empty() || prev.has_modifier())
             && p.subjects.iter().all(|s| prev.subjects.contains(s))
         {
             // "the tail, top or sides": refinements joined by "or" are alternatives.

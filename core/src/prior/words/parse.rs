@@ -116,6 +116,8 @@ pub(super) struct Parsed {
     pub(super) rest: bool,
     /// "+x", "-y": the named side of an axis.
     pub(super) direction: Option<(crate::object::Axis, bool)>,
+    /// "at least 8 mm from every edge": keep this far from the subject's box edges, metres.
+    pub(super) edge_clear: Option<f32>,
 }
 
 impl Parsed {
@@ -131,6 +133,7 @@ impl Parsed {
             || self.face
             || self.wall
             || self.direction.is_some()
+            || self.edge_clear.is_some()
             || !self.rels.is_empty()
     }
 
@@ -150,6 +153,7 @@ impl Parsed {
         self.face |= other.face;
         self.wall |= other.wall;
         self.direction = other.direction.or(self.direction);
+        self.edge_clear = other.edge_clear.or(self.edge_clear);
     }
 
     pub(super) fn references(&self) -> Vec<Referent> {
@@ -292,6 +296,22 @@ pub(super) fn parse_clause(
                 // (an exclusion such as "that is not" is not a relative clause)
                 if RELATIVE.contains(&w) && relative_from == usize::MAX && !starts_exclusion(tokens, i) {
                     relative_from = i;
+                }
+                // "at least 8 mm from every edge", "away from the edges and corners".
+                if let Some(k) = (i..tokens.len().min(i + 7)).find(|&k| {
+                    matches!(word_at(tokens, k), Some("edge" | "edges" | "corner" | "corners"))
+                        && !mentions.iter().any(|m| m.start <= k && k < m.end)
+                }) && matches!(w, "at" | "more" | "over" | "away" | "clear" | "keeping" | "well" | "far")
+                    && (i..k).any(|j| matches!(word_at(tokens, j), Some("from" | "of")))
+                {
+                    let d = tokens[i..k].iter().find_map(|t| match t.tok {
+                        Tok::Len(d) => Some(d),
+                        _ => None,
+                    });
+                    p.edge_clear = Some(d.unwrap_or(0.005));
+                    p.len = None;
+                    i = k + 1;
+                    continue;
                 }
                 // "the side (facing) away from the handle": the half opposite it.
                 if matches!(w, "side" | "half") {

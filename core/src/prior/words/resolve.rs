@@ -31,6 +31,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     let mut along_used = false;
     // Limits on height (object z).
     let mut zlim = (f32::NEG_INFINITY, f32::INFINITY);
+    let mut edge_clear = p.edge_clear;
     for rel in &p.rels {
         match *rel {
             Rel::Near(Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
@@ -227,6 +228,13 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     } else if p.middle_to.is_some() {
         let e = if p.middle_to == Some(EndWord::Front) { s.front } else { rear };
         cut(&mut intervals, s.counted_from(e, 0.0, 0.75));
+    } else if p.middle && (p.face || p.wall) && !s.elongated() {
+        // "the middle of the side faces" of a cube: away from the faces' edges, not a slab.
+        if p.edge_clear.is_none() {
+            let e = s.aabb.extents();
+            edge_clear = Some(e.min_element() / 4.0);
+            notes.push(format!("'middle' of a face: took {:.0} mm from its edges", e.min_element() / 4.0 * 1e3));
+        }
     } else if p.middle {
         let q = amount.filter(|q| *q < 1.0).unwrap_or(0.5);
         cut(&mut intervals, (0.5 - q / 2.0, 0.5 + q / 2.0));
@@ -295,6 +303,10 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             return (vec![], notes);
         }
         extra.push(axis_slab(ctx, Axis::Z, z0, z1));
+    }
+    // Away from the edges of the subject's box: its twelve edge bands cut out.
+    if let Some(d) = edge_clear {
+        extra.push(Region::Difference { base: Box::new(s.whole(object)), minus: edge_bands(&s.aabb, d) });
     }
     // Walls, side faces and a part's outside: without the top and bottom faces.
     if p.wall {
@@ -378,6 +390,31 @@ fn end_of(e: EndWord, s: &Subject, object: &crate::object::ObjectModel) -> End {
         EndWord::Outer => s.outer_end(object),
         EndWord::Inner => s.outer_end(object).opposite(),
     }
+}
+
+/// The twelve bands within `d` of a box's edges (each a box, reaching a millimetre outside).
+fn edge_bands(a: &parry3d::bounding_volume::Aabb, d: f32) -> Vec<Region> {
+    let (c, h) = (a.center(), a.half_extents());
+    let mut out = Vec::new();
+    for along in 0..3 {
+        let (b, e) = ((along + 1) % 3, (along + 2) % 3);
+        for sb in [-1.0f32, 1.0] {
+            for se in [-1.0f32, 1.0] {
+                let mut centre = c.to_array();
+                let mut half = [0.0f32; 3];
+                half[along] = h[along] + 1e-3;
+                for (k, sign) in [(b, sb), (e, se)] {
+                    // From `d` inside the face to 1 mm outside it.
+                    let outer = c[k] + sign * (h[k] + 1e-3);
+                    let inner = c[k] + sign * (h[k] - d);
+                    centre[k] = 0.5 * (outer + inner);
+                    half[k] = 0.5 * (outer - inner).abs();
+                }
+                out.push(Region::Box { centre, half_extents: half });
+            }
+        }
+    }
+    out
 }
 
 /// How thick a face is: what lies within this of a part's side is on that face, metres.
