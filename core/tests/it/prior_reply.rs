@@ -329,7 +329,9 @@ fn a_structured_answer_grounds_exactly() {
     let p = TaskPrior::new(reply, None, &tool, &BTreeMap::new()).unwrap();
     let g = p.compiled.prior();
     let close = |r: &Region, from: f32, to: f32| match r {
-        Region::Part { part, along: Some(a) } => part == "handle" && (a.from - from).abs() < 1e-4 && (a.to - to).abs() < 1e-4,
+        Region::Part { part, along: Some(a) } => {
+            part == "handle" && (a.from - from).abs() < 1e-4 && (a.to - to).abs() < 1e-4
+        }
         _ => false,
     };
     assert!(close(&g.preferred[0], 0.0, 2.0 / 3.0), "{:?}", g.preferred);
