@@ -56,7 +56,7 @@ use crate::gripper::{Gripper, GripperBody};
 use crate::math::{Pose, Vec3};
 use crate::object::ObjectModel;
 use crate::palette::part_colour;
-use crate::prior::{CompiledPrior, MarkTable, Region};
+use crate::prior::{CompiledPrior, MarkTable, RegionField, tinted_triangles};
 use crate::scene::Table;
 
 /// Background colour (RGB).
@@ -171,21 +171,18 @@ impl Default for SomOptions {
     }
 }
 
-/// The tint of the surface point `p` (object frame, on part `part`): the colour of the first of
-/// forbidden, buffer (or within the prior's `buffer_margin` of a forbidden region), preferred
-/// that contains it, as the prior's verdicts decide.
+/// The tint of the surface point `p` (object frame, on part `part`): the colour of its field
+/// ([`CompiledPrior::field_at`]).
 pub fn region_tint(prior: &CompiledPrior, object: &ObjectModel, p: Vec3, part: usize) -> Option<[u8; 3]> {
-    let g = prior.prior();
-    let inside = |r: &Region| prior.region_contains_point(object, r, p, Some(part));
-    if g.forbidden.iter().any(inside) {
-        return Some(REGION_FORBIDDEN);
+    prior.field_at(object, p, Some(part)).map(field_tint)
+}
+
+fn field_tint(f: RegionField) -> [u8; 3] {
+    match f {
+        RegionField::Forbidden => REGION_FORBIDDEN,
+        RegionField::Buffer => REGION_BUFFER,
+        RegionField::Preferred => REGION_PREFERRED,
     }
-    let near_forbidden = g.buffer_margin > 0.0
-        && g.forbidden.iter().any(|r| inside(&Region::Margin { around: Box::new(r.clone()), margin: g.buffer_margin }));
-    if near_forbidden || g.buffer.iter().any(inside) {
-        return Some(REGION_BUFFER);
-    }
-    g.preferred.iter().any(inside).then_some(REGION_PREFERRED)
 }
 
 /// A rendered Set-of-Mark image.
@@ -320,48 +317,24 @@ struct Tri {
     tint: Option<[u8; 3]>,
 }
 
-/// Triangles longer than the object's diagonal over this are split when regions are drawn.
-const REGION_DIVISIONS: f32 = 40.0;
-/// At most this many splits into four of one triangle.
-const REGION_MAX_DEPTH: u32 = 4;
-
-fn subdivide(t: [Vec3; 3], max_edge: f32, depth: u32, out: &mut Vec<[Vec3; 3]>) {
-    let longest = t[0].distance(t[1]).max(t[1].distance(t[2])).max(t[2].distance(t[0]));
-    if longest <= max_edge || depth >= REGION_MAX_DEPTH {
-        out.push(t);
-        return;
-    }
-    let [a, b, c] = t;
-    let (ab, bc, ca) = ((a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5);
-    for q in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
-        subdivide(q, max_edge, depth + 1, out);
-    }
-}
-
 /// The object's triangles in the world frame; with `prior`, large ones split and each tinted by
-/// its centroid's region ([`region_tint`]).
+/// its centroid's field ([`tinted_triangles`]).
 fn world_triangles(object: &ObjectModel, wfo: &Pose, prior: Option<&CompiledPrior>) -> Vec<Tri> {
-    let max_edge = ((object.aabb.maxs - object.aabb.mins).length() / REGION_DIVISIONS).max(1e-4);
+    if let Some(prior) = prior {
+        return tinted_triangles(prior, object)
+            .into_iter()
+            .map(|t| Tri {
+                corners: t.corners.map(|v| wfo.transform_point(v)),
+                part: t.part,
+                tint: t.field.map(field_tint),
+            })
+            .collect();
+    }
     let mut out = Vec::new();
-    let mut pieces = Vec::new();
     for (piece, mesh) in object.pieces.iter().zip(object.surfaces.iter()) {
         for t in &mesh.triangles {
-            let Some(corners) = t.iter().map(|&i| mesh.vertices.get(i as usize).copied()).collect::<Option<Vec<_>>>()
-            else {
-                continue;
-            };
-            let corners = [corners[0], corners[1], corners[2]];
-            let Some(prior) = prior else {
-                out.push(Tri { corners: corners.map(|v| wfo.transform_point(v)), part: piece.part, tint: None });
-                continue;
-            };
-            pieces.clear();
-            subdivide(corners, max_edge, 0, &mut pieces);
-            for q in &pieces {
-                let centroid = (q[0] + q[1] + q[2]) / 3.0;
-                let tint = region_tint(prior, object, centroid, piece.part);
-                out.push(Tri { corners: q.map(|v| wfo.transform_point(v)), part: piece.part, tint });
-            }
+            let [Some(a), Some(b), Some(c)] = t.map(|k| mesh.vertices.get(k as usize).copied()) else { continue };
+            out.push(Tri { corners: [a, b, c].map(|v| wfo.transform_point(v)), part: piece.part, tint: None });
         }
     }
     out

@@ -392,7 +392,7 @@ impl Inspector {
                     let legend =
                         [(Forbidden, "forbidden region"), (Buffer, "buffer region"), (Preferred, "preferred region")];
                     for (f, name) in legend {
-                        ui.colored_label(f.color(), name);
+                        ui.colored_label(view3d::field_color(f), name);
                     }
                 }
             }

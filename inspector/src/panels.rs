@@ -37,7 +37,7 @@ pub fn explanation_lines(session: &Session) -> Vec<String> {
 /// tints them) and where from (the reply's text, its structured block, or a grounded form given
 /// in the prior file).
 fn grounding_ui(ui: &mut egui::Ui, session: &Session) {
-    use crate::view3d::RegionField;
+    use crate::view3d::{RegionField, field_color};
     ui.strong("Grounding: region — the words it came from");
     let prior = session.prior();
     for f in &prior.grounding {
@@ -45,9 +45,9 @@ fn grounding_ui(ui: &mut egui::Ui, session: &Session) {
         let line = gtpfa::prior::explain_fields(std::slice::from_ref(f));
         let line = line.trim_end_matches('\n');
         let color = match f.field.as_str() {
-            "forbidden" => Some(RegionField::Forbidden.color()),
-            "buffer" => Some(RegionField::Buffer.color()),
-            "preferred" => Some(RegionField::Preferred.color()),
+            "forbidden" => Some(field_color(RegionField::Forbidden)),
+            "buffer" => Some(field_color(RegionField::Buffer)),
+            "preferred" => Some(field_color(RegionField::Preferred)),
             _ => None,
         };
         // Monospace: its font (Hack) has the `∈` and `→` of the explanation, the proportional

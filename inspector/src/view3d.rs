@@ -6,8 +6,8 @@ use egui::{Color32, Sense, Vec2};
 use glam::{Mat4, Vec3};
 use gtpfa::gripper::GripperBody;
 use gtpfa::math::Pose;
-use gtpfa::object::ObjectModel;
-use gtpfa::prior::{CompiledPrior, GroundedPrior, Region};
+
+use gtpfa::prior::GroundedPrior;
 
 use crate::render3d::{BoxInstance, MeshVertex, SceneGeometry, ViewCallback};
 use gtpfa::pipeline::Bucket;
@@ -43,101 +43,15 @@ pub mod colors {
     pub const REGION_PREFERRED: Color32 = Color32::from_rgb(40, 210, 80);
 }
 
-/// Which field of the prior a point of the object's surface lies in, for the "show regions"
-/// tint. A point in several is tinted by the first of forbidden, buffer, preferred (the order
-/// of the prior's decision: forbidden wins).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum RegionField {
-    /// In a forbidden region.
-    Forbidden,
-    /// In a buffer region, or within the prior's `buffer_margin` of a forbidden region.
-    Buffer,
-    /// In a preferred region.
-    Preferred,
-}
+pub use gtpfa::prior::{RegionField, TintedTriangle, tinted_triangles};
 
-impl RegionField {
-    /// The tint colour (sRGB).
-    pub fn color(self) -> Color32 {
-        match self {
-            Self::Forbidden => colors::REGION_FORBIDDEN,
-            Self::Buffer => colors::REGION_BUFFER,
-            Self::Preferred => colors::REGION_PREFERRED,
-        }
+/// The tint colour of a field (sRGB).
+pub fn field_color(f: RegionField) -> Color32 {
+    match f {
+        RegionField::Forbidden => colors::REGION_FORBIDDEN,
+        RegionField::Buffer => colors::REGION_BUFFER,
+        RegionField::Preferred => colors::REGION_PREFERRED,
     }
-}
-
-/// The field of `prior` that the surface point `p` (object frame, on part `part`) lies in, with
-/// the test the verdicts use for contacts ([`CompiledPrior::region_contains_point`]).
-pub fn region_field_at(
-    prior: &CompiledPrior,
-    object: &ObjectModel,
-    p: Vec3,
-    part: Option<usize>,
-) -> Option<RegionField> {
-    let g = prior.prior();
-    let inside = |r: &Region| prior.region_contains_point(object, r, p, part);
-    if g.forbidden.iter().any(inside) {
-        return Some(RegionField::Forbidden);
-    }
-    let near_forbidden = g.buffer_margin > 0.0
-        && g.forbidden.iter().any(|r| inside(&Region::Margin { around: Box::new(r.clone()), margin: g.buffer_margin }));
-    if near_forbidden || g.buffer.iter().any(inside) {
-        return Some(RegionField::Buffer);
-    }
-    g.preferred.iter().any(inside).then_some(RegionField::Preferred)
-}
-
-/// A triangle of the object as the region tint draws it (object frame): a mesh triangle, or a
-/// piece of one where it is large (a box's face is one triangle pair, too coarse for "the rear
-/// 70 % of the handle").
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TintedTriangle {
-    /// The part it lies on.
-    pub part: usize,
-    /// Corners, object frame.
-    pub corners: [Vec3; 3],
-    /// The field its centroid lies in.
-    pub field: Option<RegionField>,
-}
-
-/// Triangles longer than the object's diagonal over this are split for the tint.
-const TINT_DIVISIONS: f32 = 40.0;
-/// At most this many splits into four of one mesh triangle (4⁴ = 256 pieces).
-const TINT_MAX_DEPTH: u32 = 4;
-
-fn subdivide(t: [Vec3; 3], max_edge: f32, depth: u32, out: &mut Vec<[Vec3; 3]>) {
-    let longest = (t[0].distance(t[1])).max(t[1].distance(t[2])).max(t[2].distance(t[0]));
-    if longest <= max_edge || depth >= TINT_MAX_DEPTH {
-        out.push(t);
-        return;
-    }
-    let [a, b, c] = t;
-    let (ab, bc, ca) = ((a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5);
-    for q in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
-        subdivide(q, max_edge, depth + 1, out);
-    }
-}
-
-/// The object's triangles, split where large, each with the field of `prior` its centroid lies
-/// in ([`region_field_at`]), piece by piece.
-pub fn tinted_triangles(prior: &CompiledPrior, object: &ObjectModel) -> Vec<TintedTriangle> {
-    let diagonal = (object.aabb.maxs - object.aabb.mins).length();
-    let max_edge = (diagonal / TINT_DIVISIONS).max(1e-4);
-    let mut out = Vec::new();
-    let mut pieces = Vec::new();
-    for (piece, mesh) in object.pieces.iter().zip(object.surfaces.iter()) {
-        for t in &mesh.triangles {
-            pieces.clear();
-            subdivide(t.map(|k| mesh.vertices[k as usize]), max_edge, 0, &mut pieces);
-            for &corners in &pieces {
-                let c = (corners[0] + corners[1] + corners[2]) / 3.0;
-                let field = region_field_at(prior, object, c, Some(piece.part));
-                out.push(TintedTriangle { part: piece.part, corners, field });
-            }
-        }
-    }
-    out
 }
 
 /// What the region tint was computed for: the object (its address and scene name) and the
@@ -650,7 +564,7 @@ fn scene_triangles(session: &Session, tints: Option<&[TintedTriangle]>) -> Vec<M
         Some(tints) => {
             for t in tints {
                 let base = part_rgba(t.part);
-                push(t.corners, t.field.map_or(base, |f| tinted(base, f.color())));
+                push(t.corners, t.field.map_or(base, |f| tinted(base, field_color(f))));
             }
         }
         None => {

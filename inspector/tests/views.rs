@@ -273,7 +273,7 @@ fn show_regions_tints_the_object_by_the_prior() {
     assert!(handle.len() > 4 * handle_mesh_triangles, "{} tinted triangles", handle.len());
 
     let rgb = |c: egui::Color32| [f32::from(c.r()) / 255.0, f32::from(c.g()) / 255.0, f32::from(c.b()) / 255.0];
-    let red = rgb(RegionField::Forbidden.color());
+    let red = rgb(gtpfa_inspector::view3d::field_color(RegionField::Forbidden));
     let reddish = |v: &[f32; 4]| (0..3).all(|i| (v[i] - red[i]).abs() < 0.3);
     let count_red = |h: &Harness<'static, Inspector>| {
         h.state().view.geometry().triangles.iter().filter(|v| reddish(&v.color)).count()
