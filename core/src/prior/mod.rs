@@ -16,10 +16,10 @@ pub use grounding::{FIELD_NAMES, FieldGrounding, Grounding, Phrase, explain_fiel
 pub use parts::{End, PartFrame, PartFrames, part_range};
 pub use region::{Along, GeometricRule, GroundedPrior, Region, SurfaceSide};
 pub use reply::{FIELDS, ParsedReply, PriorText, is_none_value, parse_reply};
-pub use tint::{RegionField, TintedTriangle, tinted_triangles};
 pub use structured::{
     RULE_CODES, RegionRef, RuleRef, STRUCTURED_KEYS, StructuredAnswer, StructuredRegions, answer_schema,
 };
+pub use tint::{RegionField, TintedTriangle, tinted_triangles};
 mod mask;
 
 pub use mask::{CompiledPrior, PriorScene, PriorVerdict, Verdict};
