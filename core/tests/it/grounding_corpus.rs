@@ -336,30 +336,28 @@ fn run_named(set: &str, name: &str) {
     assert!(out.pass, "{file} `{name}` fails:\n{}", out.detail);
 }
 
-#[test]
-fn dev_corpus_grounds_as_drawn() {
-    // dev/ holds the first corpus and the held-out sets that were opened after they were measured
-    // (h1_*, h2_*, h3_*); a few of their phrasings are still misread (the table lists them).
-    let (passed, total) = run_set("dev");
+/// Grounds every case of `set` and requires at least `min_rate` of them to pass.
+fn assert_set_passes(set: &str, min_rate: f64) {
+    let (passed, total) = run_set(set);
     let rate = passed as f64 / total as f64;
     assert!(
-        rate >= DEV_PASS_RATE,
-        "dev corpus: {passed}/{total} = {:.1} % pass, below {:.0} % (table above)",
+        rate >= min_rate,
+        "{set} corpus: {passed}/{total} = {:.1} % pass, below {:.0} % (table above)",
         rate * 100.0,
-        DEV_PASS_RATE * 100.0
+        min_rate * 100.0
     );
 }
 
 #[test]
+fn dev_corpus_grounds_as_drawn() {
+    // dev/ holds the first corpus and the held-out sets that were opened after they were measured
+    // (h1_* to h4_*); a few of their phrasings are still misread (the table lists them).
+    assert_set_passes("dev", DEV_PASS_RATE);
+}
+
+#[test]
 fn heldout_corpus_grounds_as_drawn() {
-    let (passed, total) = run_set("heldout");
-    let rate = passed as f64 / total as f64;
-    assert!(
-        rate >= HELDOUT_PASS_RATE,
-        "held-out corpus: {passed}/{total} = {:.1} % pass, below {:.0} % (table above)",
-        rate * 100.0,
-        HELDOUT_PASS_RATE * 100.0
-    );
+    assert_set_passes("heldout", HELDOUT_PASS_RATE);
 }
 
 /// The corpus itself: sizes, unique names, expected regions that compile on their objects,

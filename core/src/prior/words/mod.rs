@@ -225,8 +225,10 @@ pub fn ground_field(
             // "away from Y": also the part of the other clauses' subjects nearest Y.
             if p.away {
                 for y in p.references() {
-                    exclusions
-                        .push((words.clone(), Region::Margin { around: Box::new(whole(object, y)), margin: 0.0 }));
+                    exclusions.push((
+                        words.clone(),
+                        Region::Margin { around: Box::new(span::whole_region(object, y)), margin: 0.0 },
+                    ));
                 }
             }
         } else {
@@ -254,13 +256,6 @@ pub fn ground_field(
 
 fn phrase(object: &ObjectModel, words: String, r: Region) -> Phrase {
     Phrase { words, grounded_as: r.describe_on(object), region: Some(r), rule: None }
-}
-
-fn whole(object: &ObjectModel, r: Referent) -> Region {
-    match r {
-        Referent::Part(k) => Region::part(object.part_name(k)),
-        Referent::Object => Region::Union { of: object.parts().iter().map(|n| Region::part(n)).collect() },
-    }
 }
 
 /// What grounding one field needs.

@@ -8,6 +8,17 @@ use crate::math::Vec3;
 use crate::object::{Axis, ObjectModel};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 
+/// All of a part, or of the object (its parts; one part for a one-part object).
+pub fn whole_region(object: &ObjectModel, r: Referent) -> Region {
+    match r {
+        Referent::Part(k) => Region::part(object.part_name(k)),
+        Referent::Object => {
+            let mut of: Vec<Region> = object.parts().iter().map(|n| Region::part(n)).collect();
+            if of.len() == 1 { of.remove(0) } else { Region::Union { of } }
+        }
+    }
+}
+
 /// A subject's geometry.
 #[derive(Clone, Debug)]
 pub struct Subject {
@@ -130,17 +141,7 @@ impl Subject {
 
     /// The whole subject.
     pub fn whole(&self, object: &ObjectModel) -> Region {
-        match self.referent {
-            Referent::Part(k) => Region::part(object.part_name(k)),
-            Referent::Object => {
-                let of: Vec<Region> = object.parts().iter().map(|n| Region::part(n)).collect();
-                if of.len() == 1 {
-                    of.into_iter().next().unwrap_or_else(|| Region::part(""))
-                } else {
-                    Region::Union { of }
-                }
-            }
-        }
+        whole_region(object, self.referent)
     }
 
     /// The interval `[f0, f1]` (fractions, 0 = the axis minimum) along `axis`.
