@@ -6,6 +6,7 @@
 mod attribution;
 mod closed_loop;
 mod cmd;
+mod gui;
 mod inputs;
 mod loop_report;
 mod mask_file;
@@ -68,6 +69,9 @@ enum Command {
     /// evaluation against s_base, s_base + prior and ManiSkill's OBB grasp, and a report with
     /// plots.
     Loop(Box<cmd::closed_loop::Args>),
+    /// The desktop tool: the inspector's views plus rollouts, episodes, replay and attribution
+    /// in one window.
+    Gui(Box<gui::Args>),
     /// Serve the inspector's web page (wasm/web, built by scripts/build-web.sh) on localhost.
     Serve(cmd::serve::Args),
 }
@@ -86,6 +90,7 @@ fn main() -> ExitCode {
         Command::Vlm(a) => cmd::vlm::run(&a),
         Command::Rollout(a) => cmd::rollout::run(&a),
         Command::Serve(a) => cmd::serve::run(&a),
+        Command::Gui(a) => gui::run(&a),
         Command::Attribute(a) => cmd::attribute::run(&a),
         Command::Loop(a) => cmd::closed_loop::run(&a),
     };

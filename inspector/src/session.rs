@@ -194,6 +194,22 @@ pub struct Session {
     generation: u64,
     grasps_sampled: bool,
     cloud: Option<PointCloud>,
+    risk: Option<Risk>,
+}
+
+/// A risk model r(g) the session scores with, and what it is called.
+#[derive(Clone)]
+pub struct Risk {
+    /// The model (e.g. a trained risk head r_φ).
+    pub model: std::sync::Arc<dyn gtpfa::pipeline::RiskModel + Send + Sync>,
+    /// Where it came from, for the panels (e.g. the models folder).
+    pub name: String,
+}
+
+impl std::fmt::Debug for Risk {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Risk").field("name", &self.name).finish_non_exhaustive()
+    }
 }
 
 /// Which stages [`Session::update`] ran.
@@ -240,7 +256,19 @@ impl Session {
             generation: 0,
             grasps_sampled: false,
             cloud: None,
+            risk: None,
         })
+    }
+
+    /// Scores with `risk` from now on (`None`: no risk, r = 0). Only the scoring stage re-runs.
+    pub fn set_risk(&mut self, risk: Option<Risk>) {
+        self.risk = risk;
+        self.score_stale = true;
+    }
+
+    /// The risk model scoring uses, if any.
+    pub fn risk(&self) -> Option<&Risk> {
+        self.risk.as_ref()
     }
 
     /// Scene name (the task, or the object file).
@@ -583,7 +611,10 @@ impl Session {
             ran.prior = true;
         }
         if self.score_stale {
-            self.filtered.score(&self.grasps, self.weights, &NoRisk);
+            match &self.risk {
+                Some(r) => self.filtered.score(&self.grasps, self.weights, r.model.as_ref()),
+                None => self.filtered.score(&self.grasps, self.weights, &NoRisk),
+            }
             self.score_stale = false;
             ran.score = true;
             self.generation += 1;

@@ -1,7 +1,10 @@
 //! The candidate table: sortable, filterable by verdict and reason, one row per candidate.
 
+use std::collections::BTreeMap;
+
 use egui_extras::{Column, TableBuilder};
 
+use gtpfa::episode::GraspStats;
 use gtpfa::pipeline::Bucket;
 
 use crate::session::{Session, cloud_verdict};
@@ -153,8 +156,17 @@ impl TableState {
     }
 
     /// Draws the table; a clicked row becomes the picked candidate. `scroll_to` scrolls to a
-    /// candidate picked elsewhere.
-    pub fn ui(&mut self, ui: &mut egui::Ui, session: &Session, picked: &mut Option<usize>, scroll_to: bool) {
+    /// candidate picked elsewhere. With rollout statistics (`rollouts`, by candidate row; the
+    /// desktop tool fills them while rollouts run) the table gains the columns n, q_end, q_once
+    /// and unstable (`frac_unstable`); rows without episodes show `-` there.
+    pub fn ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        session: &Session,
+        rollouts: &BTreeMap<usize, GraspStats>,
+        picked: &mut Option<usize>,
+        scroll_to: bool,
+    ) {
         if session.is_cloud() {
             self.cloud_ui(ui, session, picked, scroll_to);
             return;
@@ -170,8 +182,12 @@ impl TableState {
             .cell_layout(egui::Layout::left_to_right(egui::Align::Center))
             .column(Column::exact(64.0))
             .column(Column::exact(70.0))
-            .columns(Column::exact(58.0), 4)
-            .column(Column::remainder().clip(true));
+            .columns(Column::exact(58.0), 4);
+        let with_rollouts = !rollouts.is_empty();
+        if with_rollouts {
+            builder = builder.column(Column::exact(36.0)).columns(Column::exact(58.0), 3);
+        }
+        builder = builder.column(Column::remainder().clip(true));
         if scroll_to
             && let Some(p) = *picked
             && let Some(row) = self.rows.iter().position(|&i| i == p)
@@ -188,6 +204,18 @@ impl TableState {
                 h.col(|ui| self.header_button(ui, "s_prior", SortKey::SPrior));
                 h.col(|ui| self.header_button(ui, "risk", SortKey::Risk));
                 h.col(|ui| self.header_button(ui, "S", SortKey::Score));
+                if with_rollouts {
+                    for (title, hover) in [
+                        ("n", "episodes run with this grasp"),
+                        ("q_end", "fraction of its episodes that succeeded at the end"),
+                        ("q_once", "fraction of its episodes that succeeded at some step"),
+                        ("unstable", "fraction of its episodes that slipped or dropped (frac_unstable)"),
+                    ] {
+                        h.col(|ui| {
+                            ui.strong(title).on_hover_text(hover);
+                        });
+                    }
+                }
                 h.col(|ui| {
                     ui.strong("reason");
                 });
@@ -211,6 +239,27 @@ impl TableState {
                         row.col(|ui| {
                             ui.monospace(format!("{v:.3}"));
                         });
+                    }
+                    if with_rollouts {
+                        match rollouts.get(&i) {
+                            Some(st) => {
+                                row.col(|ui| {
+                                    ui.monospace(st.n.to_string());
+                                });
+                                for v in [st.q_end, st.q_once, st.frac_unstable] {
+                                    row.col(|ui| {
+                                        ui.monospace(format!("{v:.2}"));
+                                    });
+                                }
+                            }
+                            None => {
+                                for _ in 0..4 {
+                                    row.col(|ui| {
+                                        ui.weak("-");
+                                    });
+                                }
+                            }
+                        }
                     }
                     row.col(|ui| {
                         ui.label(&s.reason);

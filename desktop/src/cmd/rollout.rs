@@ -48,7 +48,7 @@ pub struct Args {
     pub sim: SimArgs,
 }
 
-fn parse_rows(spec: &str, n: usize) -> Result<Vec<usize>> {
+pub(crate) fn parse_rows(spec: &str, n: usize) -> Result<Vec<usize>> {
     let mut rows = Vec::new();
     for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let (a, b) = match part.split_once('-') {

@@ -10,7 +10,7 @@ use gtpfa::grasp::Grasp;
 use gtpfa::task::Task;
 
 use super::settings::SimArgs;
-use super::{Plan, RecordWriter, Tally};
+use super::{Cancel, Plan, RecordWriter, RunEvent, Tally};
 use crate::inputs::{BadInput, bad};
 use crate::progress;
 
@@ -70,11 +70,62 @@ pub struct BatchOutcome {
     pub tally: Tally,
     /// Wall time of the simulation, seconds.
     pub seconds: f64,
+    /// The run was cancelled before every trial ran.
+    pub cancelled: bool,
+}
+
+/// What [`run_batch_with`] reports while it goes.
+#[derive(Debug)]
+pub enum BatchEvent<'a> {
+    /// The run starts: `on_disk` trials are already done, `todo` will run on `workers` worker
+    /// processes.
+    Started {
+        /// Records already in the file.
+        on_disk: usize,
+        /// Trials to run.
+        todo: usize,
+        /// Worker processes.
+        workers: usize,
+    },
+    /// A record arrived or a warning, as [`super::run`] reports them.
+    Run(RunEvent<'a>),
 }
 
 /// Runs a batch: checks the records already in `out` against the task and candidates, runs
-/// the missing trials on worker processes with a progress bar, and returns all records.
+/// the missing trials on worker processes with a progress bar and warnings on stderr, and
+/// returns all records.
 pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
+    let mut pb = None;
+    let out = run_batch_with(b, &Cancel::default(), &mut |e| match e {
+        BatchEvent::Started { todo, .. } => {
+            let bar = progress::bar(todo, 1, "episodes");
+            bar.enable_steady_tick(Duration::from_millis(500));
+            pb = Some(bar);
+        }
+        BatchEvent::Run(RunEvent::Record(_, true)) => {
+            if let Some(bar) = &pb {
+                bar.inc(1);
+            }
+        }
+        BatchEvent::Run(RunEvent::Record(_, false)) => {}
+        BatchEvent::Run(RunEvent::Notice(s)) => {
+            if let Some(bar) = &pb {
+                bar.suspend(|| eprintln!("warning: {s}"));
+            } else {
+                eprintln!("warning: {s}");
+            }
+        }
+    });
+    if let Some(bar) = pb {
+        bar.finish_and_clear();
+    }
+    out
+}
+
+/// [`run_batch`] without the progress bar: `on_event` sees the start, every record and every
+/// warning, and `cancel` stops the run early (the records written so far stay; the outcome says
+/// `cancelled`). The desktop tool's Rollouts panel runs batches this way on a background thread.
+pub fn run_batch_with(b: &Batch<'_>, cancel: &Cancel, on_event: &mut dyn FnMut(BatchEvent<'_>)) -> Result<BatchOutcome> {
     let task = b.task;
     if task.spec.env_id.ends_with("-real") {
         return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));
@@ -133,6 +184,7 @@ pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
         todo,
         workers.min(jobs.len().max(1))
     );
+    let plan_jobs_len = jobs.len();
     let plan = Plan {
         task: task.spec.name.clone(),
         env_id: task.spec.env_id.clone(),
@@ -142,21 +194,20 @@ pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
         timeout: b.sim.timeout(),
         startup: b.sim.startup(),
         config,
+        cancel: cancel.clone(),
     };
-    let pb = progress::bar(todo, 1, "episodes");
-    pb.enable_steady_tick(Duration::from_millis(500));
+    on_event(BatchEvent::Started { on_disk: done.len(), todo, workers: workers.min(plan_jobs_len.max(1)) });
     let start = Instant::now();
     let mut tally = Tally::default();
     let n_existing = existing.records.len();
     let mut all: Vec<EpisodeRecord> = existing.records;
-    let result = super::run(&plan, jobs, &mut writer, &mut |rec, fresh| {
-        if fresh {
+    super::run(&plan, jobs, &mut writer, &mut |e| {
+        if let RunEvent::Record(rec, true) = e {
             tally.add(rec);
             all.push(rec.clone());
-            pb.inc(1);
         }
-    });
-    pb.finish_and_clear();
-    result?;
-    Ok(BatchOutcome { records: all, existing: n_existing, tally, seconds: start.elapsed().as_secs_f64() })
+        on_event(BatchEvent::Run(e));
+    })?;
+    let cancelled = cancel.is_cancelled() && tally.written < todo;
+    Ok(BatchOutcome { records: all, existing: n_existing, tally, seconds: start.elapsed().as_secs_f64(), cancelled })
 }
