@@ -145,5 +145,6 @@ pub mod sampler;
 pub mod scene;
 pub mod som;
 pub mod task;
+pub mod trajectory;
 
 pub use error::{Error, Result};

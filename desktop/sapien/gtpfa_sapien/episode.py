@@ -70,6 +70,7 @@ class Config:
     # process exits hard (`crash`) or stops responding (`hang`). -1 = off.
     fault_trial: int
     fault_kind: str
+    trajectory_hz: float  # Hz of the trajectory sent before each record (gtpfa_sapien.trajectory); 0 = none
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "Config":
@@ -171,6 +172,9 @@ class Monitor(gym.Wrapper):
             for k, a in u.scene.actors.items()
             if k not in ("table-workspace", "ground") and a._objs[0].name != self.target_name
         }
+        # Watchers of the episode (trajectory recorder, live view): ``start(mon, world_from_grasp)``
+        # before the first step, ``step(mon)`` after each, ``finish(mon, xi)`` at the end.
+        self.hooks: list = []
         self.reset_state()
 
     def reset_state(self):
@@ -267,6 +271,8 @@ class Monitor(gym.Wrapper):
                 time.sleep(3600)
             os._exit(70)
         self.observe(info)
+        for h in self.hooks:
+            h.step(self)
         now = time.monotonic()
         if now - self.last_beat >= self.cfg.heartbeat_s:
             self.last_beat = now

@@ -12,6 +12,12 @@ Worker → driver:
 - ``heartbeat``: at least every ``heartbeat_s`` while an episode runs (from inside the step loop,
   so a hung simulation stops them): ``{"type":"heartbeat","grasp_index":..,"trial":..,"step":..,
   "phase":..}``.
+- ``trajectory``: with ``trajectory_hz > 0`` in the config, one per trial just before its
+  ``episode``: ``{"type":"trajectory","trajectory":{"schema":1,"task","grasp_index","trial",
+  "seed","hz","frames":[{"step","t","object":{"p","q"},"tcp":{"p","q"},"opening"}]}}``
+  (``gtpfa::trajectory::Trajectory``; :mod:`gtpfa_sapien.trajectory`).
+- ``notice``: ``{"type":"notice","message":..}``: something the user should know that stops
+  nothing (the live view cannot start: port in use, viser missing).
 - ``episode``: one per trial, ``{"type":"episode","record":{...}}`` with the record of
   ``gtpfa::episode::EpisodeRecord``. An exception inside a trial becomes a record with
   ``status: "error"`` and the reason, not a dead worker.
@@ -31,6 +37,10 @@ Driver → worker:
   (:mod:`gtpfa_sapien.obb`), or an ``error`` with ``"code":"no_obb_grasp"`` for a task that
   has none.
 - ``shutdown``: exit 0 (end of input does the same).
+
+Started as ``python -m gtpfa_sapien --viser HOST:PORT``, the worker publishes its scene to a
+viser server on that address (:mod:`gtpfa_sapien.live`), started at the first ``run`` request;
+the driver gives the flag to one worker at a time.
 """
 
 from __future__ import annotations
@@ -70,9 +80,27 @@ class NullChannel:
 class Runner:
     """Keeps one environment and one motion planner per task; runs episodes."""
 
-    def __init__(self, chan: Channel):
+    def __init__(self, chan: Channel, viser: str | None = None):
         self.chan = chan
         self.envs: dict[str, tuple] = {}
+        self.viser_address = viser
+        self.live = None  # gtpfa_sapien.live.LiveView once started
+        self.live_said = None  # the last live-view problem reported
+
+    def live_view(self):
+        """The live view, started on first use; ``None`` (after a ``notice``) if it cannot run."""
+        if self.viser_address is not None and self.live is None:
+            from . import live
+
+            self.live, why = live.start(self.viser_address)
+            self.viser_address = None  # one try per process
+            if why is not None:
+                print(f"[gtpfa] {why}", file=sys.stderr)
+                self.chan.send({"type": "notice", "message": why})
+        if self.live is not None and self.live.broken is not None and self.live_said != self.live.broken:
+            self.live_said = self.live.broken
+            self.chan.send({"type": "notice", "message": self.live.broken})
+        return self.live
 
     def env_for(self, task):
         if task.env_id not in self.envs:
@@ -101,17 +129,32 @@ class Runner:
         object_from_grasp = pose_from_record(grasp["object_from_grasp"])
         width = float(grasp.get("width", 0.08))
         trials = req["trials"]
+        live = self.live_view()
         for t in trials:
             trial, seed = int(t["trial"]), int(t["seed"])
             start = time.monotonic()
             outcome, error = None, None
+            hooks = []
+            recorder = None
+            if cfg.trajectory_hz > 0:
+                from .trajectory import TrajectoryRecorder
+
+                recorder = TrajectoryRecorder(cfg.trajectory_hz)
+                hooks.append(recorder)
+            if live is not None:
+                live.begin(f"{task.name}  grasp {gi}  trial {trial}  seed {seed}")
+                hooks.append(live)
             try:
-                outcome = self.simulate(task, cfg, gi, trial, seed, object_from_grasp, width)
+                outcome = self.simulate(task, cfg, gi, trial, seed, object_from_grasp, width, hooks=hooks)
             except Exception as e:  # noqa: BLE001  (an error is a record, the worker lives on)
                 traceback.print_exc(file=sys.stderr)
                 error = f"worker exception: {type(e).__name__}: {e}"
+            if recorder is not None and recorder.frames:
+                self.chan.send({"type": "trajectory", "trajectory": recorder.to_dict(task, gi, trial, seed)})
             rec = episode_record(task, gi, trial, seed, outcome, error, grasp=grasp, wall_s=time.monotonic() - start)
             self.chan.send({"type": "episode", "record": rec})
+            if live is not None:
+                self.live_view()  # reports a view that broke during the trial
         self.chan.send({"type": "done", "grasp_index": gi})
 
     def run_episode(self, task, cfg, gi, trial, seed, object_from_grasp, width) -> dict:
@@ -119,14 +162,18 @@ class Runner:
         protocol adds): for running episodes in-process (tools, tests)."""
         return episode_record(task, gi, trial, seed, self.simulate(task, cfg, gi, trial, seed, object_from_grasp, width))
 
-    def simulate(self, task, cfg, gi, trial, seed, object_from_grasp, width) -> dict:
+    def simulate(self, task, cfg, gi, trial, seed, object_from_grasp, width, hooks=()) -> dict:
         """Runs one trial; returns what it measured (the ``status: "ok"`` part of its record:
-        perturbation, success, xi, x_g). Raises on a simulator error."""
+        perturbation, success, xi, x_g). Raises on a simulator error. ``hooks`` watch the
+        episode (:attr:`gtpfa_sapien.episode.Monitor.hooks`)."""
         from .episode import Abort, PlannerFailed, StepBudget
 
         env, _ = self.env_for(task)
         u, mon, skills, world_from_grasp, (dxy, dyaw, dp, dr) = begin_episode(env, task, cfg, seed, object_from_grasp, self.heartbeat)
         mon.grasp_index, mon.trial = gi, trial
+        mon.hooks = list(hooks)
+        for h in mon.hooks:
+            h.start(mon, world_from_grasp)
 
         planner_failed, failed_phase, abort = False, None, None
         try:
@@ -172,6 +219,8 @@ class Runner:
             "last_phase": mon.phase,
             "steps": mon.steps,
         }
+        for h in mon.hooks:
+            h.finish(mon, xi)
         return {
             "perturbation": {
                 "object_dxy": [float(v) for v in dxy],
@@ -278,9 +327,14 @@ def begin_episode(env, task, cfg, seed, object_from_grasp, heartbeat):
     return u, mon, skills, world_from_grasp, (dxy, dyaw, dp, dr)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
     from .obb import NoObbGrasp
 
+    parser = argparse.ArgumentParser(prog="python -m gtpfa_sapien", description="gtpfa's rollout worker (JSON Lines on stdin/stdout)")
+    parser.add_argument("--viser", metavar="HOST:PORT", help="publish the scene live to a viser server started on HOST:PORT")
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     chan = Channel()
     from .probe import probe
 
@@ -290,7 +344,7 @@ def main() -> int:
         chan.send({"type": "fatal", "code": status["code"], "message": status["message"]})
         return 3
     chan.send({"type": "ready", "pid": os.getpid(), "schema": SCHEMA_VERSION, "versions": {k: v for k, v in status.items() if k != "ok"}})
-    runner = Runner(chan)
+    runner = Runner(chan, viser=args.viser)
     handlers = {"run": runner.run_request, "obb_grasp": runner.obb_grasp}
     for line in sys.stdin:
         line = line.strip()
@@ -316,6 +370,8 @@ def main() -> int:
             chan.send({"type": "error", "code": "no_obb_grasp", "message": str(e)})
         except (KeyError, ValueError, TypeError) as e:
             chan.send({"type": "error", "grasp_index": req.get("grasp_index"), "message": f"bad request: {type(e).__name__}: {e}"})
+    if runner.live is not None:
+        runner.live.stop()
     return 0
 
 

@@ -59,10 +59,7 @@ impl Setup {
         };
         let records = a.records.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}.jsonl", task.spec.name)));
         Ok(Self {
-            task: task.spec.name.clone(),
             candidates,
-            samples: a.samples,
-            records,
             models: a.models.clone(),
             loop_dir: a.loop_dir.clone(),
             k: a.k,
@@ -70,8 +67,7 @@ impl Setup {
             run: a.run,
             sim: a.sim.clone(),
             training: a.training.clone(),
-            hooks: Hooks::default(),
-            failed: None,
+            ..Self::new(&task.spec.name, a.samples, records)
         })
     }
 
@@ -215,7 +211,8 @@ impl App {
                     }
                 };
                 let n = list.len();
-                self.records = Records { path: path.to_path_buf(), list, trajectories, generation: self.records.generation + 1 };
+                self.records =
+                    Records { path: path.to_path_buf(), list, trajectories, generation: self.records.generation + 1 };
                 self.rollouts.out = path.display().to_string();
                 let text = if n == 0 && !path.exists() {
                     format!("{}: new records file (rollouts append here)", path.display())
@@ -293,7 +290,8 @@ impl App {
         let dropped = ui.ctx().input(|i| i.raw.dropped_files.clone());
         for file in dropped {
             let path = file.path().to_path_buf();
-            let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+            let name =
+                path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
             match file.bytes() {
                 Ok(bytes) => self.open_file(&name, Some(&path), &bytes),
                 Err(e) => self.inspector.message(Level::Error, format!("{}: cannot read: {e}", path.display())),

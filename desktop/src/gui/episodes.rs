@@ -60,7 +60,9 @@ impl LabelFilter {
 /// What a failure mode means, in words.
 pub fn mode_words(m: Mode) -> &'static str {
     match m {
-        Mode::G1 => "G1: the grasp is on the wrong part for the task (task-irrelevant contact, functional part blocked)",
+        Mode::G1 => {
+            "G1: the grasp is on the wrong part for the task (task-irrelevant contact, functional part blocked)"
+        }
         Mode::G2 => "G2: the grasp is unstable (the object slipped or dropped)",
         Mode::P => "P: the grasp held; the planning or execution after it failed",
     }
@@ -254,7 +256,7 @@ impl EpisodesView {
         if let Some(l) = self.cache.labels.get(&key) {
             ui.label(format!("weak label: {} ({})", label_words(l), l.rule));
         }
-        if let Some(x) = self.cache.diagnoses.get(&key) {
+        if let Some(x) = self.diagnosis(key) {
             ui.label(diagnosis_words(x));
         }
         self.replay_ui(ui, records, inspector, key);
@@ -390,7 +392,13 @@ pub fn timeline(ui: &mut egui::Ui, r: &EpisodeRecord, width: f32) -> egui::Respo
         let end = if r.success_at_end { colors::SUCCESS } else { colors::FAILURE };
         p.rect_filled(egui::Rect::from_center_size(pos2(rect.right() - 5.0, mid), vec2(8.0, 8.0)), 1.0, end);
     } else {
-        p.text(rect.center(), egui::Align2::CENTER_CENTER, "no outcome", egui::FontId::proportional(10.0), Color32::GRAY);
+        p.text(
+            rect.center(),
+            egui::Align2::CENTER_CENTER,
+            "no outcome",
+            egui::FontId::proportional(10.0),
+            Color32::GRAY,
+        );
     }
     response.on_hover_text(episode_words(r))
 }

@@ -100,10 +100,7 @@ pub fn run(a: &Args) -> Result<()> {
     a.training.validate()?;
     let mut setup = app::Setup::from_args(a)?;
     let options = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default()
-            .with_title("gtpfa")
-            .with_inner_size(a.size)
-            .with_drag_and_drop(true),
+        viewport: egui::ViewportBuilder::default().with_title("gtpfa").with_inner_size(a.size).with_drag_and_drop(true),
         ..Default::default()
     };
     let hooks = app::Hooks {

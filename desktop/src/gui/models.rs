@@ -304,7 +304,11 @@ impl LoopReport {
             if tex.is_none() {
                 match decode_png(path) {
                     Ok(image) => {
-                        *tex = Some(ui.ctx().load_texture(path.display().to_string(), image, egui::TextureOptions::LINEAR));
+                        *tex = Some(ui.ctx().load_texture(
+                            path.display().to_string(),
+                            image,
+                            egui::TextureOptions::LINEAR,
+                        ));
                     }
                     Err(e) => {
                         ui.colored_label(ui.visuals().warn_fg_color, format!("{}: {e:#}", path.display()));

@@ -235,7 +235,10 @@ impl RolloutPanel {
                 .map_err(|e| format!("{e:#}"));
             let _ = tx.send(FromRun::Finished(summary));
         })?;
-        self.note(Level::Info, format!("started: {} grasp(s) x {k} trials into {}", rows.len(), records.path.display()));
+        self.note(
+            Level::Info,
+            format!("started: {} grasp(s) x {k} trials into {}", rows.len(), records.path.display()),
+        );
         self.running = Some(Running {
             rx,
             cancel,
@@ -271,7 +274,10 @@ impl RolloutPanel {
                         r.todo = todo;
                         r.workers = workers;
                         if on_disk > 0 {
-                            notes.push((Level::Info, format!("{on_disk} of these trials are on disk already (resumed)")));
+                            notes.push((
+                                Level::Info,
+                                format!("{on_disk} of these trials are on disk already (resumed)"),
+                            ));
                         }
                     }
                     Ok(FromRun::Record(rec)) => {
@@ -374,7 +380,8 @@ impl RolloutPanel {
             });
             ui.horizontal_wrapped(|ui| {
                 let mut perturb = !self.sim.no_perturb;
-                ui.checkbox(&mut perturb, "perturb").on_hover_text("the paper's perturbations of object, grasp and actions");
+                ui.checkbox(&mut perturb, "perturb")
+                    .on_hover_text("the paper's perturbations of object, grasp and actions");
                 self.sim.no_perturb = !perturb;
                 ui.checkbox(&mut self.sim.trajectories, "trajectories")
                     .on_hover_text("record each episode's trajectory (~10 Hz) for the replay, beside the records file");
@@ -439,7 +446,11 @@ impl RolloutPanel {
                     let n = r.per_grasp.get(row).copied().unwrap_or(0);
                     ui.label(format!("grasp #{row}"));
                     #[allow(clippy::cast_precision_loss)]
-                    ui.add(egui::ProgressBar::new(n as f32 / r.k.max(1) as f32).text(format!("{n} new")).desired_width(160.0));
+                    ui.add(
+                        egui::ProgressBar::new(n as f32 / r.k.max(1) as f32)
+                            .text(format!("{n} new"))
+                            .desired_width(160.0),
+                    );
                     ui.end_row();
                 }
             });

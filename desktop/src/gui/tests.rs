@@ -36,7 +36,11 @@ fn harness(setup: Setup) -> Harness<'static, App> {
 fn step_until(h: &mut Harness<'_, App>, what: &str, timeout: Duration, done: impl Fn(&App) -> bool) {
     let start = Instant::now();
     while !done(h.state()) {
-        assert!(start.elapsed() < timeout, "{what}: not after {timeout:?}; messages: {:?}", h.state().inspector.messages);
+        assert!(
+            start.elapsed() < timeout,
+            "{what}: not after {timeout:?}; messages: {:?}",
+            h.state().inspector.messages
+        );
         h.step();
         std::thread::sleep(Duration::from_millis(50));
     }

@@ -125,7 +125,11 @@ pub fn run_batch(b: &Batch<'_>) -> Result<BatchOutcome> {
 /// [`run_batch`] without the progress bar: `on_event` sees the start, every record and every
 /// warning, and `cancel` stops the run early (the records written so far stay; the outcome says
 /// `cancelled`). The desktop tool's Rollouts panel runs batches this way on a background thread.
-pub fn run_batch_with(b: &Batch<'_>, cancel: &Cancel, on_event: &mut dyn FnMut(BatchEvent<'_>)) -> Result<BatchOutcome> {
+pub fn run_batch_with(
+    b: &Batch<'_>,
+    cancel: &Cancel,
+    on_event: &mut dyn FnMut(BatchEvent<'_>),
+) -> Result<BatchOutcome> {
     let task = b.task;
     if task.spec.env_id.ends_with("-real") {
         return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));

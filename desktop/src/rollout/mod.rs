@@ -7,16 +7,25 @@
 //! `timeout` is killed and restarted; its condition's remaining trials are retried once; a
 //! trial that fails again is recorded as `status: "error"` with the reason, and the condition's
 //! later trials go on.
+//!
+//! With `--trajectories` each episode's trajectory goes, just before its record, to the
+//! records file's sidecar ([`trajectory`]: `runs/pick.traj.jsonl`), with the same durability.
+//!
+//! Cancelling ([`Cancel`]) stops handing out work and kills the workers at once: every record
+//! that arrived before is on disk, the trials in flight are not recorded, and `--resume` (or the
+//! next run of the desktop tool) runs them later.
 
 pub mod batch;
 pub mod obb;
 pub mod settings;
+pub mod trajectory;
 pub mod worker;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -24,8 +33,9 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use gtpfa::episode::{EpisodeRecord, EpisodeStatus, GraspCondition, parse_records};
 use gtpfa::object::ObjectModel;
+use gtpfa::trajectory::Trajectory;
 
-pub use self::batch::{Batch, Seeds, run_batch};
+pub use self::batch::{Batch, BatchEvent, Seeds, run_batch, run_batch_with};
 pub use self::settings::SimArgs;
 use self::worker::{Event, Message, RunRequest, StartError, TrialSpec, Worker, WorkerSpec};
 use crate::inputs::BadInput;
@@ -62,6 +72,35 @@ pub struct Plan {
     pub startup: Duration,
     /// Worker config: every setting of the worker's `Config` ([`SimArgs::worker_config`]).
     pub config: serde_json::Map<String, serde_json::Value>,
+    /// Set from another thread to stop the run early.
+    pub cancel: Cancel,
+}
+
+/// A flag another thread sets to stop a run (the desktop tool's Cancel button). Clones share the
+/// flag.
+#[derive(Clone, Debug, Default)]
+pub struct Cancel(Arc<AtomicBool>);
+
+impl Cancel {
+    /// Asks the run to stop: no new trial starts, running workers are killed, records already
+    /// written stay.
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether [`Self::cancel`] was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+}
+
+/// What a run reports while it goes, besides the records file.
+#[derive(Debug)]
+pub enum RunEvent<'a> {
+    /// A record arrived; `fresh` is false for a duplicate that was not written.
+    Record(&'a EpisodeRecord, bool),
+    /// A worker was restarted, a trial recorded as failed, a line ignored (a warning).
+    Notice(&'a str),
 }
 
 /// The trials of `rows × 0..k` not yet in `done`, grouped by condition, each with the seed
@@ -84,12 +123,15 @@ pub fn pending_jobs(
         .collect()
 }
 
-/// An append-only records file.
+/// An append-only records file, and its trajectories sidecar ([`trajectory::SidecarWriter`]).
 #[derive(Debug)]
 pub struct RecordWriter {
     file: File,
     path: PathBuf,
     written: BTreeSet<(usize, u32)>,
+    trajectories: trajectory::SidecarWriter,
+    /// Trajectories arrived but the records are not a regular file (said once).
+    dropped_trajectories: bool,
 }
 
 /// What was already in an output file.
@@ -97,7 +139,8 @@ pub struct RecordWriter {
 pub struct Existing {
     /// The records on disk.
     pub records: Vec<EpisodeRecord>,
-    /// A warning about a truncated last line, if there was one.
+    /// A warning about a truncated last line (of the records, or of the trajectories
+    /// sidecar: then one `warning:` line each), if there was one.
     pub warning: Option<String>,
 }
 
@@ -120,6 +163,8 @@ impl RecordWriter {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         let mut existing = Existing::default();
+        // A device (/dev/null) has no sidecar next to it.
+        let regular = !matches!(std::fs::metadata(path), Ok(m) if !m.is_file());
         let text = match std::fs::metadata(path) {
             Ok(m) if is_fifo(&m) => {
                 return Err(BadInput(format!(
@@ -141,6 +186,8 @@ impl RecordWriter {
         }
         let text = String::from_utf8_lossy(&text);
         let parsed = parse_records(&text).with_context(|| format!("{}: bad records file", path.display()))?;
+        // Checked (a stale or broken sidecar) before the records file is created.
+        let trajectories = trajectory::SidecarWriter::open(path, resume, regular)?;
         let file = OpenOptions::new()
             .create(true)
             .append(true)
@@ -153,7 +200,19 @@ impl RecordWriter {
         if let Some(issue) = &parsed.truncated_tail {
             existing.warning = Some(format!("{}: line {}: {}", path.display(), issue.line, issue.message));
         }
-        let mut w = Self { file, path: path.to_path_buf(), written: BTreeSet::new() };
+        if let Some(t) = &trajectories.warning {
+            existing.warning = Some(match existing.warning.take() {
+                Some(w) => format!("{w}\nwarning: {t}"),
+                None => t.clone(),
+            });
+        }
+        let mut w = Self {
+            file,
+            path: path.to_path_buf(),
+            written: BTreeSet::new(),
+            trajectories,
+            dropped_trajectories: false,
+        };
         if parsed.missing_newline {
             w.file.write_all(b"\n")?;
         }
@@ -175,6 +234,18 @@ impl RecordWriter {
         self.file.write_all(line.as_bytes()).with_context(|| format!("writing {}", self.path.display()))?;
         self.file.sync_data().with_context(|| format!("syncing {}", self.path.display()))?;
         Ok(true)
+    }
+
+    /// Appends a trajectory to the sidecar (created at the first one; one write and a sync).
+    /// Returns `false` for a duplicate `(grasp, trial)`, which is not written, and when the
+    /// records are not a regular file (a device), where there is no sidecar.
+    pub fn append_trajectory(&mut self, traj: &Trajectory) -> Result<bool> {
+        self.trajectories.append(traj)
+    }
+
+    /// The trajectories sidecar's path (`None` when the records are not a regular file).
+    pub fn sidecar(&self) -> Option<&Path> {
+        self.trajectories.path()
     }
 }
 
@@ -202,17 +273,19 @@ pub const TOOL_TASKS: &[&str] = &["pull-cube-tool", "poke-cube"];
 
 enum ToMain {
     Record(Box<EpisodeRecord>),
+    Trajectory(Box<Trajectory>),
     Beat,
     Notice(String),
     Fatal(anyhow::Error),
 }
 
-/// Runs all `jobs`, writing records through `writer`; `on_record` sees every record written.
+/// Runs all `jobs`, writing records through `writer`; `on_event` sees every record written and
+/// every warning. Returns early (with `Ok`) when `plan.cancel` is set.
 pub fn run(
     plan: &Plan,
     jobs: Vec<Job>,
     writer: &mut RecordWriter,
-    on_record: &mut dyn FnMut(&EpisodeRecord, bool),
+    on_event: &mut dyn FnMut(RunEvent<'_>),
 ) -> Result<()> {
     let total: usize = jobs.iter().map(|j| j.trials.len()).sum();
     if total == 0 {
@@ -234,10 +307,20 @@ pub fn run(
                 ToMain::Record(mut rec) => {
                     annotate(&mut rec, &plan.object);
                     let fresh = writer.append(&rec)?;
-                    on_record(&rec, fresh);
+                    on_event(RunEvent::Record(&rec, fresh));
+                }
+                ToMain::Trajectory(t) => {
+                    if writer.sidecar().is_none() && !writer.dropped_trajectories {
+                        writer.dropped_trajectories = true;
+                        on_event(RunEvent::Notice(&format!(
+                            "{}: not a regular file; trajectories are not written",
+                            writer.path.display()
+                        )));
+                    }
+                    writer.append_trajectory(&t)?;
                 }
                 ToMain::Beat => {}
-                ToMain::Notice(s) => eprintln!("warning: {s}"),
+                ToMain::Notice(s) => on_event(RunEvent::Notice(&s)),
                 ToMain::Fatal(e) => {
                     // Stop handing out work; the other workers finish their current condition.
                     if let Ok(mut q) = queue.lock() {
@@ -274,6 +357,9 @@ fn worker_loop(id: usize, plan: &Plan, queue: &Mutex<VecDeque<Job>>, tx: &mpsc::
     let mut proc: Option<Worker> = None;
     let mut start_failures = 0;
     while let Some(job) = queue.lock().ok().and_then(|mut q| q.pop_front()) {
+        if plan.cancel.is_cancelled() {
+            break;
+        }
         if proc.is_none() {
             match Worker::start(&plan.spec, plan.startup) {
                 Ok(w) => {
@@ -302,6 +388,9 @@ fn worker_loop(id: usize, plan: &Plan, queue: &Mutex<VecDeque<Job>>, tx: &mpsc::
             Err((reason, remaining)) => {
                 if let Some(mut w) = proc.take() {
                     w.kill();
+                }
+                if plan.cancel.is_cancelled() {
+                    break;
                 }
                 if remaining.is_empty() {
                     continue;
@@ -352,8 +441,23 @@ fn run_job(w: &mut Worker, plan: &Plan, job: &Job, tx: &mpsc::Sender<ToMain>) ->
     if let Err(e) = w.send(&req) {
         return Err((format!("cannot send to worker: {e}"), left.into_values().collect()));
     }
+    // Waits in short slices so that a cancel is seen within a fraction of a second; the worker
+    // counts as hung after `plan.timeout` of silence.
+    let slice = Duration::from_millis(200).min(plan.timeout);
+    let mut silent = Duration::ZERO;
     loop {
-        match w.next(plan.timeout) {
+        if plan.cancel.is_cancelled() {
+            return Err(("cancelled".into(), left.into_values().collect()));
+        }
+        let event = match w.next(slice) {
+            Err(RecvTimeoutError::Timeout) if silent + slice < plan.timeout => {
+                silent += slice;
+                continue;
+            }
+            other => other,
+        };
+        silent = Duration::ZERO;
+        match event {
             Ok(Event::Msg(Message::Episode { record })) => {
                 let key_ok = record.grasp_index == job.grasp_index && left.remove(&record.trial).is_some();
                 if key_ok {
@@ -364,6 +468,20 @@ fn run_job(w: &mut Worker, plan: &Plan, job: &Job, tx: &mpsc::Sender<ToMain>) ->
                         record.grasp_index, record.trial
                     )));
                 }
+            }
+            Ok(Event::Msg(Message::Trajectory { trajectory })) => {
+                // Sent just before its record: written first, so a record never lacks it.
+                if trajectory.grasp_index == job.grasp_index && left.contains_key(&trajectory.trial) {
+                    let _ = tx.send(ToMain::Trajectory(trajectory));
+                } else {
+                    let _ = tx.send(ToMain::Notice(format!(
+                        "worker sent an unexpected trajectory (grasp {}, trial {}); ignored",
+                        trajectory.grasp_index, trajectory.trial
+                    )));
+                }
+            }
+            Ok(Event::Msg(Message::Notice { message })) => {
+                let _ = tx.send(ToMain::Notice(format!("worker: {message}")));
             }
             Ok(Event::Msg(Message::Heartbeat {})) => {
                 let _ = tx.send(ToMain::Beat);

@@ -54,7 +54,14 @@ pub struct WorkerConfig {
     pub fault_trial: i64,
     /// `crash` or `hang`.
     pub fault_kind: String,
+    /// Samples per second of each episode's trajectory (object pose, TCP pose, finger
+    /// opening), sent before the episode's record; 0 = none (`--trajectories` sets
+    /// [`TRAJECTORY_HZ`]).
+    pub trajectory_hz: f64,
 }
+
+/// The trajectory rate `--trajectories` asks for, Hz.
+pub const TRAJECTORY_HZ: f64 = 10.0;
 
 /// The defaults file, as compiled in.
 pub const DEFAULTS_JSON: &str = include_str!("../../sapien/gtpfa_sapien/defaults.json");
@@ -128,12 +135,29 @@ pub struct SimArgs {
     /// .venv-sapien/bin/python, else python3).
     #[arg(long)]
     pub python: Option<PathBuf>,
+    /// Record each episode's trajectory at ~10 Hz (target object pose, TCP pose, finger
+    /// opening) into a sidecar of the records file: runs/pick.jsonl -> runs/pick.traj.jsonl.
+    #[arg(long)]
+    pub trajectories: bool,
+    /// Publish the simulation live to a viser server (a web viewer) that a worker starts on
+    /// HOST:PORT: robot links, objects, the grasp and TCP frames, episode events as labels.
+    /// With several workers, one publishes at a time (the first started; when it exits, the
+    /// next one started). A port in use is a warning, not an error: the run goes on unseen.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub viser: Option<String>,
 }
 
 impl SimArgs {
     /// How to start a worker process (`--python`, the `gtpfa_sapien` package).
+    ///
+    /// With `--viser`, the spec carries the address and the claim that lets one worker at a
+    /// time publish; clones of the spec share the claim.
     pub fn worker_spec(&self) -> worker::WorkerSpec {
-        worker::WorkerSpec { python: worker::find_python(self.python.as_deref()), package_dir: worker::package_dir() }
+        worker::WorkerSpec {
+            python: worker::find_python(self.python.as_deref()),
+            package_dir: worker::package_dir(),
+            viser: self.viser.as_deref().map(worker::ViserSpec::new),
+        }
     }
 
     /// Silence after which a running worker counts as hung (`--timeout-s`, at least 1 s).
@@ -169,6 +193,9 @@ impl SimArgs {
         if a.timeout_s == 0 {
             return bad("--timeout-s: must be at least 1 second, got 0");
         }
+        if let Some(addr) = &a.viser {
+            viser_address(addr)?;
+        }
         let mut m = Map::new();
         let s = if a.no_perturb { 0.0 } else { 1.0 };
         for (k, v) in a.perturbations() {
@@ -199,10 +226,31 @@ impl SimArgs {
     }
 
     /// What the worker is sent: every setting, [`DEFAULTS`] where the options chose nothing.
+    ///
+    /// `--trajectories` sets `trajectory_hz` to [`TRAJECTORY_HZ`] unless `--set trajectory_hz=..`
+    /// chose a rate; it is not part of [`Self::config`] (what `gtpfa loop` compares), since it
+    /// changes no outcome.
     pub fn worker_config(&self) -> Result<Map<String, Value>> {
         let mut m = defaults_map();
-        m.extend(self.config()?);
+        let chosen = self.config()?;
+        if self.trajectories && !chosen.contains_key("trajectory_hz") {
+            m.insert("trajectory_hz".into(), serde_json::json!(TRAJECTORY_HZ));
+        }
+        m.extend(chosen);
         Ok(m)
+    }
+}
+
+/// Checks a `--viser` address: `HOST:PORT` with a port in 1..=65535 (`[::1]:8081` for IPv6).
+/// Returns the host (without brackets) and the port.
+pub fn viser_address(addr: &str) -> Result<(String, u16)> {
+    let Some((host, port)) = addr.trim().rsplit_once(':') else {
+        return bad(format!("--viser `{addr}`: expected HOST:PORT, e.g. 127.0.0.1:8081"));
+    };
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 && !host.is_empty() => Ok((host.to_owned(), p)),
+        _ => bad(format!("--viser `{addr}`: expected HOST:PORT with a port in 1..=65535, e.g. 127.0.0.1:8081")),
     }
 }
 
@@ -279,6 +327,26 @@ mod tests {
         assert_eq!(sent["fault_kind"], serde_json::json!("hang"));
         assert_eq!(sent["max_steps"], file()["max_steps"]);
         assert_eq!(sent.len(), file().len());
+    }
+
+    #[test]
+    fn trajectories_and_viser_options() {
+        let plain = sim(&[]).worker_config().expect("config");
+        assert_eq!(plain["trajectory_hz"], serde_json::json!(0.0), "off by default");
+        let on = sim(&["--trajectories"]);
+        assert_eq!(on.worker_config().expect("config")["trajectory_hz"], serde_json::json!(TRAJECTORY_HZ));
+        assert_eq!(on.config().expect("config"), sim(&[]).config().expect("config"), "not in loop.json's config");
+        let five = sim(&["--trajectories", "--set", "trajectory_hz=5"]).worker_config().expect("config");
+        assert_eq!(five["trajectory_hz"], serde_json::json!(5), "--set wins");
+        assert_eq!(viser_address("127.0.0.1:8081").expect("valid"), ("127.0.0.1".into(), 8081));
+        assert_eq!(viser_address("[::1]:9").expect("valid"), ("::1".into(), 9));
+        for bad in ["8081", "host:0", "host:70000", ":8081", "host:x"] {
+            let e = sim(&["--viser", bad]).config().expect_err(bad).to_string();
+            assert!(e.contains("--viser") && e.contains("HOST:PORT"), "{bad}: {e}");
+        }
+        let spec = sim(&["--viser", "127.0.0.1:8081"]).worker_spec();
+        assert_eq!(spec.viser.as_ref().map(|v| v.address.as_str()), Some("127.0.0.1:8081"));
+        assert!(sim(&[]).worker_spec().viser.is_none());
     }
 
     #[test]

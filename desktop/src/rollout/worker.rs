@@ -1,19 +1,30 @@
 //! One rollout worker process (`python -m gtpfa_sapien`) and its JSON Lines protocol (v1).
 //!
-//! The worker writes one JSON object per line on stdout (`ready`, `heartbeat`, `episode`,
-//! `done`, `obb_grasp`, `error`, `fatal`; see `desktop/sapien/gtpfa_sapien/worker.py`), and
-//! reads `run` / `obb_grasp` / `shutdown` requests on stdin. Its stderr is kept (the last
-//! lines) for error messages.
+//! The worker writes one JSON object per line on stdout (`ready`, `heartbeat`, `trajectory`,
+//! `episode`, `done`, `obb_grasp`, `notice`, `error`, `fatal`; see
+//! `desktop/sapien/gtpfa_sapien/worker.py`), and reads `run` / `obb_grasp` / `shutdown`
+//! requests on stdin. Its stderr is kept (the last lines) for error messages.
+//!
+//! With `trajectory_hz > 0` in a request's config, each trial's `episode` message is preceded
+//! by a `trajectory` message of the same `(grasp_index, trial)`: `{"type":"trajectory",
+//! "trajectory":{..}}`, a [`gtpfa::trajectory::Trajectory`]. The records file never sees it;
+//! the driver writes it to the sidecar ([`super::trajectory`]).
+//!
+//! A worker started with `--viser HOST:PORT` ([`ViserSpec`]) publishes its scene to a viser
+//! server on that address; when it cannot (port in use, viser missing) it says so in a
+//! `notice` and runs on.
 
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use gtpfa::episode::{EpisodeRecord, GraspCondition, PoseRecord};
+use gtpfa::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
 
 /// Version of the line protocol spoken with the worker.
@@ -26,6 +37,44 @@ pub struct WorkerSpec {
     pub python: PathBuf,
     /// Directory holding the `gtpfa_sapien` package (put on `PYTHONPATH`).
     pub package_dir: PathBuf,
+    /// Where to publish the live view (`--viser`), if anywhere.
+    pub viser: Option<ViserSpec>,
+}
+
+/// A viser address and the claim that lets one worker at a time publish on it: the first
+/// worker started takes the claim (it is started with `--viser HOST:PORT`), and gives it back
+/// when it exits or is killed, so that the next worker started (a restart, or another worker
+/// of the run) takes over. Clones share the claim.
+#[derive(Clone, Debug)]
+pub struct ViserSpec {
+    /// `HOST:PORT`.
+    pub address: String,
+    claim: Arc<AtomicBool>,
+}
+
+impl ViserSpec {
+    /// A spec for `address` (`HOST:PORT`, checked by [`super::settings::viser_address`]).
+    pub fn new(address: &str) -> Self {
+        Self { address: address.to_owned(), claim: Arc::new(AtomicBool::new(false)) }
+    }
+
+    /// Takes the claim if no live worker holds it.
+    fn take(&self) -> Option<ViserClaim> {
+        self.claim
+            .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
+            .is_ok()
+            .then(|| ViserClaim(Arc::clone(&self.claim)))
+    }
+}
+
+/// A held [`ViserSpec`] claim, given back on drop.
+#[derive(Debug)]
+struct ViserClaim(Arc<AtomicBool>);
+
+impl Drop for ViserClaim {
+    fn drop(&mut self) {
+        self.0.store(false, Ordering::SeqCst);
+    }
 }
 
 /// One trial to run: its number within the condition and its seed.
@@ -88,6 +137,16 @@ pub enum Message {
     Ready {},
     /// The worker is alive (sent from inside the simulation loop).
     Heartbeat {},
+    /// One trial's trajectory (sent just before its `episode`, when asked for).
+    Trajectory {
+        /// The frames.
+        trajectory: Box<Trajectory>,
+    },
+    /// Something the user should know that stops nothing (the live view cannot start).
+    Notice {
+        /// What, in words.
+        message: String,
+    },
     /// One finished trial.
     Episode {
         /// The record.
@@ -142,6 +201,8 @@ pub struct Worker {
     stdin: ChildStdin,
     events: Receiver<Event>,
     stderr_tail: Arc<Mutex<VecDeque<String>>>,
+    /// Held while this worker is the one that publishes to viser.
+    _viser_claim: Option<ViserClaim>,
 }
 
 /// Why starting a worker failed.
@@ -163,8 +224,13 @@ impl Worker {
             pythonpath.push(":");
             pythonpath.push(old);
         }
-        let mut child = Command::new(&spec.python)
-            .args(["-u", "-m", "gtpfa_sapien"])
+        let viser = spec.viser.as_ref().and_then(|v| v.take().map(|claim| (v.address.clone(), claim)));
+        let mut cmd = Command::new(&spec.python);
+        cmd.args(["-u", "-m", "gtpfa_sapien"]);
+        if let Some((address, _)) = &viser {
+            cmd.args(["--viser", address]);
+        }
+        let mut child = cmd
             .env("PYTHONPATH", pythonpath)
             .env("PYTHONUNBUFFERED", "1")
             .stdin(Stdio::piped())
@@ -210,7 +276,7 @@ impl Worker {
                 }
             }
         });
-        let mut w = Self { child, stdin, events: rx, stderr_tail: tail };
+        let mut w = Self { child, stdin, events: rx, stderr_tail: tail, _viser_claim: viser.map(|(_, claim)| claim) };
         loop {
             match w.next(startup) {
                 Ok(Event::Msg(Message::Ready {})) => return Ok(w),

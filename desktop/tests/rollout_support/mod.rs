@@ -73,6 +73,14 @@ pub fn records(path: &Path) -> Vec<EpisodeRecord> {
     parse_records(&std::fs::read_to_string(path).unwrap()).unwrap().records
 }
 
+/// The trajectories in a sidecar (`--trajectories`); panics when it is missing or broken.
+pub fn trajectories(path: &Path) -> Vec<gtpfa::trajectory::Trajectory> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let file = gtpfa::trajectory::parse_trajectories(&text).unwrap();
+    assert!(file.truncated_tail.is_none(), "{}: torn last line {:?}", path.display(), file.truncated_tail);
+    file.trajectories
+}
+
 /// Grasp statistics of a file, by condition.
 pub fn stats(path: &Path) -> Vec<GraspStats> {
     grasp_stats(&records(path))
