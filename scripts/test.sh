@@ -28,6 +28,12 @@ desktop/sapien/install.sh >/dev/null
 step "gtpfa_sapien Python tests (hard-P reset wrapper, ManiSkill OBB grasps; real ManiSkill envs)"
 "${GTPFA_SAPIEN_VENV:-.venv-sapien}/bin/python" -m unittest discover -s desktop/sapien/tests
 
+step "X server without a display for the desktop tool's window test (xvfb)"
+if ! command -v xvfb-run >/dev/null || ! command -v xauth >/dev/null; then
+  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends xvfb xauth >/dev/null ||
+    { apt-get update >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends xvfb xauth >/dev/null; }
+fi
+
 step "tests (unit, integration, doc)"
 cargo test --workspace
 

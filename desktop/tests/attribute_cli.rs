@@ -119,3 +119,81 @@ fn bad_settings_exit_2_naming_the_flag() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn filter_with_models_scores_the_risk_head_of_the_folder() {
+    use gtpfa::attribution::nn::RiskHead;
+    use gtpfa::pipeline::RiskModel as _;
+    let dir = tempfile::tempdir().unwrap();
+    let recs = pull_tool_run(30, 5, 2);
+    let records = dir.path().join("r.jsonl");
+    write_jsonl(&records, &recs.iter().collect::<Vec<_>>());
+    let models = dir.path().join("models");
+    let o = attribute(&records, &models);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cands = dir.path().join("c.npy");
+    let o = Command::cargo_bin("gtpfa")
+        .unwrap()
+        .args(["sample", "--task", "pull-cube-tool", "-n", "200", "--seed", "3", "-o"])
+        .arg(&cands)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = dir.path().join("report.json");
+    let o = Command::cargo_bin("gtpfa")
+        .unwrap()
+        .args(["filter", "--task", "pull-cube-tool", "--candidates"])
+        .arg(&cands)
+        .arg("--models")
+        .arg(&models)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // The same head, loaded here, on the same candidates and checks.
+    let head = RiskHead::from_bytes(
+        &std::fs::read_to_string(models.join("risk.json")).unwrap(),
+        &std::fs::read(models.join("risk.safetensors")).unwrap(),
+    )
+    .unwrap();
+    let grasps = gtpfa::io::npy::read_graspnet_npy(&std::fs::read(&cands).unwrap()).unwrap();
+    let task = gtpfa::assets::task("pull-cube-tool").unwrap();
+    let prior = gtpfa::prior::TaskPrior::builtin("pull-cube-tool", &task.target_object().model).unwrap();
+    let gripper = gtpfa::gripper::Gripper::panda();
+    let check = gtpfa::check::CheckConfig::default();
+    let input = gtpfa::pipeline::FilterInput::new(&task.scene, task.target, &gripper, &prior.compiled, &check);
+    let mut f = gtpfa::pipeline::Filtered::default();
+    f.check(&input, &grasps);
+    f.evaluate_prior(&input, &grasps);
+    let r = json(&report);
+    let rows = r["candidates"].as_array().unwrap();
+    assert_eq!(rows.len(), grasps.len());
+    let mut nonzero = 0;
+    for row in rows {
+        let i = usize::try_from(row["index"].as_u64().unwrap()).unwrap();
+        let expect = head.risk(&grasps[i], &f.reports[i], &f.verdicts[i]);
+        #[allow(clippy::cast_possible_truncation)]
+        let got = row["risk"].as_f64().unwrap() as f32;
+        assert!((got - expect).abs() < 1e-4, "candidate {i}: report risk {got} vs head {expect}");
+        if got > 0.0 {
+            nonzero += 1;
+        }
+    }
+    assert!(nonzero > 0, "every risk is 0");
+
+    // A folder without a risk head is a bad input.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = Command::cargo_bin("gtpfa")
+        .unwrap()
+        .args(["filter", "--task", "pull-cube-tool", "--candidates"])
+        .arg(&cands)
+        .arg("--models")
+        .arg(&empty)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no risk head"));
+}

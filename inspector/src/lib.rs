@@ -169,6 +169,9 @@ pub struct Inspector {
     pub seed: u64,
     /// Leave buffer candidates out of the exported kept set.
     pub export_without_buffer: bool,
+    /// Rollout statistics per candidate row (q_end, q_once, frac_unstable), shown as table
+    /// columns when not empty; the desktop tool fills them while its rollouts run.
+    pub rollouts: std::collections::BTreeMap<usize, gtpfa::episode::GraspStats>,
     target_format: Option<TextureFormat>,
     downloads: Vec<Download>,
     scroll_table: bool,
@@ -190,6 +193,7 @@ impl Inspector {
             sample_count: n,
             seed: 0,
             export_without_buffer: false,
+            rollouts: std::collections::BTreeMap::new(),
             target_format,
             downloads: Vec::new(),
             scroll_table: false,
@@ -373,6 +377,8 @@ impl Inspector {
             use view3d::ColorMode;
             ui.selectable_value(&mut self.view.color_mode, ColorMode::Raw, "raw");
             ui.selectable_value(&mut self.view.color_mode, ColorMode::Filtered, "filtered");
+            let show = egui::DragValue::new(&mut self.view.max_shown).range(0..=100_000).prefix("show ");
+            ui.add(show).on_hover_text("how many candidates to draw: the top N by S (raw or point cloud: first N)");
             if self.session.is_cloud() {
                 ui.colored_label(view3d::colors::KEEP, "pass");
                 ui.colored_label(view3d::colors::DROP, "collision_points");
@@ -433,7 +439,8 @@ impl Inspector {
         });
         egui::Panel::bottom("gtpfa_table").resizable(true).default_size(220.0).show(ui, |ui| {
             let before = self.picked;
-            self.table.ui(ui, &self.session, &mut self.picked, std::mem::take(&mut self.scroll_table));
+            let scroll = std::mem::take(&mut self.scroll_table);
+            self.table.ui(ui, &self.session, &self.rollouts, &mut self.picked, scroll);
             if self.picked != before {
                 self.scroll_table = false;
             }

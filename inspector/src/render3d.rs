@@ -4,6 +4,13 @@
 //! depth testing works whatever depth buffer the host's egui pass has, or none), and `paint`
 //! copies that image into egui's pass with one full-viewport triangle. GPU objects live in
 //! egui-wgpu's callback resources, created on first use for the host's target format.
+//!
+//! Order of drawing: the opaque lit triangles (object, table), the point boxes and the solid
+//! gripper boxes first, with depth writes; then the candidates' thin "U" lines, instanced, depth
+//! tested against the opaque scene but not writing depth, alpha blended, so they never hide the
+//! object. Each buffer is uploaded only when its version changes: the per-candidate line
+//! instances ([`SceneGeometry::grippers`]) once per candidate set and gripper, the per-candidate
+//! colours ([`SceneGeometry::gripper_colors`], 4 bytes each) on every re-score.
 
 use std::sync::Arc;
 
@@ -35,21 +42,81 @@ pub struct BoxInstance {
     pub color: [f32; 4],
 }
 
-/// What the 3D view draws: triangles and boxes, with a version that changes when they do.
+/// One candidate's gripper as a thin "U" (two fingers, the palm bar, a short approach stem),
+/// instanced over a fixed line template.
+///
+/// In the grasp frame (`+z` approach, `+y` closing, see [`gtpfa::grasp`]) the U lies in the
+/// `x = 0` plane: the fingers are the lines `y = ±shape[0]` from `z = shape[2]` (the palm) to
+/// `z = shape[1]` (the tips), the palm bar joins them at `z = shape[2]`, and the stem runs along
+/// `−z` from the palm to `z = shape[3]`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct GripperInstance {
+    /// Columns of `world_from_grasp`.
+    pub world_from_grasp: [[f32; 4]; 4],
+    /// `[finger y, tip z, palm z, stem end z]` in the grasp frame, metres.
+    pub shape: [f32; 4],
+}
+
+/// The line template of [`GripperInstance`]: per vertex `[y sign, tip weight, palm weight, stem
+/// weight]`, two vertices a segment.
+const U_TEMPLATE: [[f32; 4]; 8] = [
+    // Left finger, right finger.
+    [-1.0, 1.0, 0.0, 0.0],
+    [-1.0, 0.0, 1.0, 0.0],
+    [1.0, 1.0, 0.0, 0.0],
+    [1.0, 0.0, 1.0, 0.0],
+    // Palm bar.
+    [-1.0, 0.0, 1.0, 0.0],
+    [1.0, 0.0, 1.0, 0.0],
+    // Approach stem.
+    [0.0, 0.0, 1.0, 0.0],
+    [0.0, 0.0, 0.0, 1.0],
+];
+
+/// The points of a [`GripperInstance`]'s U in the grasp frame, two per segment (what the shader
+/// draws; for tests and picking).
+pub fn u_segments(shape: [f32; 4]) -> [glam::Vec3; 8] {
+    U_TEMPLATE.map(|[sign, tip, palm, stem]| {
+        glam::Vec3::new(0.0, sign * shape[0], tip * shape[1] + palm * shape[2] + stem * shape[3])
+    })
+}
+
+/// What the 3D view draws, with a version per part that changes when that part does.
+///
+/// The parts are shared (`Arc`), so a new `SceneGeometry` that changes only the colours keeps the
+/// same triangle and instance vectors.
 #[derive(Clone, Debug, Default)]
 pub struct SceneGeometry {
     /// Bumped when `triangles` change.
     pub mesh_version: u64,
     /// Lit triangles, three vertices each.
-    pub triangles: Vec<MeshVertex>,
+    pub triangles: Arc<Vec<MeshVertex>>,
     /// Bumped when `boxes` change.
     pub boxes_version: u64,
-    /// Gripper boxes.
-    pub boxes: Vec<BoxInstance>,
+    /// Solid gripper boxes: the picked candidate, g* and the replay overlay's gripper.
+    pub boxes: Arc<Vec<BoxInstance>>,
     /// Bumped when `points` change.
     pub points_version: u64,
     /// Point-cloud points, drawn as small boxes (point-cloud mode; empty otherwise).
-    pub points: Vec<BoxInstance>,
+    pub points: Arc<Vec<BoxInstance>>,
+    /// Bumped when `grippers` change (a new candidate set, gripper or candidate frame).
+    pub grippers_version: u64,
+    /// One line gripper per candidate, in candidate order.
+    pub grippers: Arc<Vec<GripperInstance>>,
+    /// Bumped when `gripper_colors` change (every re-score, visibility or "show N" change).
+    pub colors_version: u64,
+    /// Per candidate (same order as `grippers`): sRGB colour and alpha of its lines; alpha 0
+    /// hides it.
+    pub gripper_colors: Arc<Vec<[u8; 4]>>,
+}
+
+impl SceneGeometry {
+    /// Indices of the candidates whose lines are drawn (alpha above 0).
+    pub fn visible_grippers(&self) -> Vec<usize> {
+        let n = self.grippers.len().min(self.gripper_colors.len());
+        (0..n).filter(|&i| self.gripper_colors[i][3] > 0).collect()
+    }
 }
 
 #[repr(C)]
@@ -98,6 +165,7 @@ struct Resources {
     format: wgpu::TextureFormat,
     mesh_pipeline: wgpu::RenderPipeline,
     box_pipeline: wgpu::RenderPipeline,
+    line_pipeline: wgpu::RenderPipeline,
     blit_pipeline: wgpu::RenderPipeline,
     blit_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
@@ -105,9 +173,12 @@ struct Resources {
     uniform_bind: wgpu::BindGroup,
     cube: wgpu::Buffer,
     cube_count: u32,
+    u_template: wgpu::Buffer,
     mesh: Option<Buffer>,
     boxes: Option<Buffer>,
     points: Option<Buffer>,
+    grippers: Option<Buffer>,
+    gripper_colors: Option<Buffer>,
     target: Option<Target>,
 }
 
@@ -208,6 +279,58 @@ impl Resources {
                 cache: None,
             })
         };
+        let template_attrs = wgpu::vertex_attr_array![0 => Float32x4];
+        let gripper_attrs =
+            wgpu::vertex_attr_array![1 => Float32x4, 2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4];
+        let gripper_color_attrs = wgpu::vertex_attr_array![6 => Unorm8x4];
+        // Thin lines: tested against the opaque scene's depth, not writing it, alpha blended.
+        let line_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("gtpfa 3d gripper lines"),
+            layout: Some(&scene_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_gripper_line"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &[
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<[f32; 4]>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &template_attrs,
+                    }),
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<GripperInstance>() as u64,
+                        step_mode: wgpu::VertexStepMode::Instance,
+                        attributes: &gripper_attrs,
+                    }),
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<[u8; 4]>() as u64,
+                        step_mode: wgpu::VertexStepMode::Instance,
+                        attributes: &gripper_color_attrs,
+                    }),
+                ],
+            },
+            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::LineList, ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(false),
+                depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState::default(),
+            }),
+            multisample: wgpu::MultisampleState::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_flat"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format,
+                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
         let mesh_pipeline = scene_pipeline(
             "gtpfa 3d meshes",
             "vs_mesh",
@@ -296,10 +419,16 @@ impl Resources {
             contents: bytemuck::cast_slice(&cube_data),
             usage: wgpu::BufferUsages::VERTEX,
         });
+        let u_template = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("gtpfa 3d gripper line template"),
+            contents: bytemuck::cast_slice(&U_TEMPLATE),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
         Self {
             format,
             mesh_pipeline,
             box_pipeline,
+            line_pipeline,
             blit_pipeline,
             blit_layout,
             sampler,
@@ -307,9 +436,12 @@ impl Resources {
             uniform_bind,
             cube,
             cube_count: cube_data.len() as u32,
+            u_template,
             mesh: None,
             boxes: None,
             points: None,
+            grippers: None,
+            gripper_colors: None,
             target: None,
         }
     }
@@ -432,6 +564,24 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
             bytemuck::cast_slice(&g.points),
             g.points.len(),
         );
+        upload(
+            device,
+            queue,
+            &mut res.grippers,
+            "gtpfa 3d gripper instances",
+            g.grippers_version,
+            bytemuck::cast_slice(&g.grippers),
+            g.grippers.len(),
+        );
+        upload(
+            device,
+            queue,
+            &mut res.gripper_colors,
+            "gtpfa 3d gripper colours",
+            g.colors_version,
+            bytemuck::cast_slice(&g.gripper_colors),
+            g.gripper_colors.len(),
+        );
         let uniforms = Uniforms {
             clip_from_world: self.clip_from_world.to_cols_array_2d(),
             light: [self.light.x, self.light.y, self.light.z, 0.0],
@@ -471,12 +621,23 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
             pass.set_vertex_buffer(0, mesh.buffer.slice(..));
             pass.draw(0..mesh.count, 0..1);
         }
-        for instances in [Some(boxes), res.points.as_ref()].into_iter().flatten() {
+        for instances in [res.points.as_ref(), Some(boxes)].into_iter().flatten() {
             if instances.count > 0 {
                 pass.set_pipeline(&res.box_pipeline);
                 pass.set_vertex_buffer(0, res.cube.slice(..));
                 pass.set_vertex_buffer(1, instances.buffer.slice(..));
                 pass.draw(0..res.cube_count, 0..instances.count);
+            }
+        }
+        // After everything opaque: the candidates' lines.
+        if let (Some(grippers), Some(colors)) = (&res.grippers, &res.gripper_colors) {
+            let n = grippers.count.min(colors.count);
+            if n > 0 {
+                pass.set_pipeline(&res.line_pipeline);
+                pass.set_vertex_buffer(0, res.u_template.slice(..));
+                pass.set_vertex_buffer(1, grippers.buffer.slice(..));
+                pass.set_vertex_buffer(2, colors.buffer.slice(..));
+                pass.draw(0..U_TEMPLATE.len() as u32, 0..n);
             }
         }
         Vec::new()

@@ -1,5 +1,6 @@
-// The inspector's 3D view: lit triangles (object and table) and instanced boxes (gripper
-// bodies), drawn into an offscreen colour + depth target, then copied into egui's pass.
+// The inspector's 3D view: lit triangles (object and table), instanced boxes (points, solid
+// grippers) and instanced thin gripper "U" lines, drawn into an offscreen colour + depth target,
+// then copied into egui's pass.
 
 struct Uniforms {
     clip_from_world: mat4x4<f32>,
@@ -58,6 +59,45 @@ fn vs_box(
 @fragment
 fn fs_lit(v: Lit) -> @location(0) vec4<f32> {
     return shade(v.normal, v.color);
+}
+
+struct Flat {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) color: vec4<f32>,
+};
+
+// One vertex of a candidate's "U": the template vertex picks the finger side and which of the
+// instance's z values (tip, palm, stem end) it sits at; see `GripperInstance` in render3d.rs.
+@vertex
+fn vs_gripper_line(
+    @location(0) corner: vec4<f32>,
+    @location(1) c0: vec4<f32>,
+    @location(2) c1: vec4<f32>,
+    @location(3) c2: vec4<f32>,
+    @location(4) c3: vec4<f32>,
+    @location(5) shape: vec4<f32>,
+    @location(6) color: vec4<f32>,
+) -> Flat {
+    var out: Flat;
+    out.color = color;
+    if (color.a <= 0.0) {
+        // Hidden: behind the near plane, clipped away.
+        out.clip = vec4<f32>(0.0, 0.0, -2.0, 1.0);
+        return out;
+    }
+    let world_from_grasp = mat4x4<f32>(c0, c1, c2, c3);
+    let z = dot(corner.yzw, shape.yzw);
+    let p = vec4<f32>(0.0, corner.x * shape.x, z, 1.0);
+    out.clip = u.clip_from_world * world_from_grasp * p;
+    return out;
+}
+
+@fragment
+fn fs_flat(v: Flat) -> @location(0) vec4<f32> {
+    if (u.flags.x > 0.5) {
+        return vec4<f32>(pow(v.color.rgb, vec3<f32>(2.2)), v.color.a);
+    }
+    return v.color;
 }
 
 // Copy of the offscreen image into egui's render pass: one triangle covering the viewport.

@@ -1,4 +1,14 @@
 //! The 3D view: orbit camera, scene geometry built from the session, picking.
+//!
+//! Candidates are drawn as thin "U"s (fingers, palm bar, approach stem) coloured by verdict and
+//! more transparent the more are shown; the picked candidate, g* and the replay [`Overlay`]'s
+//! gripper are drawn solid. Only the top [`View3d::max_shown`] by S are drawn.
+//!
+//! What is rebuilt when: the object's triangles when the object, its pose or the region tint
+//! changes; the per-candidate line instances ([`SceneGeometry::grippers`]) when the candidates,
+//! the gripper or the candidates' frame change ([`View3d::geometry_builds`] counts them); on a
+//! re-score (λ, β, a rule, a prior) only the 4-byte colour of each candidate
+//! ([`SceneGeometry::gripper_colors`]) and the few solid boxes.
 
 use std::sync::Arc;
 
@@ -9,7 +19,8 @@ use gtpfa::math::Pose;
 
 use gtpfa::prior::GroundedPrior;
 
-use crate::render3d::{BoxInstance, MeshVertex, SceneGeometry, ViewCallback};
+use crate::render3d::{BoxInstance, GripperInstance, MeshVertex, SceneGeometry, ViewCallback};
+use gtpfa::gripper::Gripper;
 use gtpfa::pipeline::Bucket;
 
 use crate::session::{Session, cloud_fails};
@@ -33,6 +44,8 @@ pub mod colors {
     pub const BEST: Color32 = Color32::from_rgb(40, 220, 255);
     /// The candidate picked in the table or the view.
     pub const PICKED: Color32 = Color32::from_rgb(255, 255, 255);
+    /// The replay overlay's gripper.
+    pub const REPLAY: Color32 = Color32::from_rgb(250, 90, 230);
     /// Point-cloud points.
     pub const POINT: Color32 = Color32::from_rgb(150, 160, 175);
     /// The object's surface in a forbidden region of the prior ("show regions").
@@ -66,6 +79,37 @@ struct TintKey {
 /// At most this many points of a point cloud are drawn; above it every k-th point is (the
 /// checks always use them all).
 pub const MAX_DRAWN_POINTS: usize = 50_000;
+
+/// How many candidates the view draws by default ([`View3d::max_shown`]).
+pub const DEFAULT_MAX_SHOWN: usize = 200;
+
+/// The alpha of the candidates' lines when `shown` of them are drawn: opaque for a few, falling
+/// as `√(40 / shown)` down to 0.25.
+pub fn line_alpha(shown: usize) -> f32 {
+    (40.0 / shown.max(1) as f32).sqrt().clamp(0.25, 1.0)
+}
+
+/// A replay overlay for a rollout viewer: the target object at another pose and a solid gripper.
+///
+/// Frames: `world_from_object` is the object frame's pose in the world (the frame of the
+/// object's mesh, the one [`Session::world_from_object`] gives for the scene pose). The gripper
+/// pose is `world_from_grasp`, the grasp frame (the TCP): origin between the finger pads, `+z`
+/// the approach (palm towards finger tips), `+y` the closing axis, the fingers at
+/// `y = ±(opening / 2 + finger thickness / 2)` (see [`gtpfa::grasp`] and
+/// [`Gripper::boxes`](gtpfa::gripper::Gripper::boxes), with the gripper's `tcp_depth` as the
+/// reach of the tips beyond the origin).
+///
+/// The candidates stay where the session puts them (the scene pose); set
+/// [`View3d::max_shown`] to 0 to hide them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Overlay {
+    /// The target object's pose, `world_from_object`; `None` keeps the scene pose.
+    pub world_from_object: Option<Pose>,
+    /// A gripper to draw solid: `world_from_grasp` and the finger opening, metres.
+    pub gripper: Option<(Pose, f32)>,
+    /// Text drawn next to the gripper (or in the view's corner without one).
+    pub label: String,
+}
 
 /// How the candidates are coloured.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -182,10 +226,21 @@ pub struct View3d {
     /// Tint the object's surface by the prior's regions (forbidden red, buffer amber, preferred
     /// green).
     pub show_regions: bool,
+    /// How many candidates to draw: the top N by S among the visible buckets (in raw colours or
+    /// point-cloud mode, the first N). The picked candidate and g* are drawn as well.
+    pub max_shown: usize,
+    /// The replay overlay (desktop rollout viewer); `None` draws the scene as it is.
+    pub overlay: Option<Overlay>,
     /// The per-triangle fields, computed once per object and prior.
     tints: Option<(TintKey, Arc<Vec<TintedTriangle>>)>,
     geometry: Arc<SceneGeometry>,
-    key: Option<GeometryKey>,
+    key: Option<FrameKey>,
+    mesh_key: Option<MeshKey>,
+    points_key: Option<PointsKey>,
+    candidates_key: Option<CandidatesKey>,
+    geometry_builds: u64,
+    shown: Vec<usize>,
+    solid: Vec<usize>,
     framed_for: Option<String>,
     last_rect: Option<egui::Rect>,
     /// Centres of the parts in the world, with name and whether functional (for labels).
@@ -193,14 +248,65 @@ pub struct View3d {
     points_text: String,
 }
 
+/// Everything the view's geometry depends on, cheap to compare every frame: the session's
+/// generation changes with every stage it runs.
 #[derive(Clone, Debug, PartialEq)]
-struct GeometryKey {
+struct FrameKey {
     generation: u64,
     scene: String,
     color_mode: ColorMode,
     visibility: Visibility,
     picked: Option<usize>,
     show_regions: bool,
+    max_shown: usize,
+    overlay: Option<Overlay>,
+}
+
+/// What the object's triangles are built from.
+#[derive(Clone, Debug, PartialEq)]
+struct MeshKey {
+    scene: String,
+    object: usize,
+    cloud: bool,
+    world_from_object: Mat4,
+    /// The grounded prior, when the regions are shown.
+    tint: Option<GroundedPrior>,
+}
+
+/// What the point boxes are built from.
+#[derive(Clone, Debug, PartialEq)]
+struct PointsKey {
+    scene: String,
+    points: Option<(usize, usize)>,
+}
+
+/// What the per-candidate line instances are built from: the candidates (address, length and a
+/// hash of their poses and sizes), the gripper and the candidates' frame.
+#[derive(Clone, Debug, PartialEq)]
+struct CandidatesKey {
+    grasps: (usize, usize, u64),
+    gripper: Gripper,
+    world_from_candidates: Mat4,
+}
+
+impl CandidatesKey {
+    fn of(session: &Session) -> Self {
+        use std::hash::{Hash as _, Hasher as _};
+        let grasps = session.grasps();
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        for g in grasps {
+            let t = g.pose.translation;
+            let r = g.pose.rotation;
+            for v in [t.x, t.y, t.z, r.x, r.y, r.z, r.w, g.width, g.depth] {
+                v.to_bits().hash(&mut h);
+            }
+        }
+        Self {
+            grasps: (grasps.as_ptr() as usize, grasps.len(), h.finish()),
+            gripper: session.gripper().clone(),
+            world_from_candidates: mat4(&session.world_from_candidates()),
+        }
+    }
 }
 
 impl Default for View3d {
@@ -210,9 +316,17 @@ impl Default for View3d {
             color_mode: ColorMode::Filtered,
             visibility: Visibility::default(),
             show_regions: true,
+            max_shown: DEFAULT_MAX_SHOWN,
+            overlay: None,
             tints: None,
             geometry: Arc::default(),
             key: None,
+            mesh_key: None,
+            points_key: None,
+            candidates_key: None,
+            geometry_builds: 0,
+            shown: Vec::new(),
+            solid: Vec::new(),
             framed_for: None,
             last_rect: None,
             labels: Vec::new(),
@@ -231,6 +345,10 @@ pub fn part_color(name: &str, functional: bool) -> Color32 {
 
 fn rgba(c: Color32) -> [f32; 4] {
     [f32::from(c.r()) / 255.0, f32::from(c.g()) / 255.0, f32::from(c.b()) / 255.0, 1.0]
+}
+
+fn srgba8(c: Color32, alpha: f32) -> [u8; 4] {
+    [c.r(), c.g(), c.b(), (alpha.clamp(0.0, 1.0) * 255.0).round() as u8]
 }
 
 fn mat4(p: &Pose) -> Mat4 {
@@ -271,12 +389,67 @@ pub fn candidate_color(session: &Session, index: usize, mode: ColorMode, picked:
 fn gripper_boxes(session: &Session, index: usize) -> Vec<Mat4> {
     let g = &session.grasps()[index];
     let world_from_grasp = mat4(&session.world_from_candidates()) * mat4(&g.pose);
-    session
-        .gripper()
-        .boxes(g.width, g.depth)
+    boxes_at(session.gripper(), world_from_grasp, g.width, g.depth)
+}
+
+/// `world_from_box` matrices of `gripper`'s bodies at `world_from_grasp`, opened to `width`, the
+/// tips `depth` beyond the grasp origin.
+fn boxes_at(gripper: &Gripper, world_from_grasp: Mat4, width: f32, depth: f32) -> Vec<Mat4> {
+    gripper
+        .boxes(width, depth)
         .iter()
         .map(|b| world_from_grasp * mat4(&b.pose) * Mat4::from_scale(b.half_extents))
         .collect()
+}
+
+/// The "U" of `gripper` opened to `width` with the tips `depth` beyond the grasp origin, as a
+/// [`GripperInstance`] shape: the fingers on the centre lines of the finger boxes, from the tips
+/// to the finger base (the palm's front face), the palm bar joining them there, and the approach
+/// stem half a finger length behind it.
+pub fn u_shape(gripper: &Gripper, width: f32, depth: f32) -> [f32; 4] {
+    let boxes = gripper.boxes(width, depth);
+    let body = |b: GripperBody| boxes.iter().find(|x| x.body == b);
+    let (Some(finger), Some(palm)) = (body(GripperBody::RightFinger), body(GripperBody::Palm)) else {
+        return [width * 0.5, depth, 0.0, -0.05];
+    };
+    let finger_y = finger.pose.translation.y.abs();
+    let tip = finger.pose.translation.z + finger.half_extents.z;
+    // The finger base, where the fingers meet the palm's front face.
+    let base = finger.pose.translation.z - finger.half_extents.z;
+    let palm_front = palm.pose.translation.z + palm.half_extents.z;
+    let bar = base.min(palm_front);
+    [finger_y, tip, bar, bar - finger.half_extents.z]
+}
+
+/// One line instance per candidate of the session, in candidate order.
+fn gripper_instances(session: &Session) -> Vec<GripperInstance> {
+    let world_from_candidates = mat4(&session.world_from_candidates());
+    let gripper = session.gripper();
+    session
+        .grasps()
+        .iter()
+        .map(|g| GripperInstance {
+            world_from_grasp: (world_from_candidates * mat4(&g.pose)).to_cols_array_2d(),
+            shape: u_shape(gripper, g.width, g.depth),
+        })
+        .collect()
+}
+
+/// The candidates the view shows, best first: the top `max_shown` by S among the buckets
+/// `visibility` shows; in raw colours, in point-cloud mode or before scoring, the first
+/// `max_shown` in candidate order. They are drawn as lines, except those drawn solid (the picked
+/// candidate and g*, which are drawn whether shown here or not).
+pub fn shown_candidates(session: &Session, mode: ColorMode, visibility: Visibility, max_shown: usize) -> Vec<usize> {
+    let n = session.grasps().len();
+    let scored = session.scored();
+    if mode == ColorMode::Raw || session.is_cloud() || scored.len() != n {
+        return (0..n.min(max_shown)).collect();
+    }
+    let mut shown: Vec<usize> =
+        scored.iter().enumerate().filter(|(_, s)| visibility.shows(Bucket::of(s))).map(|(i, _)| i).collect();
+    shown.sort_by(|&a, &b| scored[b].score.total_cmp(&scored[a].score).then(a.cmp(&b)));
+    shown.truncate(max_shown);
+    shown
 }
 
 impl View3d {
@@ -309,17 +482,31 @@ impl View3d {
         t
     }
 
-    /// What the view says about the points it draws (point-cloud mode; empty otherwise).
-    pub fn points_drawn_text(&self) -> &str {
-        &self.points_text
+    /// How many times the per-candidate line instances were built (once per candidate set,
+    /// gripper and candidate frame; a re-score does not build them).
+    pub fn geometry_builds(&self) -> u64 {
+        self.geometry_builds
     }
 
-    /// Where the centre of candidate `index`'s palm appears on screen (as of the last frame).
-    pub fn screen_point_of(&self, session: &Session, index: usize) -> Option<egui::Pos2> {
+    /// The candidates drawn as lines or solid, best first (as of the last frame): the top
+    /// [`View3d::max_shown`] (see [`shown_candidates`]).
+    pub fn shown(&self) -> &[usize] {
+        &self.shown
+    }
+
+    /// The candidates drawn solid (as of the last frame): the picked one and g*.
+    pub fn solid(&self) -> &[usize] {
+        &self.solid
+    }
+
+    /// The object's pose the view draws: the overlay's, else the scene's.
+    pub fn world_from_object(&self, session: &Session) -> Pose {
+        self.overlay.as_ref().and_then(|o| o.world_from_object).unwrap_or_else(|| session.world_from_object())
+    }
+
+    /// Where a world point appears on screen (as of the last frame's camera and rect).
+    pub fn project(&self, world: Vec3) -> Option<egui::Pos2> {
         let rect = self.last_rect?;
-        let g = session.grasps().get(index)?;
-        let palm = session.gripper().boxes(g.width, g.depth).into_iter().find(|b| b.body == GripperBody::Palm)?;
-        let world = session.world_from_candidates().transform_point(g.pose.transform_point(palm.pose.translation));
         let clip_from_world =
             self.camera.clip_from_view(rect.width() / rect.height().max(1.0)) * self.camera.view_from_world();
         let clip = clip_from_world * world.extend(1.0);
@@ -332,56 +519,111 @@ impl View3d {
         })
     }
 
+    /// What the view says about the points it draws (point-cloud mode; empty otherwise).
+    pub fn points_drawn_text(&self) -> &str {
+        &self.points_text
+    }
+
+    /// Where the centre of candidate `index`'s palm appears on screen (as of the last frame).
+    pub fn screen_point_of(&self, session: &Session, index: usize) -> Option<egui::Pos2> {
+        let g = session.grasps().get(index)?;
+        let palm = session.gripper().boxes(g.width, g.depth).into_iter().find(|b| b.body == GripperBody::Palm)?;
+        self.project(session.world_from_candidates().transform_point(g.pose.transform_point(palm.pose.translation)))
+    }
+
     fn rebuild(&mut self, session: &Session, picked: Option<usize>) {
-        let key = GeometryKey {
+        let key = FrameKey {
             generation: session.generation(),
             scene: session.scene_name().to_owned(),
             color_mode: self.color_mode,
             visibility: self.visibility,
             picked,
             show_regions: self.show_regions,
+            max_shown: self.max_shown,
+            overlay: self.overlay.clone(),
         };
         if self.key.as_ref() == Some(&key) {
             return;
         }
-        let mesh_changed = self.key.as_ref().is_none_or(|k| {
-            k.scene != key.scene || k.generation != key.generation || k.show_regions != key.show_regions
-        });
+        // The parts are `Arc`s: this copies versions and pointers, not the vectors.
         let mut g = (*self.geometry).clone();
-        if mesh_changed {
+        let world_from_object = self.world_from_object(session);
+        let mesh_key = MeshKey {
+            scene: session.scene_name().to_owned(),
+            object: std::ptr::from_ref(session.object()) as usize,
+            cloud: session.is_cloud(),
+            world_from_object: mat4(&world_from_object),
+            tint: (self.show_regions && !session.is_cloud()).then(|| session.prior().compiled.prior().clone()),
+        };
+        if self.mesh_key.as_ref() != Some(&mesh_key) {
             g.mesh_version += 1;
-            g.points_version += 1;
             if session.is_cloud() {
-                g.triangles.clear();
+                g.triangles = Arc::default();
                 self.labels.clear();
             } else {
                 let tints = self.show_regions.then(|| self.tints_for(session));
-                g.triangles = scene_triangles(session, tints.as_deref().map(Vec::as_slice));
-                self.labels = part_labels(session);
+                g.triangles =
+                    Arc::new(scene_triangles(session, world_from_object, tints.as_deref().map(Vec::as_slice)));
+                self.labels = part_labels(session, world_from_object);
             }
-            self.points_text = cloud_points(session, &mut g.points);
+            self.mesh_key = Some(mesh_key);
+        }
+        let points_key = PointsKey {
+            scene: session.scene_name().to_owned(),
+            points: session.cloud().map(|c| (c.points().as_ptr() as usize, c.points().len())),
+        };
+        if self.points_key.as_ref() != Some(&points_key) {
+            g.points_version += 1;
+            let mut points = Vec::new();
+            self.points_text = cloud_points(session, &mut points);
+            g.points = Arc::new(points);
+            self.points_key = Some(points_key);
+        }
+        let candidates_key = CandidatesKey::of(session);
+        if self.candidates_key.as_ref() != Some(&candidates_key) {
+            g.grippers_version += 1;
+            g.grippers = Arc::new(gripper_instances(session));
+            self.geometry_builds += 1;
+            self.candidates_key = Some(candidates_key);
+        }
+
+        // Colours: every frame key change, a few bytes per candidate.
+        let n = session.grasps().len();
+        let mut solid: Vec<usize> = picked.into_iter().chain(session.selected()).filter(|&i| i < n).collect();
+        solid.dedup();
+        let shown = shown_candidates(session, self.color_mode, self.visibility, self.max_shown);
+        let lines = shown.iter().filter(|i| !solid.contains(i)).count();
+        let alpha = line_alpha(lines);
+        let mut colors = vec![[0u8; 4]; n];
+        for &i in shown.iter().filter(|i| !solid.contains(i)) {
+            if let Some(c) = candidate_color(session, i, self.color_mode, None) {
+                colors[i] = srgba8(c, alpha);
+            }
+        }
+        g.colors_version += 1;
+        g.gripper_colors = Arc::new(colors);
+        let mut boxes = Vec::new();
+        for &i in &solid {
+            let Some(color) = candidate_color(session, i, self.color_mode, picked) else { continue };
+            boxes.extend(gripper_boxes(session, i).into_iter().map(|world_from_box| BoxInstance {
+                world_from_box: world_from_box.to_cols_array_2d(),
+                color: rgba(color),
+            }));
+        }
+        if let Some((world_from_grasp, opening)) = self.overlay.as_ref().and_then(|o| o.gripper) {
+            let gripper = session.gripper();
+            let world_from_grasp = mat4(&world_from_grasp);
+            boxes.extend(boxes_at(gripper, world_from_grasp, opening, gripper.tcp_depth).into_iter().map(
+                |world_from_box| BoxInstance {
+                    world_from_box: world_from_box.to_cols_array_2d(),
+                    color: rgba(colors::REPLAY),
+                },
+            ));
         }
         g.boxes_version += 1;
-        g.boxes.clear();
-        let vis = self.visibility;
-        let mut draw = |i: usize| {
-            let Some(color) = candidate_color(session, i, self.color_mode, picked) else { return };
-            for world_from_box in gripper_boxes(session, i) {
-                g.boxes.push(BoxInstance { world_from_box: world_from_box.to_cols_array_2d(), color: rgba(color) });
-            }
-        };
-        for (i, s) in session.scored().iter().enumerate() {
-            let special = picked == Some(i) || session.selected() == Some(i);
-            if !special && (self.color_mode == ColorMode::Filtered && !vis.shows(Bucket::of(s))) {
-                continue;
-            }
-            draw(i);
-        }
-        if session.scored().is_empty() {
-            // No pipeline results: point-cloud mode (every candidate, coloured by its verdict) or
-            // nothing checked yet.
-            (0..session.grasps().len()).for_each(&mut draw);
-        }
+        g.boxes = Arc::new(boxes);
+        self.shown = shown;
+        self.solid = solid;
         self.geometry = Arc::new(g);
         self.key = Some(key);
     }
@@ -404,7 +646,8 @@ impl View3d {
         self.framed_for = Some(session.scene_name().to_owned());
     }
 
-    /// The candidate whose gripper is nearest along the ray through `pos` (in `rect`).
+    /// The candidate whose gripper is nearest along the ray through `pos` (in `rect`), among those
+    /// drawn in the last frame.
     pub fn pick(&self, session: &Session, rect: egui::Rect, pos: egui::Pos2) -> Option<usize> {
         let aspect = rect.width() / rect.height().max(1.0);
         let clip_from_world = self.camera.clip_from_view(aspect) * self.camera.view_from_world();
@@ -415,16 +658,9 @@ impl View3d {
         let far = world_from_clip.project_point3(Vec3::new(ndc_x, ndc_y, 1.0));
         let dir = (far - near).normalize_or_zero();
         let mut best: Option<(f32, usize)> = None;
-        let shown: Vec<usize> = if session.is_cloud() {
-            (0..session.grasps().len()).collect()
-        } else {
-            let scored = session.scored().iter().enumerate();
-            scored
-                .filter(|(_, s)| self.color_mode == ColorMode::Raw || self.visibility.shows(Bucket::of(s)))
-                .map(|(i, _)| i)
-                .collect()
-        };
-        for i in shown {
+        let n = session.grasps().len();
+        let drawn = self.shown.iter().chain(&self.solid).copied().filter(|&i| i < n);
+        for i in drawn {
             for world_from_box in gripper_boxes(session, i) {
                 if let Some(t) = ray_unit_cube(world_from_box, near, dir)
                     && best.is_none_or(|(bt, _)| t < bt)
@@ -514,6 +750,15 @@ impl View3d {
                 ui.painter().text(pos, egui::Align2::CENTER_CENTER, text, egui::FontId::proportional(12.0), *color);
             }
         }
+        if let Some(overlay) = self.overlay.as_ref().filter(|o| !o.label.is_empty()) {
+            let at = overlay.gripper.and_then(|(p, _)| self.project(p.translation)).filter(|p| rect.contains(*p));
+            let (pos, align) = match at {
+                Some(p) => (p + egui::vec2(12.0, -12.0), egui::Align2::LEFT_BOTTOM),
+                None => (rect.left_top() + egui::vec2(8.0, 8.0), egui::Align2::LEFT_TOP),
+            };
+            let font = egui::FontId::proportional(13.0);
+            ui.painter().text(pos, align, &overlay.label, font, colors::REPLAY);
+        }
         clicked
     }
 }
@@ -547,10 +792,9 @@ fn tinted(base: [f32; 4], tint: Color32) -> [f32; 4] {
 }
 
 /// Object triangles (shaded by part; with `tinted`, those triangles instead, tinted by their
-/// field, see [`tinted_triangles`]) and the table, world frame.
-fn scene_triangles(session: &Session, tints: Option<&[TintedTriangle]>) -> Vec<MeshVertex> {
+/// field, see [`tinted_triangles`]) at `world_from_object`, and the table, world frame.
+fn scene_triangles(session: &Session, world_from_object: Pose, tints: Option<&[TintedTriangle]>) -> Vec<MeshVertex> {
     let object = session.object();
-    let world_from_object = session.world_from_object();
     let mut out = Vec::new();
     let mut push = |corners: [Vec3; 3], color: [f32; 4]| {
         let p = corners.map(|v| world_from_object.transform_point(v));
@@ -595,9 +839,8 @@ fn scene_triangles(session: &Session, tints: Option<&[TintedTriangle]>) -> Vec<M
     out
 }
 
-fn part_labels(session: &Session) -> Vec<(Vec3, String, bool, Color32)> {
+fn part_labels(session: &Session, w: Pose) -> Vec<(Vec3, String, bool, Color32)> {
     let object = session.object();
-    let w = session.world_from_object();
     object
         .parts()
         .iter()
@@ -647,6 +890,30 @@ mod tests {
         let t = ray_unit_cube(world_from_box, Vec3::ZERO, Vec3::Z).unwrap();
         assert!((t - 4.5).abs() < 1e-4, "entered at {t}, expected 4.5");
         assert!(ray_unit_cube(world_from_box, Vec3::new(2.0, 0.0, 0.0), Vec3::Z).is_none(), "missed ray hit");
+    }
+
+    #[test]
+    fn the_lines_fade_as_more_are_shown() {
+        assert_eq!(line_alpha(0), 1.0);
+        assert_eq!(line_alpha(10), 1.0, "a few lines are not opaque");
+        let alphas: Vec<f32> = [40, 100, 200, 1000, 10_000].map(line_alpha).to_vec();
+        assert!(alphas.windows(2).all(|w| w[1] <= w[0]), "alpha rises with the number shown: {alphas:?}");
+        assert!(alphas[2] < 0.6 && alphas[4] >= 0.25, "{alphas:?}");
+    }
+
+    #[test]
+    fn the_u_follows_each_presets_fingers_and_opening() {
+        for name in gtpfa::gripper::PRESETS {
+            let gripper = Gripper::preset(name).unwrap();
+            for (width, depth) in [(0.02, 0.01), (0.06, 0.03)] {
+                let [finger_y, tip, bar, stem] = u_shape(&gripper, width, depth);
+                let f = gripper.finger;
+                assert!((finger_y - (width * 0.5 + f.thickness * 0.5)).abs() < 1e-6, "{name}: finger at {finger_y}");
+                assert!((tip - depth).abs() < 1e-6, "{name}: tips at z = {tip}, not the depth {depth}");
+                assert!((tip - bar - f.length).abs() < 1e-6, "{name}: fingers {} long, not {}", tip - bar, f.length);
+                assert!(stem < bar, "{name}: the stem does not point back from the palm");
+            }
+        }
     }
 
     #[test]

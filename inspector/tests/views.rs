@@ -22,14 +22,47 @@ fn harness(task: &str, n: usize) -> Harness<'static, Inspector> {
 }
 
 fn picked_boxes(inspector: &Inspector) -> usize {
-    let white = [1.0, 1.0, 1.0, 1.0];
-    inspector.view.geometry().boxes.iter().filter(|b| b.color == white).count()
+    boxes_of(inspector, colors::PICKED)
+}
+
+fn rgba(c: egui::Color32) -> [f32; 4] {
+    [f32::from(c.r()) / 255.0, f32::from(c.g()) / 255.0, f32::from(c.b()) / 255.0, 1.0]
+}
+
+/// How many solid boxes are drawn in colour `c`.
+fn boxes_of(inspector: &Inspector, c: egui::Color32) -> usize {
+    inspector.view.geometry().boxes.iter().filter(|b| b.color == rgba(c)).count()
+}
+
+/// The candidates drawn as lines, in candidate order.
+fn line_candidates(inspector: &Inspector) -> Vec<usize> {
+    inspector.view.geometry().visible_grippers()
+}
+
+/// The top `n` candidates by S among the buckets shown by default (kept, buffer, dropped),
+/// computed here from the session's scores, not by the view.
+fn expected_top(session: &gtpfa_inspector::session::Session, n: usize) -> Vec<usize> {
+    use gtpfa::pipeline::Bucket;
+    let scored = session.scored();
+    let mut v: Vec<(f32, usize)> =
+        scored.iter().filter(|s| Bucket::of(s) != Bucket::GeometryFail).map(|s| (s.score, s.index)).collect();
+    v.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut top: Vec<usize> = v.into_iter().take(n).map(|(_, i)| i).collect();
+    top.sort_unstable();
+    top
+}
+
+/// The mean of the object's triangle vertices (the table's two triangles, drawn last, left out).
+fn object_centroid(inspector: &Inspector) -> glam::Vec3 {
+    let t = &inspector.view.geometry().triangles;
+    let object = &t[..t.len() - 6];
+    object.iter().map(|v| glam::Vec3::from(v.position)).sum::<glam::Vec3>() / object.len() as f32
 }
 
 #[test]
 fn selecting_a_row_selects_its_gripper() {
     let mut h = harness("pick-cube", 200);
-    let ranked = h.state().session.ranked();
+    let ranked = h.state().session.ranked().to_vec();
     assert!(ranked.len() > 2, "too few eligible candidates to pick from: {}", ranked.len());
     let second = ranked[1];
     assert_eq!(h.state().picked, None);
@@ -45,7 +78,8 @@ fn selecting_a_row_selects_its_gripper() {
         boxes,
         "the picked candidate's {boxes} gripper boxes are not all drawn in the picked colour"
     );
-    let _ = colors::PICKED;
+    assert!(!line_candidates(h.state()).contains(&second), "the picked candidate is also drawn as lines");
+    assert_eq!(h.state().view.solid(), &[second, ranked[0]], "the picked one and g* are not the solid ones");
     h.snapshot_options("inspector_row_picked", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000));
 }
 
@@ -204,10 +238,13 @@ fn a_point_cloud_classifies_the_candidates_and_a_task_leaves_the_mode() {
     let geometry = h.state().view.geometry();
     assert_eq!(geometry.points.len(), points.len());
     assert!(geometry.triangles.is_empty(), "the object is drawn in point-cloud mode");
-    let per = h.state().session.gripper().boxes(0.04, 0.02).len();
-    let rgba = |c: egui::Color32| [f32::from(c.r()) / 255.0, f32::from(c.g()) / 255.0, f32::from(c.b()) / 255.0, 1.0];
-    let count = |c: egui::Color32| geometry.boxes.iter().filter(|b| b.color == rgba(c)).count();
-    assert_eq!((count(colors::KEEP), count(colors::DROP), count(colors::BUFFER)), (per, 2 * per, per));
+    assert_eq!(geometry.grippers.len(), 4, "not one line gripper per candidate");
+    assert!(geometry.boxes.is_empty(), "a gripper is drawn solid with nothing picked");
+    let count = |c: egui::Color32| {
+        let colors = &geometry.gripper_colors;
+        colors.iter().filter(|k| k[3] > 0 && k[..3] == [c.r(), c.g(), c.b()]).count()
+    };
+    assert_eq!((count(colors::KEEP), count(colors::DROP), count(colors::BUFFER)), (1, 2, 1));
     h.snapshot_options("inspector_point_cloud", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000));
 
     h.state_mut().load_task("pick-cube").unwrap();
@@ -300,4 +337,242 @@ fn show_regions_tints_the_object_by_the_prior() {
     assert!(hook.iter().all(|f| *f == Some(RegionField::Preferred)), "{:?}", &hook[..3]);
     let handle = field_of(&h, "handle");
     assert!(handle.iter().all(|f| *f == Some(RegionField::Forbidden)), "{:?}", &handle[..3]);
+}
+
+#[test]
+fn show_n_draws_the_top_n_by_s_as_lines_and_g_star_solid() {
+    let mut h = harness("pull-cube-tool", 300);
+    let n = 25;
+    h.state_mut().view.max_shown = n;
+    h.run();
+    let best = h.state().session.selected().expect("no g*");
+    let expected = expected_top(&h.state().session, n);
+    assert!(expected.contains(&best), "g* is not among the top {n} by S");
+    let lines = line_candidates(h.state());
+    let mut drawn = lines.clone();
+    drawn.push(best);
+    drawn.sort_unstable();
+    assert_eq!(drawn, expected, "the lines and g* are not the top {n} by S");
+    assert_eq!(lines.len(), n - 1, "{} candidates drawn as lines, expected {n} minus g*", lines.len());
+    let per = h.state().session.gripper().boxes(0.04, 0.02).len();
+    assert_eq!(boxes_of(h.state(), colors::BEST), per, "g*'s {per} boxes are not drawn solid in its colour");
+    assert_eq!(h.state().view.geometry().boxes.len(), per, "more than g* is drawn solid");
+    let alpha = h.state().view.geometry().gripper_colors[lines[0]][3];
+    let want = (gtpfa_inspector::view3d::line_alpha(n - 1) * 255.0).round() as u8;
+    assert_eq!(alpha, want, "the lines' alpha does not follow the number shown");
+
+    // Dropped ones hidden: the top n among kept and buffer.
+    h.state_mut().view.visibility.drop = false;
+    h.run();
+    let s = &h.state().session;
+    let dropped = |i: &usize| gtpfa::pipeline::Bucket::of(&s.scored()[*i]) == gtpfa::pipeline::Bucket::Drop;
+    let lines = line_candidates(h.state());
+    assert!(!lines.iter().any(dropped), "a dropped candidate is drawn with the dropped ones hidden");
+    assert_eq!(lines.len(), n - 1);
+
+    h.state_mut().view.max_shown = 0;
+    h.run();
+    assert!(line_candidates(h.state()).is_empty(), "show 0 still draws lines");
+    assert_eq!(boxes_of(h.state(), colors::BEST), per, "show 0 hid g*");
+}
+
+#[test]
+fn a_lambda_change_rewrites_the_colours_not_the_gripper_instances() {
+    let mut h = harness("pull-cube-tool", 400);
+    h.state_mut().view.max_shown = 30;
+    h.run();
+    let builds = h.state().view.geometry_builds();
+    let (grippers, grippers_version, colors_version) = {
+        let g = h.state().view.geometry();
+        (std::sync::Arc::clone(&g.grippers), g.grippers_version, g.colors_version)
+    };
+    let lines_before = line_candidates(h.state());
+    let mut changed = false;
+
+    for lambda in [3.0, 0.0, 1.5] {
+        h.state_mut().session.set_weights(gtpfa::pipeline::SelectionWeights { lambda, beta: 1.0 });
+        h.run();
+        let g = h.state().view.geometry();
+        assert_eq!(h.state().view.geometry_builds(), builds, "λ = {lambda} rebuilt the gripper instances");
+        assert_eq!(g.grippers_version, grippers_version, "λ = {lambda} re-uploads the gripper instances");
+        assert!(std::sync::Arc::ptr_eq(&g.grippers, &grippers), "λ = {lambda} made new gripper instances");
+        assert!(g.colors_version > colors_version, "λ = {lambda} did not rewrite the colours");
+        let mut drawn = line_candidates(h.state());
+        drawn.extend(h.state().session.selected());
+        drawn.sort_unstable();
+        assert_eq!(drawn, expected_top(&h.state().session, 30), "λ = {lambda}: not the new top 30 by S");
+        changed |= line_candidates(h.state()) != lines_before;
+    }
+    assert!(changed, "no λ drew other candidates than λ = 1 (the test proves nothing)");
+
+    // New candidates, another gripper: the instances are built again, once each.
+    assert!(h.state_mut().session.sample(120, 11));
+    h.run();
+    assert_eq!(h.state().view.geometry_builds(), builds + 1, "new candidates did not rebuild the instances once");
+    assert_eq!(h.state().view.geometry().grippers.len(), 120);
+    h.state_mut().session.set_gripper_preset("robotiq-2f85").unwrap();
+    h.run();
+    assert_eq!(h.state().view.geometry_builds(), builds + 2, "another gripper did not rebuild the instances once");
+}
+
+#[test]
+fn the_lines_follow_the_grippers_fingers() {
+    use gtpfa_inspector::render3d::u_segments;
+    let mut h = harness("pick-cube", 40);
+    for preset in ["panda", "robotiq-2f85", "graspnet"] {
+        h.state_mut().session.set_gripper_preset(preset).unwrap();
+        h.run();
+        let s = &h.state().session;
+        let g = &s.grasps()[0];
+        let instance = h.state().view.geometry().grippers[0];
+        let world_from_grasp = glam::Mat4::from_cols_array_2d(&instance.world_from_grasp);
+        let grasp_from_world = world_from_grasp.inverse();
+        // Each finger line's tip lies inside its finger box (the same boxes the checks use).
+        let boxes = s.gripper().boxes(g.width, g.depth);
+        let segments = u_segments(instance.shape);
+        for (k, finger) in boxes.iter().take(2).enumerate() {
+            let tip = segments[2 * k];
+            let local = tip - finger.pose.translation;
+            assert!(
+                (0..3).all(|a| local[a].abs() <= finger.half_extents[a] + 1e-5),
+                "{preset}: the U's finger tip {tip:?} is outside finger box {k} at {:?}",
+                finger.pose.translation
+            );
+        }
+        let centre = grasp_from_world
+            .transform_point3((s.world_from_candidates() * g.pose).transform_point(gtpfa::math::Vec3::ZERO));
+        assert!(centre.length() < 1e-4, "{preset}: the instance is not at the grasp's pose ({centre:?})");
+        assert!(segments[7].z < segments[6].z, "{preset}: the stem does not point back from the palm");
+    }
+}
+
+#[test]
+fn the_replay_overlay_moves_the_object_and_draws_its_gripper() {
+    use gtpfa::math::{Pose, Vec3};
+    use gtpfa_inspector::view3d::Overlay;
+    let mut h = harness("pull-cube-tool", 40);
+    let scene_pose = h.state().session.world_from_object();
+    let before = object_centroid(h.state());
+    let object_on_screen = h.state().view.project(before).expect("the object is off screen");
+    let solid_before = h.state().view.geometry().boxes.len();
+    let shift = Vec3::new(0.08, -0.05, 0.04);
+    let tcp = Pose::from_translation(before + Vec3::new(0.0, 0.0, 0.15));
+    let opening = 0.03;
+    h.state_mut().view.overlay = Some(Overlay {
+        world_from_object: Some(Pose::from_translation(shift) * scene_pose),
+        gripper: Some((tcp, opening)),
+        label: "rollout 3 · t = 1.20 s".into(),
+    });
+    h.run();
+    let after = object_centroid(h.state());
+    assert!((after - before - shift).length() < 1e-4, "the object moved by {:?}, not {shift:?}", after - before);
+    let moved = h.state().view.project(after).expect("the moved object is off screen");
+    assert!((moved - object_on_screen).length() > 10.0, "the object did not move on screen");
+
+    let gripper = h.state().session.gripper().clone();
+    let replay: Vec<glam::Mat4> = h
+        .state()
+        .view
+        .geometry()
+        .boxes
+        .iter()
+        .filter(|b| b.color == rgba(colors::REPLAY))
+        .map(|b| glam::Mat4::from_cols_array_2d(&b.world_from_box))
+        .collect();
+    assert_eq!(replay.len(), gripper.boxes(opening, gripper.tcp_depth).len(), "the overlay's gripper is not drawn");
+    assert_eq!(h.state().view.geometry().boxes.len(), solid_before + replay.len());
+    // Left and right finger (the first two boxes): apart by the opening plus a finger thickness,
+    // along the TCP's y, centred on it.
+    let (left, right) = (replay[0].w_axis.truncate(), replay[1].w_axis.truncate());
+    let apart = right - left;
+    assert!(
+        (apart.length() - (opening + gripper.finger.thickness)).abs() < 1e-5 && apart.normalize().dot(Vec3::Y) > 0.999,
+        "finger centres {left:?} and {right:?} are not {opening} m apart along y"
+    );
+    // The fingers' centres sit a half finger length behind the tips, so only x and y are the TCP's.
+    assert!((((left + right) * 0.5).truncate() - tcp.translation.truncate()).length() < 1e-5);
+    h.snapshot_options("inspector_replay_overlay", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000));
+
+    h.state_mut().view.overlay = None;
+    h.run();
+    assert!((object_centroid(h.state()) - before).length() < 1e-5, "clearing the overlay left the object moved");
+    assert_eq!(h.state().view.geometry().boxes.len(), solid_before, "clearing the overlay left its gripper");
+}
+
+/// Not a pass/fail test: prints what a λ change costs with 10 000 candidates (the UI frame, and
+/// the step plus rendering the frame on the software adapter), all of them shown and the default
+/// 200. Run with `cargo test -p gtpfa-inspector --release --test views -- --ignored
+/// --nocapture`.
+#[test]
+#[ignore = "timing, prints only"]
+fn timing_of_a_lambda_change_with_10k_candidates() {
+    let mut h = harness("pull-cube-tool", 10_000);
+    for shown in [gtpfa_inspector::view3d::DEFAULT_MAX_SHOWN, 10_000] {
+        h.state_mut().view.max_shown = shown;
+        h.run();
+        let (mut ui, mut step) = (Vec::new(), Vec::new());
+        for k in 0..10 {
+            let lambda = 0.5 + 0.1 * k as f32;
+            h.state_mut().session.set_weights(gtpfa::pipeline::SelectionWeights { lambda, beta: 1.0 });
+            let t0 = std::time::Instant::now();
+            h.run();
+            h.render().expect("the frame renders");
+            step.push(t0.elapsed().as_secs_f64() * 1e3);
+            ui.push(h.state().timing.frame_ms);
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        println!(
+            "show {shown}: ui frame {:.1} ms, step + render {:.1} ms (median of 10), {} instance builds",
+            median(&mut ui),
+            median(&mut step),
+            h.state().view.geometry_builds()
+        );
+    }
+}
+
+#[test]
+fn the_lines_leave_the_object_visible() {
+    // All 300 candidates as lines over the object, against none: the object's pixels (sampled at
+    // its triangles' centres) mostly keep their colour, where solid grippers would cover them.
+    let mut h = harness("pull-cube-tool", 300);
+    h.state_mut().view.max_shown = 0;
+    h.run();
+    let bare = h.render().expect("renders");
+    let samples: Vec<egui::Pos2> = {
+        let t = &h.state().view.geometry().triangles;
+        let object = &t[..t.len() - 6];
+        let view = &h.state().view;
+        object
+            .chunks(3)
+            .step_by(7)
+            .filter_map(|tri| view.project(tri.iter().map(|v| glam::Vec3::from(v.position)).sum::<glam::Vec3>() / 3.0))
+            .collect()
+    };
+    assert!(samples.len() > 50, "only {} samples on the object", samples.len());
+    h.state_mut().view.max_shown = 300;
+    h.run();
+    let shown = line_candidates(h.state()).len();
+    assert!(shown > 150, "only {shown} lines drawn");
+    let lines = h.render().expect("renders");
+    let ppp = h.ctx.pixels_per_point();
+    let (mut same, mut total) = (0, 0);
+    for p in &samples {
+        let (x, y) = ((p.x * ppp) as u32, (p.y * ppp) as u32);
+        if x >= bare.width() || y >= bare.height() {
+            continue;
+        }
+        let (a, b) = (bare.get_pixel(x, y).0, lines.get_pixel(x, y).0);
+        total += 1;
+        if (0..3).all(|k| a[k].abs_diff(b[k]) <= 24) {
+            same += 1;
+        }
+    }
+    assert!(
+        same * 10 >= total * 7,
+        "{shown} line grippers changed {} of {total} sampled object pixels by more than 24 levels",
+        total - same
+    );
 }

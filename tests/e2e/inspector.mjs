@@ -110,7 +110,8 @@ await run(t, "console.log", "e2e: all checks passed", async () => {
       h.setWeights(1.0, 1.0);
       await frame(); await frame(); await frame();
       const n = h.summary().counts.total;
-      // Slider moves: each frame after a λ change re-scores and rebuilds the 10k grippers.
+      // Slider moves: each frame after a λ change re-scores and rewrites the 10k grippers'
+      // colours (the line instances stay; the view draws the top `max_shown`, 200 by default).
       const wall = [], ui = [];
       for (let k = 0; k < 30; k++) {
         h.setWeights(0.5 + 0.1 * k, 1.0);

@@ -360,7 +360,8 @@ fn attribute(
     Ok((metrics, skipped))
 }
 
-fn load_risk(dir: &Path) -> Result<Option<RiskHead>> {
+/// The risk head of a models folder (`risk.json` + `risk.safetensors`), `None` when it has none.
+pub(crate) fn load_risk(dir: &Path) -> Result<Option<RiskHead>> {
     let (json, st) = (dir.join("risk.json"), dir.join("risk.safetensors"));
     if !json.exists() || !st.exists() {
         return Ok(None);

@@ -37,9 +37,13 @@ pub struct Args {
     /// λ: weight of the prior score.
     #[arg(long, default_value_t = 1.0)]
     pub lambda: f32,
-    /// β: weight of the risk penalty (risk is 0 until a risk model is trained).
+    /// β: weight of the risk penalty (risk is 0 without --models).
     #[arg(long, default_value_t = 1.0)]
     pub beta: f32,
+    /// Models folder (`gtpfa attribute --out`, or a `gtpfa loop` folder's models): its risk head
+    /// r_φ gives each candidate's risk.
+    #[arg(long, short = 'm')]
+    pub models: Option<PathBuf>,
     /// Turn off a geometric rule of the prior by its code (e.g. `approach_cone`); repeatable.
     #[arg(long = "disable-rule")]
     pub disable_rules: Vec<String>,
@@ -138,7 +142,19 @@ pub fn run(a: &Args) -> Result<()> {
     if let Some(path) = &a.mask {
         f.apply_image_mask(&crate::mask_file::read(path)?, placed.world_from_object);
     }
-    f.score(&grasps, weights, &NoRisk);
+    match &a.models {
+        Some(dir) => {
+            let head = crate::closed_loop::load_risk(dir)?.ok_or_else(|| {
+                inputs::BadInput(format!(
+                    "{}: no risk head (risk.json + risk.safetensors); train one with `gtpfa attribute --records R --out {}`",
+                    dir.display(),
+                    dir.display()
+                ))
+            })?;
+            f.score(&grasps, weights, &head);
+        }
+        None => f.score(&grasps, weights, &NoRisk),
+    }
     let (counts, reports) = (f.counts, &f.reports);
 
     // The results files first: a closed stdout stops the printing, never the writing.

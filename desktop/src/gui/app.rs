@@ -36,6 +36,10 @@ pub struct Setup {
     pub k: u32,
     /// Top-k selection of the Rollouts panel.
     pub top: usize,
+    /// Rows selection of the Rollouts panel (instead of the top k).
+    pub rows: Option<String>,
+    /// Base seed of the rollouts' trials.
+    pub rollout_seed: u64,
     /// Start the run at once.
     pub run: bool,
     /// Rollout settings.
@@ -64,6 +68,8 @@ impl Setup {
             loop_dir: a.loop_dir.clone(),
             k: a.k,
             top: a.top,
+            rows: a.rows.clone(),
+            rollout_seed: a.rollout_seed,
             run: a.run,
             sim: a.sim.clone(),
             training: a.training.clone(),
@@ -86,6 +92,8 @@ impl Setup {
             loop_dir: None,
             k: 20,
             top: 5,
+            rows: None,
+            rollout_seed: 0,
             run: false,
             sim: SimArgs::from_arg_matches(&m).unwrap_or_else(|e| unreachable!("default rollout settings: {e}")),
             training: Settings::from_arg_matches(&m).unwrap_or_else(|e| unreachable!("default training settings: {e}")),
@@ -148,6 +156,8 @@ pub struct App {
     frames: u64,
     screenshot_asked: bool,
     screenshot: Arc<Mutex<Option<Arc<egui::ColorImage>>>>,
+    ctx: Option<egui::Context>,
+    pending_run: bool,
     stats_generation: u64,
 }
 
@@ -161,7 +171,7 @@ impl App {
         let mut app = Self {
             inspector,
             records: Records { path: setup.records.clone(), ..Records::default() },
-            rollouts: RolloutPanel::new(setup.sim, setup.k, setup.top),
+            rollouts: RolloutPanel::new(setup.sim, setup.k, setup.top, setup.rows, setup.rollout_seed),
             episodes: EpisodesView::default(),
             models: ModelsPanel::new(setup.training, setup.models.clone()),
             report: setup.loop_dir.as_deref().map(super::models::LoopReport::read),
@@ -171,15 +181,15 @@ impl App {
             frames: 0,
             screenshot_asked: false,
             screenshot: Arc::default(),
+            ctx: None,
+            pending_run: false,
             stats_generation: u64::MAX,
         };
         app.open_records(&setup.records);
         if let Some(dir) = &setup.models {
             app.models.load(dir, &mut app.inspector, &app.task);
         }
-        if setup.run {
-            app.start_rollouts();
-        }
+        app.pending_run = setup.run;
         Ok(app)
     }
 
@@ -249,7 +259,7 @@ impl App {
                 return;
             }
         }
-        if let Err(e) = self.rollouts.start(&self.task, &self.inspector, &self.records) {
+        if let Err(e) = self.rollouts.start(&self.task, &self.inspector, &self.records, self.ctx.clone()) {
             self.inspector.message(Level::Error, format!("rollouts not started: {e:#}"));
         }
     }
@@ -315,8 +325,23 @@ impl App {
             self.inspector.rollouts = grasp_stats(&self.records.list).into_iter().map(|s| (s.grasp_index, s)).collect();
             self.stats_generation = self.records.generation;
         }
+        if self.ctx.is_none() {
+            self.ctx = Some(ui.ctx().clone());
+        }
+        if std::mem::take(&mut self.pending_run) {
+            // `--run`: started on the first frame, so that the run can wake the window.
+            self.start_rollouts();
+            if !self.rollouts.is_running() && self.hooks.exit_when_done {
+                let why = self.inspector.messages.last().map_or_else(String::new, |m| m.text.clone());
+                self.fail(format!("--run: {why}"));
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+        }
+        // The run wakes the window on each record; this only keeps the elapsed time and the
+        // spinner moving (each frame renders the 3D view, which is not free on a software
+        // renderer beside the simulation).
         if self.rollouts.is_running() || self.models.is_training() {
-            ui.ctx().request_repaint_after(std::time::Duration::from_millis(100));
+            ui.ctx().request_repaint_after(std::time::Duration::from_millis(500));
         }
 
         egui::Panel::left("gtpfa_desktop").resizable(true).default_size(420.0).show(ui, |ui| {

@@ -61,12 +61,18 @@ pub struct Args {
     /// Trials per grasp (K) in the Rollouts panel.
     #[arg(short = 'k', long = "trials", default_value_t = 20)]
     pub k: u32,
-    /// Start the Rollouts panel's run as soon as the window opens (with the top-k selection).
+    /// Start the Rollouts panel's run as soon as the window opens (top-k or --rows).
     #[arg(long)]
     pub run: bool,
     /// Top-k grasps by S that the Rollouts panel selects.
     #[arg(long, default_value_t = 5)]
     pub top: usize,
+    /// Candidate rows the Rollouts panel selects instead of the top k, e.g. `0-9,15`.
+    #[arg(long)]
+    pub rows: Option<String>,
+    /// Base seed of the Rollouts panel's trials (as `gtpfa rollout --seed`).
+    #[arg(long, default_value_t = 0)]
+    pub rollout_seed: u64,
     /// Close the window when the run started by --run ends (for scripts and timings).
     #[arg(long, requires = "run")]
     pub exit_when_done: bool,

@@ -126,16 +126,16 @@ pub struct RolloutPanel {
 }
 
 impl RolloutPanel {
-    /// A panel with these settings.
-    pub fn new(sim: SimArgs, k: u32, top: usize) -> Self {
+    /// A panel with these settings: the top `top` by S, or `rows` when given.
+    pub fn new(sim: SimArgs, k: u32, top: usize, rows: Option<String>, seed: u64) -> Self {
         Self {
             sim,
             k,
-            choice: Choice::Top,
+            choice: if rows.is_some() { Choice::Rows } else { Choice::Top },
             top,
             top_by: TopBy::Score,
-            rows: String::new(),
-            seed: 0,
+            rows: rows.unwrap_or_default(),
+            seed,
             out: String::new(),
             log: Vec::new(),
             last: None,
@@ -191,7 +191,14 @@ impl RolloutPanel {
     }
 
     /// Starts a run of the selected grasps on the shown candidates, appending to `records`.
-    pub fn start(&mut self, task: &str, inspector: &Inspector, records: &Records) -> Result<()> {
+    /// `repaint` (the window's context) is woken on every message of the run.
+    pub fn start(
+        &mut self,
+        task: &str,
+        inspector: &Inspector,
+        records: &Records,
+        repaint: Option<egui::Context>,
+    ) -> Result<()> {
         if self.running.is_some() {
             return inputs::bad("a run is in progress");
         }
@@ -224,6 +231,9 @@ impl RolloutPanel {
                     BatchEvent::Run(RunEvent::Notice(s)) => FromRun::Notice(s.to_owned()),
                 };
                 let _ = tx.send(msg);
+                if let Some(ctx) = &repaint {
+                    ctx.request_repaint();
+                }
             });
             let summary = result
                 .map(|o| RunSummary {
@@ -234,6 +244,9 @@ impl RolloutPanel {
                 })
                 .map_err(|e| format!("{e:#}"));
             let _ = tx.send(FromRun::Finished(summary));
+            if let Some(ctx) = &repaint {
+                ctx.request_repaint();
+            }
         })?;
         self.note(
             Level::Info,
