@@ -292,6 +292,8 @@ fn a_rollout_runs_cancels_and_replays_through_the_window() {
     // Cancel in the middle: more trials, cancelled after the first new record.
     h.state_mut().rollouts.k = 6;
     h.get_by_label("Run").click();
+    h.run_steps(2);
+    assert!(h.state().rollouts.is_running(), "Run did not start again: {:?}", texts(h.state()));
     step_until(&mut h, "a first new record", Duration::from_secs(300), |a| a.records.list.len() > 4);
     h.get_by_label("Cancel").click();
     step_until(&mut h, "the cancel", Duration::from_secs(60), |a| !a.rollouts.is_running());
@@ -304,4 +306,45 @@ fn a_rollout_runs_cancels_and_replays_through_the_window() {
     keys.sort_unstable();
     keys.dedup();
     assert_eq!(keys.len(), after.len(), "duplicate (grasp, trial) records");
+}
+
+#[test]
+fn a_worker_that_crashes_during_a_window_run_is_a_warning_and_loses_nothing() {
+    require_simulator();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("crash.jsonl");
+    let mut setup = Setup::new("pick-cube", 10, out.clone());
+    setup.candidates = Some(("one.npy".into(), vec![top_down(0.0)]));
+    let mut h = harness(setup);
+    {
+        let r = &mut h.state_mut().rollouts;
+        r.choice = Choice::Rows;
+        r.rows = "0".into();
+        r.k = 3;
+        r.sim.workers = Some(1);
+        r.sim.no_perturb = true;
+        // The worker's fault hook: the process exits in the middle of trial 1, twice.
+        r.sim.set = vec!["fault_trial=1".into(), "fault_kind=crash".into()];
+    }
+    h.run_steps(2);
+    h.get_by_label("Run").click();
+    h.run_steps(2);
+    assert!(h.state().rollouts.is_running(), "Run did not start: {:?}", texts(h.state()));
+    step_until(&mut h, "the run with a crashing worker", Duration::from_secs(400), |a| !a.rollouts.is_running());
+    let app = h.state();
+    let log: Vec<&str> = app.rollouts.log.iter().map(|(_, t)| t.as_str()).collect();
+    assert!(
+        log.iter().any(|t| t.contains("crashed") && t.contains("retrying grasp 0")),
+        "{log:?} {:?}",
+        texts(app)
+    );
+    let on_disk = parse_records(&std::fs::read_to_string(&out).unwrap()).unwrap().records;
+    assert_eq!(on_disk.len(), 3, "every trial has a record: {log:?}");
+    assert_eq!(app.records.list, on_disk);
+    let failed: Vec<u32> = on_disk.iter().filter(|r| !r.is_ok()).map(|r| r.trial).collect();
+    assert_eq!(failed, vec![1], "only the faulty trial has no outcome");
+    // The window goes on: its Episodes section lists the failed trial as `no outcome`.
+    h.state_mut().episodes.filter = LabelFilter::Error;
+    h.run_steps(2);
+    let _ = h.get_by_label("#0 t1");
 }
