@@ -252,6 +252,8 @@ impl App {
 
     /// Starts the Rollouts panel's run (as its Run button does).
     pub fn start_rollouts(&mut self) {
+        // The choice reads the current scores.
+        self.inspector.update();
         let out = PathBuf::from(self.rollouts.out.trim());
         if out != self.records.path {
             self.open_records(&out);
