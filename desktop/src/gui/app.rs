@@ -343,7 +343,7 @@ impl App {
         // spinner moving (each frame renders the 3D view, which is not free on a software
         // renderer beside the simulation).
         if self.rollouts.is_running() || self.models.is_training() {
-            ui.ctx().request_repaint_after(std::time::Duration::from_millis(500));
+            ui.ctx().request_repaint_after(std::time::Duration::from_secs(1));
         }
 
         egui::Panel::left("gtpfa_desktop").resizable(true).default_size(420.0).show(ui, |ui| {

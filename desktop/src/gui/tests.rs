@@ -333,11 +333,7 @@ fn a_worker_that_crashes_during_a_window_run_is_a_warning_and_loses_nothing() {
     step_until(&mut h, "the run with a crashing worker", Duration::from_secs(400), |a| !a.rollouts.is_running());
     let app = h.state();
     let log: Vec<&str> = app.rollouts.log.iter().map(|(_, t)| t.as_str()).collect();
-    assert!(
-        log.iter().any(|t| t.contains("crashed") && t.contains("retrying grasp 0")),
-        "{log:?} {:?}",
-        texts(app)
-    );
+    assert!(log.iter().any(|t| t.contains("crashed") && t.contains("retrying grasp 0")), "{log:?} {:?}", texts(app));
     let on_disk = parse_records(&std::fs::read_to_string(&out).unwrap()).unwrap().records;
     assert_eq!(on_disk.len(), 3, "every trial has a record: {log:?}");
     assert_eq!(app.records.list, on_disk);
@@ -347,4 +343,56 @@ fn a_worker_that_crashes_during_a_window_run_is_a_warning_and_loses_nothing() {
     h.state_mut().episodes.filter = LabelFilter::Error;
     h.run_steps(2);
     let _ = h.get_by_label("#0 t1");
+}
+
+#[test]
+fn dropped_records_and_model_files_open_and_the_report_section_shows_a_loop_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    // A loop folder: its report and one plot.
+    let loop_dir = dir.path().join("loop");
+    std::fs::create_dir_all(&loop_dir).unwrap();
+    std::fs::write(loop_dir.join("report.md"), "# Closed loop on pull-cube-tool\n\nGTP-FA q_end 0.61\n").unwrap();
+    let plot = egui::ColorImage::new([40, 20], vec![egui::Color32::from_rgb(200, 30, 30); 800]);
+    super::app::save_png(&loop_dir.join("q_end.png"), &plot).unwrap();
+
+    let recs = pull_tool_run(8, 3, 5);
+    let mut setup = Setup::new("pull-cube-tool", 10, dir.path().join("none.jsonl"));
+    setup.candidates = Some(("synthetic.npy".into(), grasps_of(&recs)));
+    setup.loop_dir = Some(loop_dir.clone());
+    let mut h = harness(setup);
+    assert!(h.state().records.list.is_empty());
+
+    // A dropped records file opens as the shown records.
+    let path = dir.path().join("dropped.jsonl");
+    write_records(&path, &recs);
+    let bytes = std::fs::read(&path).unwrap();
+    h.state_mut().open_file("dropped.jsonl", Some(&path), &bytes);
+    h.run_steps(2);
+    assert_eq!(h.state().records.path, path);
+    assert_eq!(h.state().records.list.len(), recs.len());
+    assert_eq!(h.state().rollouts.out, path.display().to_string(), "runs now append to the dropped file");
+
+    // A dropped model file loads its folder (here: a folder with only a broken d.json).
+    let models = dir.path().join("models");
+    std::fs::create_dir_all(&models).unwrap();
+    std::fs::write(models.join("d.json"), "{").unwrap();
+    h.state_mut().open_file("d.json", Some(&models.join("d.json")), b"{");
+    assert_eq!(h.state().models.dir, models.display().to_string());
+    assert!(
+        errors(h.state()).iter().any(|e| e.contains("d.safetensors") || e.contains("bad D")),
+        "{:?}",
+        errors(h.state())
+    );
+
+    // The Report section (the other sections folded away): the text and the plot.
+    for section in ["Rollouts", "Episodes", "Attribution"] {
+        h.get_by_label(section).click();
+        h.run_steps(2);
+    }
+    h.get_by_label("Report").click();
+    h.run_steps(3);
+    let report = h.state().report.as_ref().unwrap();
+    assert_eq!(report.plots, vec![loop_dir.join("q_end.png")]);
+    assert!(report.text.as_ref().unwrap().contains("GTP-FA q_end 0.61"));
+    let _ = h.get_by_label("q_end.png");
 }
