@@ -353,14 +353,7 @@ impl EpisodeRecord {
     }
 }
 
-/// A problem with one line of a records file that did not stop the reading.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct LineIssue {
-    /// One-based line number.
-    pub line: usize,
-    /// What is wrong.
-    pub message: String,
-}
+pub use crate::io::jsonl::LineIssue;
 
 /// The parsed content of a JSON Lines records file.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -395,40 +388,13 @@ pub struct RecordsFile {
 /// assert!(parse_records(&format!("{}\n{line}\n", &line[..20])).is_err());
 /// ```
 pub fn parse_records(text: &str) -> Result<RecordsFile> {
-    let mut out = RecordsFile::default();
-    let body = crate::io::strip_bom(text);
-    let mut offset = text.len() - body.len();
-    for (row, chunk) in body.split_inclusive('\n').enumerate() {
-        let complete = chunk.ends_with('\n');
-        let line = chunk.trim_end_matches(['\n', '\r']);
-        if line.trim().is_empty() {
-            if complete {
-                offset += chunk.len();
-                out.valid_len = offset;
-            }
-            continue;
-        }
-        match EpisodeRecord::from_json_line(line, row) {
-            Ok(rec) if complete => {
-                out.records.push(rec);
-                offset += chunk.len();
-                out.valid_len = offset;
-            }
-            // A final line that parses but lacks its newline: keep it; the writer adds the newline.
-            Ok(rec) => {
-                out.records.push(rec);
-                offset += chunk.len();
-                out.valid_len = offset;
-                out.missing_newline = true;
-            }
-            Err(e) if !complete => {
-                out.truncated_tail =
-                    Some(LineIssue { line: row + 1, message: format!("truncated last line ignored: {e}") });
-            }
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(out)
+    let f = crate::io::jsonl::parse_json_lines(text, EpisodeRecord::from_json_line)?;
+    Ok(RecordsFile {
+        records: f.items,
+        valid_len: f.valid_len,
+        truncated_tail: f.truncated_tail,
+        missing_newline: f.missing_newline,
+    })
 }
 
 /// Grasp-level statistics of one grasp condition (paper Appendix A.1), over its valid trials.

@@ -230,35 +230,13 @@ impl TrajectoriesFile {
 /// assert!(e.contains("line 2") && e.contains("frames[0].object.q"), "{e}");
 /// ```
 pub fn parse_trajectories(text: &str) -> Result<TrajectoriesFile> {
-    let mut out = TrajectoriesFile::default();
-    let body = crate::io::strip_bom(text);
-    let mut offset = text.len() - body.len();
-    out.valid_len = offset;
-    for (row, chunk) in body.split_inclusive('\n').enumerate() {
-        let complete = chunk.ends_with('\n');
-        let line = chunk.trim_end_matches(['\n', '\r']);
-        if line.trim().is_empty() {
-            if complete {
-                offset += chunk.len();
-                out.valid_len = offset;
-            }
-            continue;
-        }
-        match Trajectory::from_json_line(line, row + 1) {
-            Ok(traj) => {
-                out.trajectories.push(traj);
-                offset += chunk.len();
-                out.valid_len = offset;
-                out.missing_newline = !complete;
-            }
-            Err(e) if !complete => {
-                out.truncated_tail =
-                    Some(LineIssue { line: row + 1, message: format!("truncated last line ignored: {e}") });
-            }
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(out)
+    let f = crate::io::jsonl::parse_json_lines(text, |line, row| Trajectory::from_json_line(line, row + 1))?;
+    Ok(TrajectoriesFile {
+        trajectories: f.items,
+        truncated_tail: f.truncated_tail,
+        valid_len: f.valid_len,
+        missing_newline: f.missing_newline,
+    })
 }
 
 #[cfg(test)]

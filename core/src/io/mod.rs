@@ -27,6 +27,7 @@
 
 pub mod contact_graspnet;
 pub mod json;
+pub mod jsonl;
 pub mod ndarray;
 pub mod npy;
 pub mod npz;
