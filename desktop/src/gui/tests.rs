@@ -247,26 +247,39 @@ fn require_simulator() {
     );
 }
 
-#[test]
-fn a_rollout_runs_cancels_and_replays_through_the_window() {
+/// A PickCube window on `grasps` appending to `out`, its Rollouts section set to all rows, `k`
+/// trials, one worker; `tune` changes the rest of the settings. Clicks Run and checks it started.
+fn start_pick_cube_run(
+    out: &Path,
+    grasps: Vec<Grasp>,
+    k: u32,
+    tune: impl FnOnce(&mut super::rollouts::RolloutPanel),
+) -> Harness<'static, App> {
     require_simulator();
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("pick.jsonl");
-    let mut setup = Setup::new("pick-cube", 10, out.clone());
-    setup.candidates = Some(("two.npy".into(), vec![top_down(0.0), top_down(0.1)]));
+    let mut setup = Setup::new("pick-cube", 10, out.to_path_buf());
+    let n = grasps.len();
+    setup.candidates = Some(("grasps.npy".into(), grasps));
     let mut h = harness(setup);
     {
         let r = &mut h.state_mut().rollouts;
         r.choice = Choice::Rows;
-        r.rows = "0-1".into();
-        r.k = 2;
+        r.rows = format!("0-{}", n - 1);
+        r.k = k;
         r.sim.workers = Some(1);
-        r.sim.trajectories = true;
+        tune(r);
     }
     h.run_steps(2);
     h.get_by_label("Run").click();
     h.run_steps(2);
     assert!(h.state().rollouts.is_running(), "Run did not start: {:?}", texts(h.state()));
+    h
+}
+
+#[test]
+fn a_rollout_runs_cancels_and_replays_through_the_window() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("pick.jsonl");
+    let mut h = start_pick_cube_run(&out, vec![top_down(0.0), top_down(0.1)], 2, |r| r.sim.trajectories = true);
     step_until(&mut h, "2 grasps x 2 trials", Duration::from_secs(400), |a| !a.rollouts.is_running());
     let on_disk = parse_records(&std::fs::read_to_string(&out).unwrap()).unwrap().records;
     assert_eq!(on_disk.len(), 4, "{:?}", texts(h.state()));
@@ -310,26 +323,13 @@ fn a_rollout_runs_cancels_and_replays_through_the_window() {
 
 #[test]
 fn a_worker_that_crashes_during_a_window_run_is_a_warning_and_loses_nothing() {
-    require_simulator();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("crash.jsonl");
-    let mut setup = Setup::new("pick-cube", 10, out.clone());
-    setup.candidates = Some(("one.npy".into(), vec![top_down(0.0)]));
-    let mut h = harness(setup);
-    {
-        let r = &mut h.state_mut().rollouts;
-        r.choice = Choice::Rows;
-        r.rows = "0".into();
-        r.k = 3;
-        r.sim.workers = Some(1);
+    let mut h = start_pick_cube_run(&out, vec![top_down(0.0)], 3, |r| {
         r.sim.no_perturb = true;
         // The worker's fault hook: the process exits in the middle of trial 1, twice.
         r.sim.set = vec!["fault_trial=1".into(), "fault_kind=crash".into()];
-    }
-    h.run_steps(2);
-    h.get_by_label("Run").click();
-    h.run_steps(2);
-    assert!(h.state().rollouts.is_running(), "Run did not start: {:?}", texts(h.state()));
+    });
     step_until(&mut h, "the run with a crashing worker", Duration::from_secs(400), |a| !a.rollouts.is_running());
     let app = h.state();
     let log: Vec<&str> = app.rollouts.log.iter().map(|(_, t)| t.as_str()).collect();
