@@ -397,6 +397,93 @@ pub fn parse_records(text: &str) -> Result<RecordsFile> {
     })
 }
 
+/// The records of one run, each `(grasp, trial)` once: what [`distinct_records`] kept.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DistinctRecords {
+    /// The records, first occurrences in file order.
+    pub records: Vec<EpisodeRecord>,
+    /// Exact repeats left out, as (record number, number of the record it repeats), one-based.
+    pub repeats: Vec<(usize, usize)>,
+}
+
+impl DistinctRecords {
+    /// A one-line warning about the repeats, `None` without any.
+    pub fn warning(&self) -> Option<String> {
+        let (first, of) = *self.repeats.first()?;
+        Some(format!(
+            "{} record(s) repeat earlier ones and are counted once (record {first} repeats record {of}{})",
+            self.repeats.len(),
+            if self.repeats.len() > 1 { ", …" } else { "" }
+        ))
+    }
+}
+
+/// Checks that `records` are one task's run and keeps each `(grasp, trial)` once. A record equal
+/// to an earlier one with the same key (a file concatenated with itself, a run appended twice;
+/// the wall time may differ) is left out and listed in [`DistinctRecords::repeats`]; a record of
+/// another task, or one with the key of an earlier record but another seed, grasp or outcome, is
+/// an error naming both records (one-based numbers in file order). Grasp statistics group
+/// records by row, so two tasks' rows — or two different trials under one key — would be mixed.
+///
+/// ```
+/// use gtpfa::episode::{EpisodeRecord, distinct_records};
+/// let a = EpisodeRecord::failed("pick-cube", "PickCube-v1", 0, 0, 7, "hung");
+/// let d = distinct_records(vec![a.clone(), a.clone()]).unwrap();
+/// assert_eq!((d.records.len(), d.repeats), (1, vec![(2, 1)]));
+/// let other_seed = EpisodeRecord { seed: 8, ..a.clone() };
+/// assert!(distinct_records(vec![a.clone(), other_seed]).unwrap_err().to_string().contains("record 2"));
+/// let other_task = EpisodeRecord { task: "push-cube".into(), trial: 1, ..a.clone() };
+/// assert!(distinct_records(vec![a, other_task]).is_err());
+/// ```
+pub fn distinct_records(records: Vec<EpisodeRecord>) -> Result<DistinctRecords> {
+    let mut out = DistinctRecords::default();
+    // (grasp, trial) → (position in `out.records`, one-based record number in the file).
+    let mut seen: BTreeMap<(usize, u32), (usize, usize)> = BTreeMap::new();
+    for (i, r) in records.into_iter().enumerate() {
+        if let Some(first) = out.records.first()
+            && first.task != r.task
+        {
+            return Err(Error::invalid(
+                Location::field(i + 1, "task"),
+                format!(
+                    "record {} is for task `{}` but record 1 for `{}`: one records file holds one task's run \
+                     (their grasp rows would be merged)",
+                    i + 1,
+                    r.task,
+                    first.task
+                ),
+            ));
+        }
+        match seen.get(&r.key()) {
+            Some(&(j, number)) => {
+                let earlier = &out.records[j];
+                if (EpisodeRecord { wall_s: earlier.wall_s, ..r.clone() }) == *earlier {
+                    out.repeats.push((i + 1, number));
+                } else {
+                    return Err(Error::invalid(
+                        Location::field(i + 1, "trial"),
+                        format!(
+                            "record {} has the grasp and trial of record {} (grasp {}, trial {}) but differs from it \
+                             (seed {} vs {}): two runs were mixed",
+                            i + 1,
+                            number,
+                            r.grasp_index,
+                            r.trial,
+                            r.seed,
+                            earlier.seed
+                        ),
+                    ));
+                }
+            }
+            None => {
+                seen.insert(r.key(), (out.records.len(), i + 1));
+                out.records.push(r);
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// Grasp-level statistics of one grasp condition (paper Appendix A.1), over its valid trials.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GraspStats {

@@ -417,3 +417,40 @@ fn rollout_reads_its_records_file_through_the_same_checks() {
     assert!(stderr(&out).contains("1 MB limit for records files"), "{}", stderr(&out));
     assert_eq!(std::fs::metadata(d.join("big.jsonl")).unwrap().len(), (text.len() + (2 << 20)) as u64, "untouched");
 }
+
+#[test]
+fn repeated_records_count_once_and_mixed_runs_are_refused_naming_the_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let recs = pull_tool_run(24, 5, 11);
+    let line = |r: &gtpfa::episode::EpisodeRecord| serde_json::to_string(r).unwrap() + "\n";
+    let text: String = recs.iter().map(line).collect();
+
+    // A file concatenated with itself: the same 120 records, with a warning.
+    std::fs::write(d.join("twice.jsonl"), format!("{text}{text}")).unwrap();
+    let out = gtpfa()
+        .current_dir(d)
+        .args(["attribute", "--epochs-d", "2", "--epochs-e", "2", "--records", "twice.jsonl"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stdout(&out).contains("120 records, 24 grasp conditions"), "{}", stdout(&out));
+    assert!(
+        stderr(&out).contains("120 record(s) repeat earlier ones and are counted once (record 121 repeats record 1"),
+        "{}",
+        stderr(&out)
+    );
+
+    // The same (grasp, trial) with another seed: two runs mixed.
+    let mut other = recs[3].clone();
+    other.seed += 1;
+    std::fs::write(d.join("mixed.jsonl"), format!("{text}{}", line(&other))).unwrap();
+    refused(&["attribute", "--records", "mixed.jsonl"], d, &["mixed.jsonl", "record 121", "record 4", "two runs were mixed"]);
+
+    // Records of another task appended: refused, not merged into the same rows.
+    let mut foreign = recs[0].clone();
+    foreign.task = "pick-cube".into();
+    foreign.env_id = "PickCube-v1".into();
+    std::fs::write(d.join("foreign.jsonl"), format!("{text}{}", line(&foreign))).unwrap();
+    refused(&["attribute", "--records", "foreign.jsonl"], d, &["foreign.jsonl", "record 121 is for task `pick-cube`"]);
+}

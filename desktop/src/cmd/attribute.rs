@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use gtpfa::episode::parse_records;
+use gtpfa::episode::{distinct_records, parse_records};
 
 use crate::attribution::{self, AttributionError, Settings, SplitMetrics, splits_markdown, sweep_markdown};
 use crate::inputs;
@@ -48,7 +48,12 @@ pub fn run(a: &Args) -> Result<()> {
     if let Some(t) = &file.truncated_tail {
         eprintln!("warning: {}: line {}: {}", a.records.display(), t.line, t.message);
     }
-    let recs = file.records;
+    let distinct =
+        distinct_records(file.records).map_err(|e| inputs::BadInput(format!("{}: {e}", a.records.display())))?;
+    if let Some(w) = distinct.warning() {
+        eprintln!("warning: {}: {w}", a.records.display());
+    }
+    let recs = distinct.records;
     if recs.is_empty() {
         return inputs::bad(format!("{}: no records", a.records.display()));
     }

@@ -487,6 +487,13 @@ pub fn read_records(
             ));
         }
     }
-    let note = parsed.truncated_tail.map(|t| format!("{}: line {}: {} (ignored)", path.display(), t.line, t.message));
-    Ok((parsed.records, note))
+    let mut notes: Vec<String> = parsed
+        .truncated_tail
+        .iter()
+        .map(|t| format!("{}: line {}: {} (ignored)", path.display(), t.line, t.message))
+        .collect();
+    let distinct = gtpfa::episode::distinct_records(parsed.records)
+        .map_err(|e| inputs::BadInput(format!("{}: {e}", path.display())))?;
+    notes.extend(distinct.warning().map(|w| format!("{}: {w}", path.display())));
+    Ok((distinct.records, (!notes.is_empty()).then(|| notes.join("; "))))
 }
