@@ -158,6 +158,8 @@ pub struct App {
     screenshot: Arc<Mutex<Option<Arc<egui::ColorImage>>>>,
     ctx: Option<egui::Context>,
     pending_run: bool,
+    candidates_key: Option<u64>,
+    candidates_seen: Option<u64>,
     stats_generation: u64,
 }
 
@@ -183,6 +185,8 @@ impl App {
             screenshot: Arc::default(),
             ctx: None,
             pending_run: false,
+            candidates_key: None,
+            candidates_seen: None,
             stats_generation: u64::MAX,
         };
         app.open_records(&setup.records);
@@ -238,6 +242,33 @@ impl App {
         }
     }
 
+    /// Shows `path`'s records from scratch: when they cannot be shown (another task, other
+    /// candidates), none are, so that no statistics of other rows stay in the table.
+    fn reopen_records(&mut self, path: &Path) {
+        self.inspector.rollouts.clear();
+        self.records =
+            Records { path: path.to_path_buf(), generation: self.records.generation + 1, ..Records::default() };
+        self.rollouts.out = path.display().to_string();
+        self.open_records(path);
+    }
+
+    /// Re-reads the records when the candidates changed (sampled again, a file opened or
+    /// dropped): records name candidate rows, which now hold other grasps. Not during a run,
+    /// which goes on with the candidates it started with.
+    fn follow_candidates(&mut self) {
+        let generation = self.inspector.session.generation();
+        if self.rollouts.is_running() || self.candidates_seen == Some(generation) {
+            return;
+        }
+        self.candidates_seen = Some(generation);
+        let key = candidates_key(self.inspector.session.grasps());
+        if self.candidates_key.is_some_and(|k| k != key) {
+            let path = self.records.path.clone();
+            self.reopen_records(&path);
+        }
+        self.candidates_key = Some(key);
+    }
+
     /// Re-reads the trajectory sidecar of the shown records (after a run appended to it).
     pub fn reload_trajectories(&mut self) {
         let path = self.records.path.clone();
@@ -286,13 +317,8 @@ impl App {
             self.models.load(dir, &mut self.inspector, &self.task);
             return;
         }
-        if let Ok(gtpfa_inspector::FileKind::Candidates) = self.inspector.open_file(name, bytes) {
-            // The records name rows of the old candidates.
-            self.inspector.rollouts.clear();
-            self.stats_generation = u64::MAX;
-            let path = self.records.path.clone();
-            self.open_records(&path);
-        }
+        // New candidates are noticed by `follow_candidates` on the next frame.
+        let _ = self.inspector.open_file(name, bytes);
         self.task = self.inspector.session.task().unwrap_or(&self.task).to_owned();
     }
 
@@ -314,10 +340,10 @@ impl App {
         {
             // The task was switched in the inspector's top bar: a new records file.
             self.task = t.to_owned();
-            self.inspector.rollouts.clear();
             let path = PathBuf::from(format!("runs/{}.jsonl", self.task));
-            self.open_records(&path);
+            self.reopen_records(&path);
         }
+        self.follow_candidates();
         let finished = self.rollouts.poll(&mut self.records, &mut self.inspector);
         if finished.is_some() {
             self.reload_trajectories();
@@ -437,6 +463,20 @@ impl eframe::App for App {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         App::ui(self, ui);
     }
+}
+
+/// A fingerprint of a candidate list (poses, widths, depths).
+fn candidates_key(grasps: &[gtpfa::grasp::Grasp]) -> u64 {
+    use std::hash::{Hash as _, Hasher as _};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    grasps.len().hash(&mut h);
+    for g in grasps {
+        let c = GraspCondition::from_grasp(g);
+        for v in c.object_from_grasp.p.iter().chain(&c.object_from_grasp.q).chain([&c.width, &c.depth]) {
+            v.to_bits().hash(&mut h);
+        }
+    }
+    h.finish()
 }
 
 /// Writes an egui image as an RGBA PNG.

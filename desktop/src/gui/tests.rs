@@ -396,3 +396,23 @@ fn dropped_records_and_model_files_open_and_the_report_section_shows_a_loop_fold
     assert!(report.text.as_ref().unwrap().contains("GTP-FA q_end 0.61"));
     let _ = h.get_by_label("q_end.png");
 }
+
+#[test]
+fn new_candidates_or_another_task_clear_the_rows_statistics_of_the_old_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut h, recs, path) = synthetic_window(dir.path(), 6, 3);
+    assert_eq!(h.state().inspector.rollouts.len(), 6);
+    // Sampling again (the top bar's Sample button): the rows hold other grasps now.
+    h.state_mut().inspector.session.sample(40, 9);
+    h.run_steps(3);
+    let app = h.state();
+    assert!(app.inspector.rollouts.is_empty(), "statistics of the old rows are still shown");
+    assert!(app.records.list.is_empty());
+    assert!(errors(app).iter().any(|e| e.contains("different candidate")), "{:?}", errors(app));
+    assert_eq!(app.records.path, path, "runs still append to the same file, which refuses other candidates");
+    // Back to the candidates the records were made with: they show again.
+    h.state_mut().inspector.session.set_grasps("synthetic.npy", grasps_of(&recs));
+    h.run_steps(3);
+    assert_eq!(h.state().records.list.len(), recs.len());
+    assert_eq!(h.state().inspector.rollouts.len(), 6);
+}
