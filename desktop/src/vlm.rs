@@ -137,6 +137,8 @@ pub enum VlmError {
         url: String,
         /// What is missing or malformed.
         detail: String,
+        /// The answer's body as received (the caller saves it).
+        body: String,
     },
 }
 
@@ -294,7 +296,7 @@ pub fn complete(
 }
 
 fn parse_completion(url: &str, text: &str, attempts: u32) -> Result<Completion, VlmError> {
-    let bad = |detail: String| VlmError::BadResponse { url: url.into(), detail };
+    let bad = |detail: String| VlmError::BadResponse { url: url.into(), detail, body: text.to_owned() };
     let v: Value = serde_json::from_str(text).map_err(|e| bad(format!("not JSON ({e}): {}", excerpt(text))))?;
     if let Some(err) = v.get("error") {
         let msg = err.get("message").and_then(Value::as_str).map_or_else(|| err.to_string(), str::to_owned);

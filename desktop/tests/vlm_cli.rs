@@ -277,6 +277,25 @@ fn an_answer_that_is_not_a_chat_completion_exits_1() {
 }
 
 #[test]
+fn a_completion_without_content_is_an_error_and_the_answer_is_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = r#"{"choices": [{"message": {"role": "assistant", "content": null}}], "model": "m"}"#;
+    let (base, server) = serve(vec![(200, body.into())]);
+    let out = gtpfa_vlm(dir.path()).args(["--endpoint", &base, "--model", "m"]).output().unwrap();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("`choices[0].message.content` is missing or not text"), "{stderr}");
+    assert!(stderr.contains("answer is saved to") && stderr.contains(".answer.txt"), "{stderr}");
+    let saved = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.to_string_lossy().ends_with(".answer.txt"))
+        .expect("the raw answer is saved");
+    assert_eq!(std::fs::read_to_string(saved).unwrap(), body);
+    server.join().unwrap();
+}
+
+#[test]
 fn no_server_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     // A port that was free a moment ago: nothing listens there.

@@ -162,6 +162,14 @@ pub fn run(a: &Args) -> Result<()> {
             again.attempts += attempts;
             again
         }
+        Err(VlmError::BadResponse { url, detail, body }) => {
+            // Kept for a look: what the server said instead of a completion (content null, a
+            // proxy's login page, …). The reply file itself is not written: there is no reply.
+            let raw = answer_path(&a.out);
+            crate::output::write_file(&raw, body.as_bytes())?;
+            return Err(anyhow::Error::new(VlmError::BadResponse { url, detail, body: String::new() })
+                .context(format!("the server's answer is saved to {}", raw.display())));
+        }
         other => other?,
     };
     crate::output::write_file(&a.out, reply.content.as_bytes())?;
@@ -211,4 +219,11 @@ pub fn run(a: &Args) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// Where the raw answer of a server that did not send a completion is saved: `--out` with the
+/// extension `.answer.txt` (reply.txt → reply.answer.txt).
+fn answer_path(out: &std::path::Path) -> PathBuf {
+    let stem = out.file_stem().map_or_else(|| "reply".into(), |s| s.to_string_lossy().into_owned());
+    out.with_file_name(format!("{stem}.answer.txt"))
 }
