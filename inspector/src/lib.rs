@@ -242,6 +242,14 @@ impl Inspector {
                     self.picked = None;
                 }
                 self.message(Level::Info, text);
+                if kind == FileKind::Object {
+                    // What the loader repaired or suspects (a flipped mesh, an open one, a size
+                    // that looks like millimetres), as the CLI prints it.
+                    let notes: Vec<String> = self.session.object().warnings.clone();
+                    for note in notes {
+                        self.message(Level::Error, format!("{name}: warning: {note}"));
+                    }
+                }
                 if kind == FileKind::Points {
                     let notes: Vec<String> = self.session.cloud().map(|c| c.notes().to_vec()).unwrap_or_default();
                     for note in notes {
@@ -453,5 +461,38 @@ impl Inspector {
             }
         });
         self.timing.frame_ms = start.elapsed().as_secs_f64() * 1e3;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4 cm cube standing on z = 0 as OBJ text, every face wound inwards.
+    fn inside_out_cube() -> String {
+        let mut text = String::new();
+        for (x, y, z) in [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1)] {
+            let c = |k: i32| if k == 0 { -0.02 } else { 0.02 };
+            text.push_str(&format!("v {} {} {}\n", c(x), c(y), if z == 1 { 0.04 } else { 0.0 }));
+        }
+        let faces = [[1, 3, 2], [1, 4, 3], [5, 6, 7], [5, 7, 8], [1, 2, 6], [1, 6, 5]];
+        let more = [[2, 3, 7], [2, 7, 6], [3, 4, 8], [3, 8, 7], [4, 1, 5], [4, 5, 8]];
+        for [a, b, c] in faces.into_iter().chain(more) {
+            text.push_str(&format!("f {a} {c} {b}\n"));
+        }
+        text
+    }
+
+    #[test]
+    fn an_objects_load_warnings_are_shown() {
+        let mut inspector = Inspector::new("pick-cube", 10, None).unwrap();
+        let kind = inspector.open_file("flipped.obj", inside_out_cube().as_bytes()).unwrap();
+        assert_eq!(kind, FileKind::Object);
+        let warnings = inspector.session.object().warnings.clone();
+        assert!(!warnings.is_empty(), "an inside-out mesh loads without a warning");
+        for w in &warnings {
+            let shown = inspector.messages.iter().any(|m| m.level == Level::Error && m.text.contains(w.as_str()));
+            assert!(shown, "warning `{w}` is not among the messages {:?}", inspector.messages);
+        }
     }
 }
