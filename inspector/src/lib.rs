@@ -457,6 +457,7 @@ impl Inspector {
             self.view_options_ui(ui);
             if let Some(i) = self.view.ui(ui, &self.session, self.picked, self.target_format) {
                 self.picked = Some(i);
+                self.table.marked = std::iter::once(i).collect();
                 self.scroll_table = true;
             }
         });

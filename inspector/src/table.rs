@@ -47,6 +47,9 @@ pub struct TableState {
     pub verdict: VerdictFilter,
     /// Reason code filter (`None`: all).
     pub reason: Option<String>,
+    /// Rows marked by clicks (a click marks its row alone, ctrl-click or cmd-click adds or
+    /// removes one): the selection the desktop tool rolls out.
+    pub marked: std::collections::BTreeSet<usize>,
     rows: Vec<usize>,
     key: Option<(u64, SortKey, bool, VerdictFilter, Option<String>)>,
 }
@@ -58,6 +61,7 @@ impl Default for TableState {
             descending: true,
             verdict: VerdictFilter::All,
             reason: None,
+            marked: std::collections::BTreeSet::new(),
             rows: Vec::new(),
             key: None,
         }
@@ -224,7 +228,7 @@ impl TableState {
                 body.rows(20.0, self.rows.len(), |mut row| {
                     let i = self.rows[row.index()];
                     let s = &scored[i];
-                    row.set_selected(*picked == Some(i));
+                    row.set_selected(*picked == Some(i) || self.marked.contains(&i));
                     let color = candidate_color(session, i, ColorMode::Filtered, None).unwrap_or_default();
                     row.col(|ui| {
                         let label = if session.selected() == Some(i) { format!("#{i} g*") } else { format!("#{i}") };
@@ -271,6 +275,13 @@ impl TableState {
             });
         if let Some(i) = clicked {
             *picked = Some(i);
+            if ui.input(|inp| inp.modifiers.command) {
+                if !self.marked.remove(&i) {
+                    self.marked.insert(i);
+                }
+            } else {
+                self.marked = std::iter::once(i).collect();
+            }
         }
     }
 }

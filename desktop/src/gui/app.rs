@@ -246,6 +246,7 @@ impl App {
     /// candidates), none are, so that no statistics of other rows stay in the table.
     fn reopen_records(&mut self, path: &Path) {
         self.inspector.rollouts.clear();
+        self.inspector.table.marked.clear();
         self.records =
             Records { path: path.to_path_buf(), generation: self.records.generation + 1, ..Records::default() };
         self.rollouts.out = path.display().to_string();

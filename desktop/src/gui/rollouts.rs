@@ -19,7 +19,8 @@ use crate::rollout::{Batch, BatchEvent, Cancel, RunEvent, Seeds, SimArgs, run_ba
 /// Which grasps a run rolls out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Choice {
-    /// The grasp picked in the table or the 3D view.
+    /// The rows marked in the table (ctrl-click, cmd-click on a Mac, adds one), else the grasp picked in the table
+    /// or the 3D view.
     Picked,
     /// The top k eligible (kept or buffer) grasps by a score.
     Top,
@@ -162,10 +163,16 @@ impl RolloutPanel {
             return inputs::bad("no candidates: sample or open some first");
         }
         match self.choice {
-            Choice::Picked => match inspector.picked {
-                Some(i) => Ok(vec![i]),
-                None => inputs::bad("no grasp picked: click a row of the table or a gripper in the 3D view"),
-            },
+            Choice::Picked => {
+                let marked: Vec<usize> = inspector.table.marked.iter().copied().filter(|&i| i < n).collect();
+                match (marked.is_empty(), inspector.picked) {
+                    (false, _) => Ok(marked),
+                    (true, Some(i)) => Ok(vec![i]),
+                    (true, None) => inputs::bad(
+                        "no grasp selected: click a row of the table (ctrl-click, cmd-click on a Mac, adds rows) or a gripper in the 3D view",
+                    ),
+                }
+            }
             Choice::Rows => crate::cmd::rollout::parse_rows(&self.rows, n),
             Choice::Top => {
                 let scored = session.scored();
@@ -352,7 +359,9 @@ impl RolloutPanel {
             ui.horizontal_wrapped(|ui| {
                 ui.label("grasps");
                 ui.selectable_value(&mut self.choice, Choice::Top, "top");
-                ui.selectable_value(&mut self.choice, Choice::Picked, "picked");
+                ui.selectable_value(&mut self.choice, Choice::Picked, "selected").on_hover_text(
+                    "the rows selected in the table (ctrl-click, cmd-click on a Mac, adds one), or the picked gripper",
+                );
                 ui.selectable_value(&mut self.choice, Choice::Rows, "rows");
             });
             ui.horizontal_wrapped(|ui| match self.choice {
@@ -368,10 +377,7 @@ impl RolloutPanel {
                     );
                 }
                 Choice::Picked => {
-                    ui.label(match inspector.picked {
-                        Some(i) => format!("candidate #{i}"),
-                        None => "none picked (click a row or a gripper)".into(),
-                    });
+                    ui.weak("click rows of the table; ctrl-click, cmd-click on a Mac, adds one");
                 }
                 Choice::Rows => {
                     ui.add(egui::TextEdit::singleline(&mut self.rows).hint_text("0-9,15").desired_width(120.0))

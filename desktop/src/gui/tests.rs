@@ -98,6 +98,23 @@ fn the_window_has_the_inspector_and_the_desktop_sections() {
     let mut expect: Vec<usize> = h.state().inspector.session.ranked().iter().copied().take(5).collect();
     expect.sort_unstable();
     assert_eq!(rows, expect);
+    // The table's selection: a click selects a row, ctrl-click (cmd-click on a Mac) adds one.
+    let (a, b) = (expect[0], expect[1]);
+    h.state_mut().rollouts.choice = Choice::Picked;
+    h.run_steps(2);
+    h.get_by_label(&format!("#{a}")).click();
+    h.run_steps(2);
+    h.get_by_label(&format!("#{b}")).click_modifiers(egui::Modifiers::COMMAND);
+    h.run_steps(2);
+    let mut both = vec![a, b];
+    both.sort_unstable();
+    assert_eq!(h.state().rollouts.selected_rows(&h.state().inspector).unwrap(), both);
+    h.get_by_label(&format!("#{a}")).click();
+    h.run_steps(2);
+    assert_eq!(h.state().rollouts.selected_rows(&h.state().inspector).unwrap(), vec![a], "a plain click selects one");
+    h.state_mut().rollouts.choice = Choice::Top;
+    h.state_mut().inspector.picked = None;
+    h.state_mut().inspector.table.marked.clear();
     h.run();
     h.snapshot_options("desktop_window", &SnapshotOptions::new().threshold(2.0).max_failed_pixels(4000));
 }
