@@ -8,8 +8,9 @@
 #
 #   scripts/e2e.sh            # the test, on dev builds (page and CLI; builds the page unless
 #                             # GTPFA_E2E_NO_BUILD=1)
-#   scripts/e2e.sh --bench    # release builds, plus 10k-candidate frame time and the wasm/native
-#                             # pipeline ratio
+#   scripts/e2e.sh --bench    # release builds (the page's `web` profile), plus the page's wasm
+#                             # size and load time, the 10k-candidate frame time after a λ change
+#                             # (200 and all 10k drawn) and the wasm/native pipeline ratio
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bench=0
@@ -81,12 +82,23 @@ node tests/e2e/example_web.mjs "$url" "$out/cands.npy" "$out/cli-report.json" "$
 echo "example page checks: $((SECONDS - t0))s"
 
 if [ "$bench" = 1 ]; then
+  # The native timing is like for like: the example's gtpfa-core has no `parallel` feature (no
+  # rayon), so the checks run on one thread as in the browser. The multi-threaded number (rayon,
+  # every core) is printed beside it for context.
   native=$(cargo run --release -q -p gtpfa-inspector --example pipeline_time -- pull-cube-tool "$out/bench10k.npy")
-  wasm=$(node -e 'console.log(JSON.parse(require("fs").readFileSync(process.argv[1])).pipeline_wasm_ms_median)' "$out/bench.json")
+  native_mt=$(cargo run --release -q -p gtpfa-inspector --features gtpfa-core/parallel --example pipeline_time -- pull-cube-tool "$out/bench10k.npy")
+  wasm_file=wasm/web/pkg/gtpfa_wasm_bg.wasm
   node -e '
-    const [wasm, native] = process.argv.slice(1).map(Number);
+    const [native, nativeMt, raw, gz, js, cores] = process.argv.slice(1).map(Number);
     const b = JSON.parse(require("fs").readFileSync("tests/e2e/out/bench.json"));
-    console.log(`10k candidates: frame after a λ change ${b.frame_ui_ms_median.toFixed(1)} ms in ui (goal < 16), two frames wall ${b.two_frames_wall_ms_median.toFixed(1)} ms`);
-    console.log(`filtering pipeline: wasm ${wasm.toFixed(0)} ms, native ${native.toFixed(0)} ms, ratio ${(wasm / native).toFixed(2)}x (goal < 1.5x)`);
-  ' "$wasm" "$native"
+    const mb = (n) => (n / 1e6).toFixed(2) + " MB";
+    const wasm = b.pipeline_wasm_ms_median;
+    console.log(`page: wasm ${mb(raw)} (${mb(gz)} gzipped), JavaScript glue ${(js / 1e3).toFixed(0)} kB (goal < 5 MB)`);
+    console.log(`page load (cold, localhost): wasm instantiated ${b.load.init_ms.toFixed(0)} ms, JavaScript API ready ${b.load.ready_ms.toFixed(0)} ms, first frame ${b.load.first_frame_ms.toFixed(0)} ms after navigation`);
+    console.log(`10k candidates, top ${b.shown_default} drawn: frame after a λ change ${b.frame_ui_ms_median.toFixed(1)} ms in ui, two frames wall ${b.two_frames_wall_ms_median.toFixed(1)} ms (goal < 50)`);
+    console.log(`10k candidates, all ${b.shown_all} drawn: frame after a λ change ${b.frame_ui_ms_median_all.toFixed(1)} ms in ui, two frames wall ${b.two_frames_wall_ms_median_all.toFixed(1)} ms (goal < 50)`);
+    console.log(`the same two frames with nothing changed: ${b.idle_two_frames_wall_ms_median.toFixed(1)} ms wall`);
+    console.log(`filtering pipeline: wasm ${wasm.toFixed(0)} ms, native 1 thread ${native.toFixed(0)} ms, ratio ${(wasm / native).toFixed(2)}x (goal < 1.5x); native ${cores} threads ${nativeMt.toFixed(0)} ms, ratio ${(wasm / nativeMt).toFixed(2)}x`);
+  ' "$native" "$native_mt" "$(wc -c <"$wasm_file")" "$(gzip -9c "$wasm_file" | wc -c)" \
+    "$(wc -c <wasm/web/pkg/gtpfa_wasm.js)" "$(nproc)"
 fi

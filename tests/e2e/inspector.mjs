@@ -7,7 +7,8 @@
 // (CLI_REPORT.json, written with --report at the same λ). Checks that a bad file shows a
 // message and changes nothing. Saves a screenshot and checks it has green (kept) and red
 // (dropped) gripper pixels. With BENCH.npy (10k candidates) it also measures the frame time of
-// re-score + redraw after a λ change and the wasm time of the whole filtering pipeline, and
+// re-score + redraw after a λ change (the default top 200 drawn, then all 10k through
+// `setMaxShown`), the wasm time of the whole filtering pipeline and the page's load time, and
 // writes them to OUT_DIR/bench.json.
 import { start, run } from "./harness.mjs";
 import { readFileSync, writeFileSync } from "node:fs";
@@ -22,6 +23,17 @@ await run(t, "console.log", "e2e: all checks passed", async () => {
   await page.waitForFunction(() => window.gtpfa && (window.gtpfa.ready || window.gtpfa.error), null, { timeout: 60000 });
   const startError = await page.evaluate(() => window.gtpfa.error || null);
   if (startError) throw new Error(`the page did not start: ${startError}`);
+  // The page's load time (a first, cold load): from navigation to the wasm instantiated, to the
+  // JavaScript API ready (the inspector started) and to the inspector's first frame painted.
+  const load = await page.evaluate(async () => {
+    await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+    const firstFrame = performance.now();
+    const wasm = performance.getEntriesByType("resource").find((e) => e.name.endsWith(".wasm"));
+    return { ...window.gtpfa.loadMs, first_frame_ms: firstFrame, frame_ms: window.gtpfa.handle.timing().frame_ms,
+             wasm_fetched_ms: wasm ? wasm.responseEnd : null, wasm_bytes: wasm ? wasm.encodedBodySize : null };
+  });
+  console.log(`load: ${JSON.stringify(load)}`);
+  check(load.frame_ms > 0, `the inspector drew its first frame ${load.first_frame_ms.toFixed(0)} ms after navigation`);
 
   const cli = JSON.parse(readFileSync(cliReportPath, "utf8"));
   const cliCounts = { keep: 0, buffer: 0, drop: 0, geometry_fail: 0, ...cli.counts };
@@ -111,16 +123,36 @@ await run(t, "console.log", "e2e: all checks passed", async () => {
       await frame(); await frame(); await frame();
       const n = h.summary().counts.total;
       // Slider moves: each frame after a λ change re-scores and rewrites the 10k grippers'
-      // colours (the line instances stay; the view draws the top `max_shown`, 200 by default).
-      const wall = [], ui = [];
+      // colours (the line instances stay; the view draws the top `max_shown`, 200 by default;
+      // then all 10k, the worst case).
+      const median = (v) => [...v].sort((a, b) => a - b)[Math.floor(v.length / 2)];
+      const slider = async () => {
+        const wall = [], ui = [];
+        for (let k = 0; k < 30; k++) {
+          h.setWeights(0.5 + 0.1 * k, 1.0);
+          const t0 = performance.now();
+          await frame();            // the frame that re-scores and redraws
+          await frame();            // … and the next one starts once it was presented
+          wall.push(performance.now() - t0);
+          ui.push(h.timing().frame_ms);
+        }
+        return { ui, wall };
+      };
+      // The same two frames with nothing changed (a repaint asked for through the handle): what
+      // the renderer alone costs per frame, for comparison.
+      const idle = [];
       for (let k = 0; k < 30; k++) {
-        h.setWeights(0.5 + 0.1 * k, 1.0);
+        h.showRegions();
         const t0 = performance.now();
-        await frame();            // the frame that re-scores and redraws
-        await frame();            // … and the next one starts once it was presented
-        wall.push(performance.now() - t0);
-        ui.push(h.timing().frame_ms);
+        await frame(); await frame();
+        idle.push(performance.now() - t0);
       }
+      const shownDefault = await slider();
+      const shownByDefault = h.setMaxShown(n);
+      await frame(); await frame(); await frame();
+      const shownAll = await slider();
+      h.setMaxShown(shownByDefault);
+      await frame();
       // The filtering pipeline alone (checks + prior + scoring) through the JavaScript API.
       const runs = [];
       for (let k = 0; k < 3; k++) {
@@ -131,10 +163,13 @@ await run(t, "console.log", "e2e: all checks passed", async () => {
         runs.push(performance.now() - t0);
         p.free();
       }
-      const median = (v) => [...v].sort((a, b) => a - b)[Math.floor(v.length / 2)];
-      return { candidates: n, frame_ui_ms_median: median(ui), two_frames_wall_ms_median: median(wall),
+      return { candidates: n, shown_default: shownByDefault,
+               frame_ui_ms_median: median(shownDefault.ui), two_frames_wall_ms_median: median(shownDefault.wall),
+               idle_two_frames_wall_ms_median: median(idle),
+               shown_all: n, frame_ui_ms_median_all: median(shownAll.ui), two_frames_wall_ms_median_all: median(shownAll.wall),
                pipeline_wasm_ms_median: median(runs), pipeline_wasm_ms: runs };
     }, { big, name: basename(benchPath) });
+    bench.load = load;
     console.log(`bench: ${JSON.stringify(bench)}`);
     writeFileSync(join(outDir, "bench.json"), JSON.stringify(bench, null, 2));
   }

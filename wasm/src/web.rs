@@ -221,6 +221,13 @@ impl WebHandle {
         })
     }
 
+    /// Sets how many candidates the 3D view draws (the top `n` by S; 200 by default, 0 hides
+    /// them) and returns the number it drew before. For tests and benchmarks: all is the worst case.
+    #[wasm_bindgen(js_name = setMaxShown)]
+    pub fn set_max_shown(&self, n: usize) -> Result<usize, JsError> {
+        self.with_app(|app| std::mem::replace(&mut app.inspector.view.max_shown, n))
+    }
+
     /// The kept candidates as `.npy` bytes (the page's "Export kept" without the download).
     #[wasm_bindgen(js_name = keptNpy)]
     pub fn kept_npy(&self) -> Result<Vec<u8>, JsError> {
