@@ -64,6 +64,12 @@ if [ "$profile" = web ] && [ "${GTPFA_WASM_OPT:-0}" = 1 ]; then
     echo "note: wasm-opt (binaryen) not found; the wasm is not optimised further (apt-get install binaryen)"
   fi
 fi
+# `gtpfa serve` sends a fresh `X.gz` beside X to browsers that accept gzip (3.4 MB instead of
+# 9.3 MB for the page's wasm); the dev build gets none, and an older one is removed.
+rm -f wasm/web/pkg/*.gz
+if [ "$profile" = web ]; then
+  gzip -9 -k -f "$wasm" wasm/web/pkg/gtpfa_wasm.js
+fi
 echo "built wasm/web ($(du -h "$wasm" | cut -f1) wasm, $(gzip -9c "$wasm" | wc -c | numfmt --to=iec) gzipped)"
 
 if [ "$serve" = 1 ]; then

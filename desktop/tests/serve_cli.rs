@@ -90,3 +90,36 @@ fn serves_decoded_paths_and_nothing_outside() {
     assert!(body == big, "the 5 MB file came back as {} bytes, or altered", body.len());
     drop(server);
 }
+
+/// One GET with `Accept-Encoding: gzip`: the head and the body.
+fn get_gzip(server: &Server, path: &str) -> (String, Vec<u8>) {
+    let mut s = TcpStream::connect(("127.0.0.1", server.1)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    write!(s, "GET {path} HTTP/1.0\r\nHost: localhost\r\nAccept-Encoding: br, gzip;q=0.9\r\n\r\n").unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("a response head");
+    (String::from_utf8_lossy(&raw[..split]).into_owned(), raw[split + 4..].to_vec())
+}
+
+#[test]
+fn a_fresh_precompressed_sibling_is_sent_to_clients_that_accept_gzip() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("index.html"), "<html></html>").unwrap();
+    let wasm = dir.path().join("page.wasm");
+    std::fs::write(&wasm, b"\0asm plain").unwrap();
+    std::thread::sleep(Duration::from_millis(20));
+    std::fs::write(dir.path().join("page.wasm.gz"), b"gzip bytes").unwrap();
+    let server = start(dir.path());
+    let (head, body) = get_gzip(&server, "/page.wasm");
+    assert!(head.contains("Content-Encoding: gzip") && head.contains("Content-Type: application/wasm"), "{head}");
+    assert_eq!(body, b"gzip bytes");
+    // A client that does not ask for gzip gets the file itself.
+    assert_eq!(get(&server, "/page.wasm"), (200, b"\0asm plain".to_vec()));
+    // A stale .gz (older than the file) is never sent.
+    std::thread::sleep(Duration::from_millis(20));
+    std::fs::write(&wasm, b"\0asm newer").unwrap();
+    let (head, body) = get_gzip(&server, "/page.wasm");
+    assert!(!head.contains("Content-Encoding"), "{head}");
+    assert_eq!(body, b"\0asm newer");
+}

@@ -122,11 +122,20 @@ fn respond(stream: &mut TcpStream, status: &str, kind: &str, body: &[u8], head: 
     stream.flush()
 }
 
-/// Sends `file` (of `len` bytes) in chunks, never holding more than one chunk in memory.
-fn respond_file(stream: &mut TcpStream, kind: &str, file: File, len: u64, head: bool) -> std::io::Result<()> {
+/// Sends `file` (of `len` bytes) in chunks, never holding more than one chunk in memory;
+/// `gzipped`: the file is the gzip of the resource (`Content-Encoding: gzip`).
+fn respond_file(
+    stream: &mut TcpStream,
+    kind: &str,
+    file: File,
+    len: u64,
+    head: bool,
+    gzipped: bool,
+) -> std::io::Result<()> {
+    let encoding = if gzipped { "Content-Encoding: gzip\r\n" } else { "" };
     write!(
         stream,
-        "HTTP/1.1 200 OK\r\nContent-Type: {kind}\r\nContent-Length: {len}\r\nCache-Control: no-cache\r\nConnection: close\r\n\r\n"
+        "HTTP/1.1 200 OK\r\nContent-Type: {kind}\r\nContent-Length: {len}\r\n{encoding}Vary: Accept-Encoding\r\nCache-Control: no-cache\r\nConnection: close\r\n\r\n"
     )?;
     if !head {
         let mut file = file.take(len);
@@ -140,6 +149,19 @@ fn respond_file(stream: &mut TcpStream, kind: &str, file: File, len: u64, head: 
         }
     }
     stream.flush()
+}
+
+/// The precompressed `path.gz` beside `path` (as scripts/build-web.sh writes for the page's
+/// wasm), when it is a regular file at least as new as `path`: a stale one is never sent.
+fn gzipped_sibling(path: &Path) -> Option<(File, u64)> {
+    let mut name = path.file_name()?.to_os_string();
+    name.push(".gz");
+    let gz = path.with_file_name(name);
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if modified(&gz)? < modified(path)? {
+        return None;
+    }
+    open_file(&gz)
 }
 
 /// Opens the regular file at `path` with its length, or `None` when there is none.
@@ -157,7 +179,13 @@ fn handle(root: &Path, mut stream: TcpStream) -> std::io::Result<()> {
     reader.read_line(&mut line)?;
     // Read the rest of the head, so that closing the socket does not reset it under the response.
     let mut header = String::new();
+    let mut accepts_gzip = false;
     while reader.read_line(&mut header)? > 0 && !header.trim().is_empty() {
+        if let Some((name, value)) = header.split_once(':')
+            && name.trim().eq_ignore_ascii_case("accept-encoding")
+        {
+            accepts_gzip |= value.split(',').any(|e| e.split(';').next().is_some_and(|e| e.trim() == "gzip"));
+        }
         header.clear();
     }
     drop(reader);
@@ -171,7 +199,10 @@ fn handle(root: &Path, mut stream: TcpStream) -> std::io::Result<()> {
         Err(Refusal::BadRequest) => respond(&mut stream, "400 Bad Request", "text/plain", b"bad request path\n", head),
         Err(Refusal::Forbidden) => respond(&mut stream, "403 Forbidden", "text/plain", b"forbidden\n", head),
         Ok(p) => match open_file(&p) {
-            Some((file, len)) => respond_file(&mut stream, content_type(&p), file, len, head),
+            Some((file, len)) => match gzipped_sibling(&p).filter(|_| accepts_gzip) {
+                Some((gz, gz_len)) => respond_file(&mut stream, content_type(&p), gz, gz_len, head, true),
+                None => respond_file(&mut stream, content_type(&p), file, len, head, false),
+            },
             None => {
                 respond(&mut stream, "404 Not Found", "text/plain", format!("not found: {path}\n").as_bytes(), head)
             }
