@@ -445,7 +445,11 @@ fn repeated_records_count_once_and_mixed_runs_are_refused_naming_the_records() {
     let mut other = recs[3].clone();
     other.seed += 1;
     std::fs::write(d.join("mixed.jsonl"), format!("{text}{}", line(&other))).unwrap();
-    refused(&["attribute", "--records", "mixed.jsonl"], d, &["mixed.jsonl", "record 121", "record 4", "two runs were mixed"]);
+    refused(
+        &["attribute", "--records", "mixed.jsonl"],
+        d,
+        &["mixed.jsonl", "record 121", "record 4", "two runs were mixed"],
+    );
 
     // Records of another task appended: refused, not merged into the same rows.
     let mut foreign = recs[0].clone();
