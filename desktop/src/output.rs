@@ -56,6 +56,19 @@ fn resolve(path: &Path) -> PathBuf {
     p
 }
 
+/// The permissions a new file is created with before the umask (`rw-rw-rw-`); elsewhere the
+/// temporary file's own.
+#[cfg(unix)]
+fn new_file_mode() -> Option<std::fs::Permissions> {
+    use std::os::unix::fs::PermissionsExt as _;
+    Some(std::fs::Permissions::from_mode(0o666))
+}
+
+#[cfg(not(unix))]
+fn new_file_mode() -> Option<std::fs::Permissions> {
+    None
+}
+
 /// Atomic replacement through a unique temporary sibling, synced before and after the rename.
 fn replace(target: &Path, bytes: &[u8]) -> Result<()> {
     let dir = match target.parent() {
@@ -63,15 +76,24 @@ fn replace(target: &Path, bytes: &[u8]) -> Result<()> {
         _ => PathBuf::from("."),
     };
     remove_stale_temporaries(&dir, SystemTime::now());
-    let mut tmp = tempfile::Builder::new()
-        .prefix(TMP_PREFIX)
-        .suffix(TMP_SUFFIX)
-        .tempfile_in(&dir)
-        .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
+    // A new output gets the mode any new file gets (0666 less the umask), a replaced one keeps
+    // its mode; not the temporary file's private 0600.
+    let mode = std::fs::metadata(target).map_or_else(|_| new_file_mode(), |m| Some(m.permissions()));
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(TMP_PREFIX).suffix(TMP_SUFFIX);
+    if let Some(m) = &mode {
+        builder.permissions(m.clone());
+    }
+    let mut tmp =
+        builder.tempfile_in(&dir).with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
     // Held until the file is renamed and closed: other runs' sweeps leave a locked temporary
     // alone. Where the file system has no locks, the age rule alone protects it.
     let _ = tmp.as_file().lock();
     tmp.write_all(bytes)?;
+    // The umask applies at creation only; a kept mode is set as it was.
+    if let (true, Some(m)) = (target.exists(), mode) {
+        let _ = tmp.as_file().set_permissions(m);
+    }
     tmp.as_file().sync_all()?;
     tmp.persist(target).map_err(|e| e.error)?;
     // The rename is durable once the directory is synced (not every platform can open one).
@@ -132,6 +154,24 @@ mod tests {
         assert_eq!(std::fs::read(&p).unwrap(), b"two");
         let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, vec![std::ffi::OsString::from("out.json")], "only the output is left");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_new_output_gets_a_new_files_mode_and_a_replaced_one_keeps_its_own() {
+        use std::os::unix::fs::PermissionsExt as _;
+        let dir = tempfile::tempdir().unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        // What the umask makes of a plain new file here, the independent expectation.
+        let plain = dir.path().join("plain");
+        File::create(&plain).unwrap();
+        let p = dir.path().join("out.npy");
+        write_file(&p, b"one").unwrap();
+        assert_eq!(mode(&p), mode(&plain), "a new output is not created like other new files");
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o640)).unwrap();
+        write_file(&p, b"two").unwrap();
+        assert_eq!(mode(&p), 0o640, "replacing an output changed its mode");
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
     }
 
     #[cfg(unix)]
