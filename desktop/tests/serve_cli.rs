@@ -39,17 +39,21 @@ fn start(dir: &std::path::Path) -> Server {
     server
 }
 
-/// One HTTP/1.0 GET: the status code and the body.
-fn get(server: &Server, path: &str) -> (u16, Vec<u8>) {
+/// One HTTP/1.0 GET with `headers` (each ending in CRLF): the response head and body.
+fn request(server: &Server, path: &str, headers: &str) -> (String, Vec<u8>) {
     let mut s = TcpStream::connect(("127.0.0.1", server.1)).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    write!(s, "GET {path} HTTP/1.0\r\nHost: localhost\r\n\r\n").unwrap();
+    write!(s, "GET {path} HTTP/1.0\r\nHost: localhost\r\n{headers}\r\n").unwrap();
     let mut raw = Vec::new();
     s.read_to_end(&mut raw).unwrap();
     let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("a response head");
-    let head = String::from_utf8_lossy(&raw[..split]).into_owned();
+    (String::from_utf8_lossy(&raw[..split]).into_owned(), raw[split + 4..].to_vec())
+}
+
+/// One plain GET: the status code and the body (its length checked against the head).
+fn get(server: &Server, path: &str) -> (u16, Vec<u8>) {
+    let (head, body) = request(server, path, "");
     let code = head.split_whitespace().nth(1).unwrap().parse().unwrap();
-    let body = raw[split + 4..].to_vec();
     if code == 200 {
         let len: usize =
             head.lines().find_map(|l| l.strip_prefix("Content-Length: ")).expect("a Content-Length").parse().unwrap();
@@ -91,15 +95,9 @@ fn serves_decoded_paths_and_nothing_outside() {
     drop(server);
 }
 
-/// One GET with `Accept-Encoding: gzip`: the head and the body.
+/// One GET with `Accept-Encoding: gzip` (after another encoding): the head and the body.
 fn get_gzip(server: &Server, path: &str) -> (String, Vec<u8>) {
-    let mut s = TcpStream::connect(("127.0.0.1", server.1)).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    write!(s, "GET {path} HTTP/1.0\r\nHost: localhost\r\nAccept-Encoding: br, gzip;q=0.9\r\n\r\n").unwrap();
-    let mut raw = Vec::new();
-    s.read_to_end(&mut raw).unwrap();
-    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("a response head");
-    (String::from_utf8_lossy(&raw[..split]).into_owned(), raw[split + 4..].to_vec())
+    request(server, path, "Accept-Encoding: br, gzip;q=0.9\r\n")
 }
 
 #[test]
