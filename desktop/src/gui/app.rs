@@ -203,27 +203,7 @@ impl App {
     pub fn open_records(&mut self, path: &Path) {
         match read_records(path, &self.task, self.inspector.session.grasps()) {
             Ok((list, note)) => {
-                let trajectories = match crate::rollout::trajectory::read_sidecar(path) {
-                    Ok(Some(file)) => {
-                        if let Some(t) = &file.truncated_tail {
-                            self.inspector.message(
-                                Level::Error,
-                                format!(
-                                    "{}: line {}: {} (the torn line is ignored)",
-                                    crate::rollout::trajectory::sidecar_path(path).display(),
-                                    t.line,
-                                    t.message
-                                ),
-                            );
-                        }
-                        file.trajectories.into_iter().map(|t| (t.key(), t)).collect()
-                    }
-                    Ok(None) => BTreeMap::new(),
-                    Err(e) => {
-                        self.inspector.message(Level::Error, format!("{e:#} (replay is off for this file)"));
-                        BTreeMap::new()
-                    }
-                };
+                let trajectories = self.read_trajectories(path).unwrap_or_default();
                 let n = list.len();
                 self.records =
                     Records { path: path.to_path_buf(), list, trajectories, generation: self.records.generation + 1 };
@@ -270,15 +250,37 @@ impl App {
         self.candidates_key = Some(key);
     }
 
+    /// The trajectories of `path`'s sidecar by (grasp, trial), none when it has no sidecar; a torn
+    /// last line is a message, a broken sidecar a message and `None`.
+    fn read_trajectories(&mut self, path: &Path) -> Option<BTreeMap<(usize, u32), Trajectory>> {
+        match crate::rollout::trajectory::read_sidecar(path) {
+            Ok(Some(file)) => {
+                if let Some(t) = &file.truncated_tail {
+                    self.inspector.message(
+                        Level::Error,
+                        format!(
+                            "{}: line {}: {} (the torn line is ignored)",
+                            crate::rollout::trajectory::sidecar_path(path).display(),
+                            t.line,
+                            t.message
+                        ),
+                    );
+                }
+                Some(file.trajectories.into_iter().map(|t| (t.key(), t)).collect())
+            }
+            Ok(None) => Some(BTreeMap::new()),
+            Err(e) => {
+                self.inspector.message(Level::Error, format!("{e:#} (replay is off for this file)"));
+                None
+            }
+        }
+    }
+
     /// Re-reads the trajectory sidecar of the shown records (after a run appended to it).
     pub fn reload_trajectories(&mut self) {
         let path = self.records.path.clone();
-        match crate::rollout::trajectory::read_sidecar(&path) {
-            Ok(Some(file)) => {
-                self.records.trajectories = file.trajectories.into_iter().map(|t| (t.key(), t)).collect();
-            }
-            Ok(None) => {}
-            Err(e) => self.inspector.message(Level::Error, format!("{e:#} (replay is off for this file)")),
+        if let Some(t) = self.read_trajectories(&path) {
+            self.records.trajectories = t;
         }
     }
 

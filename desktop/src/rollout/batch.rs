@@ -179,6 +179,7 @@ pub fn run_batch_with(
     if workers == 0 {
         return bad("--workers: need at least one");
     }
+    let used_workers = workers.min(jobs.len().max(1));
     eprintln!(
         "{}: {} grasp conditions x {} trials; {} on disk, {} to run on {} worker(s)",
         task.spec.env_id,
@@ -186,9 +187,8 @@ pub fn run_batch_with(
         b.k,
         done.len(),
         todo,
-        workers.min(jobs.len().max(1))
+        used_workers
     );
-    let plan_jobs_len = jobs.len();
     let plan = Plan {
         task: task.spec.name.clone(),
         env_id: task.spec.env_id.clone(),
@@ -200,7 +200,7 @@ pub fn run_batch_with(
         config,
         cancel: cancel.clone(),
     };
-    on_event(BatchEvent::Started { on_disk: done.len(), todo, workers: workers.min(plan_jobs_len.max(1)) });
+    on_event(BatchEvent::Started { on_disk: done.len(), todo, workers: used_workers });
     let start = Instant::now();
     let mut tally = Tally::default();
     let n_existing = existing.records.len();
