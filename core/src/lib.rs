@@ -139,6 +139,7 @@ pub mod object;
 pub mod palette;
 pub mod pipeline;
 pub mod pointcloud;
+pub mod policy;
 pub mod prior;
 pub mod rest;
 pub mod sampler;

@@ -338,6 +338,83 @@ pub fn sweep_markdown(rows: &[SweepRow<Option<f32>>]) -> String {
     t
 }
 
+/// The records with a grasp (finished episodes) and each one's `z(g)`: every grasp condition
+/// once through the pipeline's checks and the task's built-in prior.
+fn grasp_risk_rows(
+    name: &str,
+    task: &gtpfa::task::Task,
+    recs: &[EpisodeRecord],
+    parts: &[String],
+) -> Result<(Vec<usize>, Vec<Vec<f32>>)> {
+    let gripper = gtpfa::gripper::Gripper::panda();
+    let placed = &task.scene.objects[task.target];
+    let prior = TaskPrior::builtin(name, &placed.model).with_context(|| format!("built-in prior of `{name}`"))?;
+    let check = CheckConfig::default();
+    let input = FilterInput::new(&task.scene, task.target, &gripper, &prior.compiled, &check);
+    let mut conditions: BTreeMap<usize, Grasp> = BTreeMap::new();
+    for r in recs.iter().filter(|r| r.is_ok()) {
+        if let Some(gc) = &r.grasp {
+            conditions.entry(r.grasp_index).or_insert_with(|| {
+                let mut g = Grasp::new(gc.object_from_grasp.to_pose(), gc.width);
+                g.depth = gc.depth;
+                g
+            });
+        }
+    }
+    let grasps: Vec<Grasp> = conditions.values().copied().collect();
+    let mut f = Filtered::default();
+    f.check(&input, &grasps);
+    f.evaluate_prior(&input, &grasps);
+    let z_of: BTreeMap<usize, Vec<f32>> = conditions
+        .keys()
+        .enumerate()
+        .map(|(k, &row)| (row, risk_features(&grasps[k], &f.reports[k], &f.verdicts[k], parts)))
+        .collect();
+    let rows: Vec<usize> = (0..recs.len()).filter(|&i| recs[i].is_ok() && recs[i].grasp.is_some()).collect();
+    let z = rows.iter().map(|&i| z_of[&recs[i].grasp_index].clone()).collect();
+    Ok((rows, z))
+}
+
+/// Trains the risk head on `z` and `y` and writes `risk.json` + `risk.safetensors` into `out`;
+/// returns its reliability on the training rows (`None` without rows).
+fn write_risk_head(
+    z: &[Vec<f32>],
+    y: &[f32],
+    parts: &[String],
+    seed: u64,
+    out: &Path,
+) -> Result<Option<gtpfa::attribution::metrics::Reliability>> {
+    if z.is_empty() {
+        return Ok(None);
+    }
+    let cfg = TrainConfig { seed, ..TrainConfig::risk_head() };
+    let (head, _) =
+        train_risk_head(z, y, parts.to_vec(), 200_000, &cfg).map_err(degenerate("training the risk head"))?;
+    let pred = head.predict(z).map_err(degenerate("risk head"))?;
+    let rel = reliability(&pred, y, 10).map_err(degenerate("risk head calibration"))?;
+    crate::output::write_file(&out.join("risk.safetensors"), &head.to_safetensors().map_err(other)?)?;
+    crate::output::write_file(&out.join("risk.json"), head.config_json().map_err(other)?.as_bytes())?;
+    Ok(Some(rel))
+}
+
+/// A risk head without attribution (the `11` row of the planning-side ablation): every failed
+/// episode counts as the grasp's (target 1), every success 0. Written as `risk.json` +
+/// `risk.safetensors` into `out`; `false` when the records hold no finished episode.
+pub fn every_failure_risk_head(recs: &[EpisodeRecord], seed: u64, out: &Path) -> Result<bool> {
+    let mut sorted = recs.to_vec();
+    sorted.sort_by_key(EpisodeRecord::key);
+    let names: BTreeSet<&str> = sorted.iter().map(|r| r.task.as_str()).collect();
+    let [name] = names.into_iter().collect::<Vec<_>>()[..] else {
+        return Err(AttributionError::Other(anyhow::anyhow!("the risk head needs the records of one task")));
+    };
+    let task = inputs::task(name, None).context("task of the records")?;
+    let parts = task.target_object().model.spec.functional_parts.clone();
+    let (rows, z) = grasp_risk_rows(name, &task, &sorted, &parts)?;
+    let y: Vec<f32> = rows.iter().map(|&i| if sorted[i].success_at_end { 0.0 } else { 1.0 }).collect();
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    Ok(write_risk_head(&z, &y, &parts, seed, out)?.is_some())
+}
+
 /// Labels `recs`, trains and evaluates D and E on both splits (and the threshold sweep with
 /// `sweep`); with `out`, trains the final models and the risk head on everything and writes
 /// them (the risk head as `risk.json` + `risk.safetensors`), `routing.json` and `metrics.json` there. Errors: records of an unknown task, too few
@@ -407,51 +484,12 @@ pub fn analyse(a: &Settings, recs: &[EpisodeRecord], sweep: bool, out: Option<&P
 
     // Risk head on pre-execution features of each episode's grasp (single-task files).
     if let [name] = vocab.as_slice() {
-        let task = &tasks[name];
-        let gripper = gtpfa::gripper::Gripper::panda();
-        let placed = &task.scene.objects[task.target];
-        let prior = TaskPrior::builtin(name, &placed.model).with_context(|| format!("built-in prior of `{name}`"))?;
-        let check = CheckConfig::default();
-        let input = FilterInput::new(&task.scene, task.target, &gripper, &prior.compiled, &check);
         let fused: BTreeMap<usize, ModeProbs> = failed.iter().zip(&diag).map(|(&i, x)| (i, x.fused.p)).collect();
-        // Each grasp condition once through the pipeline's checks and prior, in row order.
-        let mut conditions: BTreeMap<usize, Grasp> = BTreeMap::new();
-        for r in recs.iter().filter(|r| r.is_ok()) {
-            if let Some(gc) = &r.grasp {
-                conditions.entry(r.grasp_index).or_insert_with(|| {
-                    let mut g = Grasp::new(gc.object_from_grasp.to_pose(), gc.width);
-                    g.depth = gc.depth;
-                    g
-                });
-            }
-        }
-        let grasps: Vec<Grasp> = conditions.values().copied().collect();
-        let mut f = Filtered::default();
-        f.check(&input, &grasps);
-        f.evaluate_prior(&input, &grasps);
-        let z_of: BTreeMap<usize, Vec<f32>> = conditions
-            .keys()
-            .enumerate()
-            .map(|(k, &row)| (row, risk_features(&grasps[k], &f.reports[k], &f.verdicts[k], &parts)))
-            .collect();
-        let (mut z, mut y) = (Vec::new(), Vec::new());
-        for (i, r) in recs.iter().enumerate().filter(|(_, r)| r.is_ok() && r.grasp.is_some()) {
-            z.push(z_of[&r.grasp_index].clone());
-            y.push(risk_targets(&[(r.success_at_end, fused.get(&i).copied())])[0]);
-        }
-        if !z.is_empty() {
-            let (head, _) = train_risk_head(
-                &z,
-                &y,
-                parts.clone(),
-                200_000,
-                &TrainConfig { seed: a.seed, ..TrainConfig::risk_head() },
-            )
-            .map_err(degenerate("training the risk head"))?;
-            let pred = head.predict(&z).map_err(degenerate("risk head"))?;
-            metrics.risk_reliability = Some(reliability(&pred, &y, 10).map_err(degenerate("risk head calibration"))?);
-            crate::output::write_file(&out.join("risk.safetensors"), &head.to_safetensors().map_err(other)?)?;
-            crate::output::write_file(&out.join("risk.json"), head.config_json().map_err(other)?.as_bytes())?;
+        let (rows, z) = grasp_risk_rows(name, &tasks[name], recs, &parts)?;
+        let y: Vec<f32> =
+            rows.iter().map(|&i| risk_targets(&[(recs[i].success_at_end, fused.get(&i).copied())])[0]).collect();
+        if let Some(rel) = write_risk_head(&z, &y, &parts, a.seed, out)? {
+            metrics.risk_reliability = Some(rel);
         }
     }
     crate::output::write_file(&out.join("d.safetensors"), &m.d.to_safetensors().map_err(other)?)?;

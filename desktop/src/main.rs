@@ -8,6 +8,7 @@ mod closed_loop;
 mod cmd;
 mod gui;
 mod inputs;
+mod learn;
 mod loop_report;
 mod mask_file;
 mod output;
@@ -69,6 +70,10 @@ enum Command {
     /// evaluation against s_base, s_base + prior and ManiSkill's OBB grasp, and a report with
     /// plots.
     Loop(Box<cmd::closed_loop::Args>),
+    /// The planning side on a learned policy: expert demonstrations, behaviour cloning, a round
+    /// of rollouts, attribution, fine-tuning on routed starts, and the paper's 00/01/10/11/GTP-FA
+    /// ablation with 95 % intervals, plots and a report.
+    Learn(Box<cmd::learn::Args>),
     /// The desktop tool: the inspector's views plus rollouts, episodes, replay and attribution
     /// in one window.
     Gui(Box<gui::Args>),
@@ -93,6 +98,7 @@ fn main() -> ExitCode {
         Command::Gui(a) => gui::run(&a),
         Command::Attribute(a) => cmd::attribute::run(&a),
         Command::Loop(a) => cmd::closed_loop::run(&a),
+        Command::Learn(a) => cmd::learn::run(&a),
     };
     // A last line without a newline is still buffered; an error writing it is an error too.
     let result = result.and_then(|()| stdout::flush().map_err(anyhow::Error::from));

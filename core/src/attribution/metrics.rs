@@ -221,3 +221,25 @@ pub fn confidence_reliability(probs: &[[f32; 3]], labels: &[Mode], n_bins: usize
     }
     reliability(&conf, &hit, n_bins)
 }
+
+/// The 95 % Wilson score interval of a success rate `k / n` (`(0, 1)` when `n = 0`).
+///
+/// ```
+/// use gtpfa::attribution::metrics::wilson_interval;
+/// let (lo, hi) = wilson_interval(5, 10);
+/// assert!((lo - 0.2366).abs() < 1e-3 && (hi - 0.7634).abs() < 1e-3);
+/// assert_eq!(wilson_interval(0, 0), (0.0, 1.0));
+/// ```
+pub fn wilson_interval(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    const Z: f64 = 1.959_963_984_540_054;
+    #[allow(clippy::cast_precision_loss)]
+    let (k, n) = (k.min(n) as f64, n as f64);
+    let p = k / n;
+    let z2 = Z * Z;
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = Z / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}

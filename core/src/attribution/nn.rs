@@ -59,7 +59,7 @@ pub(crate) struct Params {
 
 impl Params {
     /// Fresh PyTorch-style initialisation `U(−1/√in, 1/√in)` of the named linear layers.
-    fn init(layers: &[(String, usize, usize)], seed: u64) -> Result<Self> {
+    pub(crate) fn init(layers: &[(String, usize, usize)], seed: u64) -> Result<Self> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut p = Self::default();
         for (name, n_in, n_out) in layers {
@@ -78,8 +78,21 @@ impl Params {
         Ok(p)
     }
 
+    /// The same parameters as fresh variables (copies), for training a loaded model further.
+    pub(crate) fn trainable(&self) -> Result<Self> {
+        let mut p = Self::default();
+        for (name, t) in &self.tensors {
+            // A copy: a trained model's tensors are variables already, and `Var::from_tensor`
+            // would hand back the same variable (training would change the original).
+            let v = Var::from_tensor(&t.copy().map_err(ce)?).map_err(ce)?;
+            p.tensors.insert(name.clone(), v.as_tensor().clone());
+            p.vars.push(v);
+        }
+        Ok(p)
+    }
+
     /// Parameters read from safetensors bytes; shapes of `layers` are checked.
-    fn load(bytes: &[u8], layers: &[(String, usize, usize)]) -> Result<(Self, HashMap<String, Tensor>)> {
+    pub(crate) fn load(bytes: &[u8], layers: &[(String, usize, usize)]) -> Result<(Self, HashMap<String, Tensor>)> {
         let mut all =
             candle_core::safetensors::load_buffer(bytes, &Device::Cpu).map_err(|e| Error::parse("safetensors", e))?;
         let mut p = Self::default();
@@ -108,7 +121,7 @@ impl Params {
         Ok(Linear::new(get("weight")?, Some(get("bias")?)))
     }
 
-    fn mlp(&self, prefix: &str, n_layers: usize, final_relu: bool) -> Result<Mlp> {
+    pub(crate) fn mlp(&self, prefix: &str, n_layers: usize, final_relu: bool) -> Result<Mlp> {
         let layers = (0..n_layers).map(|i| self.linear(&format!("{prefix}.{i}"))).collect::<Result<_>>()?;
         Ok(Mlp { layers, final_relu })
     }
@@ -121,7 +134,7 @@ impl Params {
 }
 
 /// The linear layers `(name, in, out)` of an MLP with the given sizes `[in, h…, out]`.
-fn mlp_layers(prefix: &str, sizes: &[usize]) -> Vec<(String, usize, usize)> {
+pub(crate) fn mlp_layers(prefix: &str, sizes: &[usize]) -> Vec<(String, usize, usize)> {
     sizes.windows(2).enumerate().map(|(i, w)| (format!("{prefix}.{i}"), w[0], w[1])).collect()
 }
 
@@ -173,7 +186,7 @@ fn probs_of(t: &Tensor) -> Result<Vec<ModeProbs>> {
 }
 
 /// The JSON half of a model's files: a `format` tag, a version, and the linear layers it implies.
-trait ModelConfig: Serialize + DeserializeOwned {
+pub(crate) trait ModelConfig: Serialize + DeserializeOwned {
     /// The `format` value of this kind of config.
     const FORMAT: &'static str;
     /// The `format` and `version` fields.
@@ -185,7 +198,7 @@ trait ModelConfig: Serialize + DeserializeOwned {
 /// What D, E and r_φ share: a config, the parameters of its layers, and how the model is built
 /// from the two. Their `init`, `from_bytes`, `to_safetensors` and `config_json` are these
 /// provided methods.
-trait Model: Sized {
+pub(crate) trait Model: Sized {
     type Config: ModelConfig;
 
     /// Checks the config and builds the model. `extra` holds the tensors of the file beyond the
@@ -254,6 +267,7 @@ macro_rules! model_files {
         }
     };
 }
+pub(crate) use model_files;
 
 // ---------------------------------------------------------------------------------------------
 // D

@@ -71,6 +71,12 @@ class Config:
     fault_trial: int
     fault_kind: str
     trajectory_hz: float  # Hz of the trajectory sent before each record (gtpfa_sapien.trajectory); 0 = none
+    # A learned post-grasp policy (gtpfa_sapien.policy): the path of its JSON file, run instead
+    # of the task's scripted planner; "" = the scripted planner.
+    policy: str
+    # A folder for the scripted planner's post-grasp expert demonstrations, one .npz per trial
+    # (DemoRecorder); "" = none. Nothing is recorded while a policy runs.
+    demo_out: str
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "Config":
@@ -175,10 +181,13 @@ class Monitor(gym.Wrapper):
         # Watchers of the episode (trajectory recorder, live view): ``start(mon, world_from_grasp)``
         # before the first step, ``step(mon)`` after each, ``finish(mon, xi)`` at the end.
         self.hooks: list = []
+        # Records each step's input and clean action while the scripted planner runs (demo_out).
+        self.demo: DemoRecorder | None = None
         self.reset_state()
 
     def reset_state(self):
         self.steps = 0
+        self.last_obs = None  # what the latest env.step observed: the policy input's start
         self.success_once = False
         self.success_now = False
         self.phase = "start"
@@ -262,10 +271,13 @@ class Monitor(gym.Wrapper):
         if self.steps >= self.cfg.max_steps:
             raise StepBudget()
         action = np.array(action, dtype=np.float32, copy=True)
+        if self.demo is not None:
+            self.demo.record(self, action)
         if self.cfg.action_noise > 0:
             action[:7] += self.rng.normal(0.0, self.cfg.action_noise, 7).astype(np.float32)
         obs, rew, term, trunc, info = self.env.step(action)
         self.steps += 1
+        self.last_obs = obs
         if self.trial == self.cfg.fault_trial and self.steps == 5:
             if self.cfg.fault_kind == "hang":
                 time.sleep(3600)
@@ -323,6 +335,53 @@ class Monitor(gym.Wrapper):
         self.other_steps += other
         if other and self.task.acts_on_other:
             self.gripper_touched_task_object = True
+
+
+class DemoRecorder:
+    """One trial's post-grasp expert demonstration: for every step the scripted planner makes
+    (while it is :attr:`Monitor.demo`), the policy input before the step and the clean action
+    (before action noise), in the layout of :mod:`gtpfa_sapien.policy`."""
+
+    def __init__(self, object_from_grasp: sapien.Pose, tcp_from_object: sapien.Pose):
+        self.object_from_grasp = object_from_grasp
+        self.tcp_from_object = tcp_from_object
+        self.inputs: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+
+    def record(self, mon: Monitor, action: np.ndarray):
+        from .policy import action_of, features
+
+        qpos = mon.u.agent.robot.get_qpos()[0, :7].cpu().numpy()
+        self.inputs.append(features(mon.last_obs, self.object_from_grasp, self.tcp_from_object, len(self.inputs)))
+        self.actions.append(action_of(qpos, action))
+
+    def save(self, folder: str, grasp_index: int, trial: int, seed: int, success_once: bool, success_at_end: bool, planner_failed: bool):
+        """Writes ``{folder}/g{grasp_index:05d}-t{trial:04d}.npz`` (made in a ``.tmp`` file beside
+        it, then renamed, so a reader never sees half a file): ``inputs`` (T×F float32),
+        ``actions`` (T×8 float32) and the trial's identity and outcome as int64 arrays of
+        shape (1,)."""
+        os.makedirs(folder, exist_ok=True)
+        path = os.path.join(folder, f"g{grasp_index:05d}-t{trial:04d}.npz")
+        tmp = f"{path}.{os.getpid()}.tmp"
+        one = lambda v: np.array([int(v)], dtype=np.int64)  # noqa: E731
+        arrays = {
+            "inputs": np.stack(self.inputs).astype(np.float32),
+            "actions": np.stack(self.actions).astype(np.float32),
+            "grasp_index": one(grasp_index),
+            "trial": one(trial),
+            "seed": one(seed),
+            "success_once": one(success_once),
+            "success_at_end": one(success_at_end),
+            "planner_failed": one(planner_failed),
+        }
+        try:
+            with open(tmp, "wb") as f:  # a file object: np.savez appends no ".npz"
+                np.savez(f, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+            raise
 
 
 class Skills:

@@ -38,6 +38,14 @@ Driver → worker:
   has none.
 - ``shutdown``: exit 0 (end of input does the same).
 
+A trial is: reset and perturb (:func:`begin_episode`), the grasp phase (reach, approach,
+close), then the post-grasp phase: the task's scripted planner (:mod:`gtpfa_sapien.tasks`), or
+with ``policy`` in the config a learned policy for its horizon (:mod:`gtpfa_sapien.policy`; a
+policy for another env, or whose input size differs from the env's, makes the trial an error
+record), then a settle hold. With ``demo_out`` set and the scripted planner running, each trial
+whose planner made a step also writes its post-grasp expert demonstration,
+``{demo_out}/g{grasp_index:05d}-t{trial:04d}.npz`` (:class:`gtpfa_sapien.episode.DemoRecorder`).
+
 Started as ``python -m gtpfa_sapien --viser HOST:PORT``, the worker publishes its scene to a
 viser server on that address (:mod:`gtpfa_sapien.live`), started at the first ``run`` request;
 the driver gives the flag to one worker at a time.
@@ -83,6 +91,7 @@ class Runner:
     def __init__(self, chan: Channel, viser: str | None = None):
         self.chan = chan
         self.envs: dict[str, tuple] = {}
+        self.policies: dict[str, tuple] = {}  # path → (its files' mtimes, gtpfa_sapien.policy.Policy)
         self.viser_address = viser
         self.live = None  # gtpfa_sapien.live.LiveView once started
         self.live_said = None  # the last live-view problem reported
@@ -101,6 +110,24 @@ class Runner:
             self.live_said = self.live.broken
             self.chan.send({"type": "notice", "message": self.live.broken})
         return self.live
+
+    def policy_for(self, path: str):
+        """The policy at ``path`` (:func:`gtpfa_sapien.policy.load`), loaded once per version of
+        its files (their modification times)."""
+        from pathlib import Path
+
+        from .policy import load
+
+        def mtime(p):
+            try:
+                return os.stat(p).st_mtime_ns
+            except OSError:
+                return None
+
+        key = (mtime(path), mtime(Path(path).with_suffix(".safetensors")))
+        if path not in self.policies or self.policies[path][0] != key:
+            self.policies[path] = (key, load(path))
+        return self.policies[path][1]
 
     def env_for(self, task):
         if task.env_id not in self.envs:
@@ -164,11 +191,25 @@ class Runner:
 
     def simulate(self, task, cfg, gi, trial, seed, object_from_grasp, width, hooks=()) -> dict:
         """Runs one trial; returns what it measured (the ``status: "ok"`` part of its record:
-        perturbation, success, xi, x_g). Raises on a simulator error. ``hooks`` watch the
-        episode (:attr:`gtpfa_sapien.episode.Monitor.hooks`)."""
-        from .episode import Abort, PlannerFailed, StepBudget
+        perturbation, success, xi, x_g). After the grasp, ``cfg.policy`` (when set) acts instead
+        of the task's planner; with ``cfg.demo_out`` the planner's steps are written as a
+        demonstration, whatever the outcome. Raises on a simulator error and on a policy that
+        does not fit the task. ``hooks`` watch the episode
+        (:attr:`gtpfa_sapien.episode.Monitor.hooks`)."""
+        from .episode import Abort, DemoRecorder, PlannerFailed, StepBudget
+        from .policy import EXTRA_FEATURES, execute, input_dim
 
         env, _ = self.env_for(task)
+        policy = None
+        if cfg.policy:
+            policy = self.policy_for(cfg.policy)
+            if policy.env_id != task.env_id:
+                raise ValueError(f"policy {cfg.policy} is for {policy.env_id} ({policy.task}), this trial runs {task.env_id} ({task.name})")
+            if policy.input_dim != input_dim(env):
+                raise ValueError(
+                    f"policy {cfg.policy} takes {policy.input_dim} inputs, {task.env_id} gives {input_dim(env)}"
+                    f" ({env.observation_space.shape[-1]} observed + {EXTRA_FEATURES}: gtpfa_sapien.policy)"
+                )
         u, mon, skills, world_from_grasp, (dxy, dyaw, dp, dr) = begin_episode(env, task, cfg, seed, object_from_grasp, self.heartbeat)
         mon.grasp_index, mon.trial = gi, trial
         mon.hooks = list(hooks)
@@ -176,9 +217,18 @@ class Runner:
             h.start(mon, world_from_grasp)
 
         planner_failed, failed_phase, abort = False, None, None
+        demo = None
         try:
             skills.execute_grasp(world_from_grasp, width)
-            task.plan(skills, u)
+            if policy is not None:
+                execute(policy, skills, object_from_grasp)
+            else:
+                if cfg.demo_out:
+                    demo = mon.demo = DemoRecorder(object_from_grasp, skills.tcp_from_obj)
+                try:
+                    task.plan(skills, u)
+                finally:
+                    mon.demo = None  # the settle hold is not part of the demonstration
             skills.hold(cfg.settle_steps)
             mon.phase = "done"
         except PlannerFailed as e:
@@ -221,6 +271,8 @@ class Runner:
         }
         for h in mon.hooks:
             h.finish(mon, xi)
+        if demo is not None and demo.inputs:
+            demo.save(cfg.demo_out, gi, trial, seed, mon.success_once, mon.success_now, planner_failed)
         return {
             "perturbation": {
                 "object_dxy": [float(v) for v in dxy],

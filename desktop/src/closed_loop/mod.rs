@@ -7,7 +7,7 @@
 //! output exists ([`store::cached`]); rollouts resume record by record.
 
 mod config;
-mod store;
+pub(crate) mod store;
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -57,23 +57,31 @@ pub fn eval_seeds(seed: u64) -> Seeds {
     Seeds::Shared(seed.wrapping_add(1))
 }
 
+/// The candidates of a task with their checks and prior: what the loop's and `gtpfa learn`'s
+/// stages after the first three read.
+pub(crate) struct Prepared {
+    pub task: Task,
+    pub gripper: Gripper,
+    pub prior: TaskPrior,
+    pub weights: SelectionWeights,
+    pub cand_path: PathBuf,
+    pub grasps: Vec<Grasp>,
+    /// Geometry reports and prior verdicts of the candidates (the pipeline's stages 1 and 2),
+    /// scored without risk.
+    pub filtered: Filtered,
+}
+
+impl Prepared {
+    /// Scores of every candidate with `risk`.
+    pub fn scores(&self, risk: &dyn RiskModel) -> Vec<ScoredCandidate> {
+        score_candidates(&self.grasps, &self.filtered.reports, &self.filtered.verdicts, self.weights, risk)
+    }
+}
+
 /// What every stage reads: the run, the task and the candidates with their checks and prior.
 struct Ctx<'a> {
     run: &'a LoopRun<'a>,
-    task: Task,
-    gripper: Gripper,
-    prior: TaskPrior,
-    weights: SelectionWeights,
-    cand_path: PathBuf,
-    grasps: Vec<Grasp>,
-    /// Geometry reports and prior verdicts of the candidates (the pipeline's stages 1 and 2).
-    filtered: Filtered,
-}
-
-impl Ctx<'_> {
-    fn scores(&self, risk: &dyn RiskModel) -> Vec<ScoredCandidate> {
-        score_candidates(&self.grasps, &self.filtered.reports, &self.filtered.verdicts, self.weights, risk)
-    }
+    p: Prepared,
 }
 
 /// What the iterations carry forward.
@@ -112,7 +120,7 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
     let mut st = Stages::new(3 + 4 * r.config.iters + 3);
     let ctx = prepare(r, task, &mut st)?;
     // Stage 3 of `prepare` scored without risk: those are the prior scores.
-    let prior_scores = ctx.filtered.scored.clone();
+    let prior_scores = ctx.p.filtered.scored.clone();
     let mut state = State::default();
     let mut current = prior_scores.clone();
     for it in 0..r.config.iters {
@@ -126,10 +134,10 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
     let cfg = &r.config;
     let summary = Summary {
         format: "gtpfa.loop-summary".into(),
-        task: ctx.task.spec.name.clone(),
-        env_id: ctx.task.spec.env_id.clone(),
+        task: ctx.p.task.spec.name.clone(),
+        env_id: ctx.p.task.spec.env_id.clone(),
         seed: cfg.seed,
-        candidates: ctx.filtered.counts,
+        candidates: ctx.p.filtered.counts,
         iterations: state.iterations,
         top_k: cfg.top_k,
         eval_trials: cfg.eval_trials,
@@ -161,16 +169,30 @@ fn check_folder(r: &LoopRun<'_>) -> Result<()> {
 
 /// Stages 1–3: candidates, geometry checks, prior.
 fn prepare<'a>(r: &'a LoopRun<'a>, task: Task, st: &mut Stages) -> Result<Ctx<'a>> {
+    let weights = SelectionWeights { lambda: r.config.lambda, beta: r.config.beta };
+    let p = prepare_candidates(r.out, r.config.candidates, r.config.seed, weights, task, st)?;
+    Ok(Ctx { run: r, p })
+}
+
+/// Stages 1–3 into folder `out`: `n` candidates sampled with `seed` (`candidates.npy`, read
+/// back when there), geometry checks (`check.json`), prior and scores without risk.
+pub(crate) fn prepare_candidates(
+    out: &Path,
+    n: usize,
+    seed: u64,
+    weights: SelectionWeights,
+    task: Task,
+    st: &mut Stages,
+) -> Result<Prepared> {
     let gripper = Gripper::panda();
     let name = task.spec.name.clone();
     let placed = &task.scene.objects[task.target];
     st.begin("sample candidates");
-    let cand_path = r.out.join("candidates.npy");
+    let cand_path = out.join("candidates.npy");
     let (grasps, note) = if cand_path.exists() {
         (inputs::candidates(&cand_path)?, "on disk")
     } else {
-        let g =
-            AntipodalSampler::in_scene(&task.scene, task.target, &gripper).sample(r.config.candidates, r.config.seed);
+        let g = AntipodalSampler::in_scene(&task.scene, task.target, &gripper).sample(n, seed);
         inputs::write_candidates(&cand_path, &g)?;
         (g, "sampled")
     };
@@ -185,7 +207,7 @@ fn prepare<'a>(r: &'a LoopRun<'a>, task: Task, st: &mut Stages) -> Result<Ctx<'a
     st.begin("geometry checks");
     let mut filtered = Filtered::default();
     let (reports, on_disk) = cached_as(
-        &r.out.join("check.json"),
+        &out.join("check.json"),
         |r: &Vec<GraspReport>| r.len() == grasps.len(),
         || {
             filtered.check(&input, &grasps);
@@ -199,12 +221,11 @@ fn prepare<'a>(r: &'a LoopRun<'a>, task: Task, st: &mut Stages) -> Result<Ctx<'a
     st.end("check", &format!("{passing} of {} pass ({note})", filtered.reports.len()));
 
     st.begin("task prior and scores (S = s_base + λ·s_prior)");
-    let weights = SelectionWeights { lambda: r.config.lambda, beta: r.config.beta };
     filtered.evaluate_prior(&input, &grasps);
     filtered.score(&grasps, weights, &NoRisk);
     let c = filtered.counts;
     st.end("prior", &format!("keep {}, buffer {}, drop {} of the passing", c.keep, c.buffer, c.drop));
-    Ok(Ctx { run: r, task, gripper, prior, weights, cand_path, grasps, filtered })
+    Ok(Prepared { task, gripper, prior, weights, cand_path, grasps, filtered })
 }
 
 /// One iteration: pool, rollouts, attribution, re-score. Returns the new scores.
@@ -234,7 +255,7 @@ fn iteration(
             })
         },
     )?;
-    if let Some(&r) = pool.rows.iter().find(|&&r| r >= ctx.grasps.len()) {
+    if let Some(&r) = pool.rows.iter().find(|&&r| r >= ctx.p.grasps.len()) {
         return bad(format!("{}: row {r} is not a candidate", pool_path.display()));
     }
     if pool.rows.is_empty() {
@@ -248,9 +269,9 @@ fn iteration(
 
     st.begin(&format!("iteration {}/{iters}: rollouts ({} grasps x {} trials)", it + 1, pool.rows.len(), cfg.trials));
     let out = rollout::run_batch(&Batch {
-        task: &ctx.task,
-        grasps: &ctx.grasps,
-        source: ctx.cand_path.display().to_string(),
+        task: &ctx.p.task,
+        grasps: &ctx.p.grasps,
+        source: ctx.p.cand_path.display().to_string(),
         rows: pool.rows.clone(),
         k: cfg.trials,
         seeds: Seeds::PerCondition(cfg.seed),
@@ -283,7 +304,7 @@ fn iteration(
 
     st.begin(&format!("iteration {}/{iters}: re-score (S = s_base + λ·s_prior − β·r)", it + 1));
     let next = match &state.risk {
-        Some((_, head)) => ctx.scores(head),
+        Some((_, head)) => ctx.p.scores(head),
         None => prior_scores.to_vec(),
     };
     let top: Vec<usize> = top_k(&next, cfg.top_k).iter().map(|s| s.index).collect();
@@ -316,29 +337,7 @@ fn attribute(
     adir: &Path,
     st: &mut Stages,
 ) -> Result<(Option<MetricsFile>, Option<String>)> {
-    let metrics_path = adir.join("metrics.json");
-    let skipped_path = adir.join("skipped.json");
-    let (metrics, skipped, note): (Option<MetricsFile>, Option<String>, &str) =
-        if let Some(m) = read_json::<MetricsFile>(&metrics_path)? {
-            (Some(m), None, "on disk")
-        } else if let Some(s) = read_json::<Skipped>(&skipped_path)? {
-            (None, Some(s.reason), "on disk")
-        } else {
-            let mut pooled = records.to_vec();
-            pooled.sort_by_key(|r| (r.grasp_index, r.trial));
-            match attribution::analyse(settings, &pooled, sweep, Some(adir)) {
-                Ok(m) => (Some(m), None, "trained"),
-                // Too few labelled failures, degenerate training data: the loop goes on
-                // without a new risk head and the report says why.
-                Err(e @ (AttributionError::NotEnoughData(_) | AttributionError::Degenerate { .. })) => {
-                    std::fs::create_dir_all(adir).with_context(|| format!("creating {}", adir.display()))?;
-                    let reason = e.to_string();
-                    write_json(&skipped_path, &Skipped { reason: reason.clone() })?;
-                    (None, Some(reason), "skipped")
-                }
-                Err(AttributionError::Other(e)) => return Err(e),
-            }
-        };
+    let (metrics, skipped, note) = attribute_in(settings, records, sweep, adir)?;
     let result = match (&metrics, &skipped) {
         (Some(m), _) => {
             let f1 = |i: usize| m.splits.get(i).map_or(f32::NAN, |s| s.fused_switch_g2p_top2.macro_f1);
@@ -358,6 +357,44 @@ fn attribute(
     };
     st.end("attribution", &result);
     Ok((metrics, skipped))
+}
+
+/// Attribution of `records` into `adir` (models, `routing.json`, `metrics.json`), or what an
+/// earlier run left there: the metrics, or why there was too little data (`skipped.json`).
+pub(crate) fn attribute_into(
+    settings: &Settings,
+    records: &[EpisodeRecord],
+    adir: &Path,
+) -> Result<(Option<MetricsFile>, Option<String>)> {
+    let (m, s, _) = attribute_in(settings, records, false, adir)?;
+    Ok((m, s))
+}
+
+type Attributed = (Option<MetricsFile>, Option<String>, &'static str);
+
+fn attribute_in(settings: &Settings, records: &[EpisodeRecord], sweep: bool, adir: &Path) -> Result<Attributed> {
+    let metrics_path = adir.join("metrics.json");
+    let skipped_path = adir.join("skipped.json");
+    Ok(if let Some(m) = read_json::<MetricsFile>(&metrics_path)? {
+        (Some(m), None, "on disk")
+    } else if let Some(s) = read_json::<Skipped>(&skipped_path)? {
+        (None, Some(s.reason), "on disk")
+    } else {
+        let mut pooled = records.to_vec();
+        pooled.sort_by_key(|r| (r.grasp_index, r.trial));
+        match attribution::analyse(settings, &pooled, sweep, Some(adir)) {
+            Ok(m) => (Some(m), None, "trained"),
+            // Too few labelled failures, degenerate training data: the run goes on without a
+            // new risk head and the report says why.
+            Err(e @ (AttributionError::NotEnoughData(_) | AttributionError::Degenerate { .. })) => {
+                std::fs::create_dir_all(adir).with_context(|| format!("creating {}", adir.display()))?;
+                let reason = e.to_string();
+                write_json(&skipped_path, &Skipped { reason: reason.clone() })?;
+                (None, Some(reason), "skipped")
+            }
+            Err(AttributionError::Other(e)) => return Err(e),
+        }
+    })
 }
 
 /// The risk head of a models folder (`risk.json` + `risk.safetensors`), `None` when it has none.
@@ -387,22 +424,22 @@ fn select(
     let edir = ctx.run.out.join("eval");
     std::fs::create_dir_all(&edir).with_context(|| format!("creating {}", edir.display()))?;
     let obb = maniskill_obb(ctx, &edir)?;
-    let mut eval_grasps = ctx.grasps.clone();
+    let mut eval_grasps = ctx.p.grasps.clone();
     let (mut prior_ext, mut full_ext, mut reports_ext) =
-        (prior_scores.to_vec(), full.clone(), ctx.filtered.reports.clone());
+        (prior_scores.to_vec(), full.clone(), ctx.p.filtered.reports.clone());
     let obb_note = match &obb {
         Ok(o) => {
-            let row = ctx.grasps.len();
+            let row = ctx.p.grasps.len();
             let check = CheckConfig::default();
-            let task = &ctx.task;
-            let input = FilterInput::new(&task.scene, task.target, &ctx.gripper, &ctx.prior.compiled, &check);
+            let task = &ctx.p.task;
+            let input = FilterInput::new(&task.scene, task.target, &ctx.p.gripper, &ctx.p.prior.compiled, &check);
             let one = std::slice::from_ref(&o.grasp);
-            let mut f = Filtered::run(&input, one, ctx.weights, &NoRisk);
+            let mut f = Filtered::run(&input, one, ctx.p.weights, &NoRisk);
             let mut p = f.scored.remove(0);
             if let Some((_, head)) = &state.risk {
-                f.score(one, ctx.weights, head);
+                f.score(one, ctx.p.weights, head);
             } else {
-                f.score(one, ctx.weights, &NoRisk);
+                f.score(one, ctx.p.weights, &NoRisk);
             }
             let mut full_one = f.scored.remove(0);
             (p.index, full_one.index) = (row, row);
@@ -450,9 +487,9 @@ fn evaluate(
     let rows = selection.union();
     st.begin(&format!("evaluation rollouts ({} grasps x {} trials, shared seeds)", rows.len(), cfg.eval_trials));
     let out = rollout::run_batch(&Batch {
-        task: &ctx.task,
+        task: &ctx.p.task,
         grasps: eval_grasps,
-        source: ctx.cand_path.display().to_string(),
+        source: ctx.p.cand_path.display().to_string(),
         rows,
         k: cfg.eval_trials,
         seeds: eval_seeds(cfg.seed),
@@ -490,7 +527,7 @@ fn maniskill_obb(ctx: &Ctx<'_>, edir: &Path) -> Result<std::result::Result<ObbGr
         &edir.join("obb_grasp.json"),
         |_| true,
         || {
-            Ok(match maniskill_obb_grasp(ctx.run.sim, &ctx.task, seed)? {
+            Ok(match maniskill_obb_grasp(ctx.run.sim, &ctx.p.task, seed)? {
                 Ok(g) => ObbFile { grasp: Some(g), reason: None },
                 Err(why) => ObbFile { grasp: None, reason: Some(why) },
             })

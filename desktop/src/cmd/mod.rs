@@ -6,6 +6,7 @@ pub mod check_points;
 pub mod closed_loop;
 pub mod filter;
 pub mod info;
+pub mod learn;
 pub mod prompt;
 pub mod rollout;
 pub mod sample;

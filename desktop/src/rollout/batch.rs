@@ -15,7 +15,7 @@ use crate::inputs::{BadInput, bad};
 use crate::progress;
 
 /// How each trial's seed is chosen.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Seeds {
     /// From the base seed, the candidate row and the trial (`gtpfa rollout`): every condition
     /// gets its own trials.
@@ -23,14 +23,22 @@ pub enum Seeds {
     /// From the base seed and the trial only: trial t starts from the same seed whatever the
     /// grasp, so conditions (and methods that select them) are compared on paired trials.
     Shared(u64),
+    /// Trial 0 of row `r` starts from seed `r` of the list (a list of starts, one per row, as
+    /// `gtpfa learn` collects demonstrations from chosen starts); later trials from seeds
+    /// derived from it. A row beyond the list derives from seed 0.
+    ByRow(std::sync::Arc<Vec<u64>>),
 }
 
 impl Seeds {
     /// The seed of `trial` of the condition in candidate row `row`.
-    pub fn of(self, row: usize, trial: u32) -> u64 {
+    pub fn of(&self, row: usize, trial: u32) -> u64 {
         match self {
-            Self::PerCondition(base) => trial_seed(base, row, trial),
-            Self::Shared(base) => trial_seed(base, 0, trial),
+            Self::PerCondition(base) => trial_seed(*base, row, trial),
+            Self::Shared(base) => trial_seed(*base, 0, trial),
+            Self::ByRow(list) => {
+                let s = list.get(row).copied().unwrap_or(0);
+                if trial == 0 { s } else { trial_seed(s, 0, trial) }
+            }
         }
     }
 }
@@ -91,6 +99,26 @@ pub enum BatchEvent<'a> {
     Run(RunEvent<'a>),
 }
 
+/// Checks a policy file (`--set policy=FILE`) before any worker starts: both files readable, the
+/// weights of the shapes the JSON names, and made for `env_id`. The worker checks the input
+/// size against the env's observation.
+pub fn check_policy(json: &Path, env_id: &str) -> Result<()> {
+    let text = crate::inputs::read_text(json, crate::inputs::Kind::LoopState)?;
+    let weights = json.with_extension("safetensors");
+    let bytes = crate::inputs::read(&weights, crate::inputs::Kind::LoopState)?;
+    let p = gtpfa::policy::net::Policy::from_bytes(&text, &bytes)
+        .map_err(|e| BadInput(format!("{}: not a usable policy: {e}", json.display())))?;
+    if p.config.env_id != env_id {
+        return bad(format!(
+            "{}: the policy was trained for {} ({}), this run is {env_id}",
+            json.display(),
+            p.config.env_id,
+            p.config.task
+        ));
+    }
+    Ok(())
+}
+
 /// Runs a batch: checks the records already in `out` against the task and candidates, runs
 /// the missing trials on worker processes with a progress bar and warnings on stderr, and
 /// returns all records.
@@ -137,8 +165,12 @@ pub fn run_batch_with(
     if b.k == 0 {
         return bad("-k: need at least one trial per grasp");
     }
-    // Checked before anything is written (an unknown --set key, a bad value).
+    // Checked before anything is written (an unknown --set key, a bad value, a policy that
+    // cannot run here).
     let config = b.sim.worker_config()?;
+    if let Some(p) = config.get("policy").and_then(|v| v.as_str()).filter(|p| !p.is_empty()) {
+        check_policy(Path::new(p), &task.spec.env_id)?;
+    }
     let conditions: Vec<(usize, GraspCondition)> =
         b.rows.iter().map(|&i| (i, GraspCondition::from_grasp(&b.grasps[i]))).collect();
     let (mut writer, existing) = RecordWriter::open(b.out, b.resume)?;

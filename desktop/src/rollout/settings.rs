@@ -58,6 +58,13 @@ pub struct WorkerConfig {
     /// opening), sent before the episode's record; 0 = none (`--trajectories` sets
     /// [`TRAJECTORY_HZ`]).
     pub trajectory_hz: f64,
+    /// A learned post-grasp policy (`gtpfa.bc-policy` JSON; its safetensors beside it) that
+    /// the worker runs after the grasp instead of the task's scripted planner; empty = the
+    /// planner (`gtpfa learn` sets it).
+    pub policy: String,
+    /// A folder the worker writes each scripted episode's post-grasp demonstration into
+    /// (`g<row>-t<trial>.npz`: inputs, actions, outcome); empty = none (`gtpfa learn` sets it).
+    pub demo_out: String,
 }
 
 /// The trajectory rate `--trajectories` asks for, Hz.
@@ -352,7 +359,7 @@ mod tests {
     #[test]
     fn set_rejects_unknown_keys_and_wrong_types() {
         let e = sim(&["--set", "drop_stpes=4"]).config().expect_err("unknown key").to_string();
-        assert!(e.contains("unknown worker setting `drop_stpes`; known: action_noise, drop_steps, "), "{e}");
+        assert!(e.contains("unknown worker setting `drop_stpes`; known: action_noise, demo_out, drop_steps, "), "{e}");
         assert!(e.contains("settle_steps") && e.contains("use_rrt"), "{e}");
         for (kv, what) in [
             ("drop_steps=abc", "a whole number >= 0"),
