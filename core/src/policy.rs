@@ -3,7 +3,7 @@
 //!
 //! - [`net`] (feature `nn`): the behaviour-cloning policy, an MLP from the worker's input
 //!   features (ManiSkill's state observation, the requested grasp, the realised grasp, the step)
-//!   to an action (arm joint deltas and the gripper command), saved as safetensors + JSON
+//!   to an action (an end-effector delta pose and the gripper command), saved as safetensors + JSON
 //!   (`gtpfa.bc-policy`).
 //! - [`train`] (feature `train`): seeded, sample-weighted behaviour cloning, from scratch or
 //!   from a trained policy (fine-tuning).

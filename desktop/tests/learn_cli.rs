@@ -44,7 +44,7 @@ fn save(dir: &Path, name: &str, p: &Policy) -> PathBuf {
 #[test]
 fn worker_forward_pass_gives_candles_numbers() {
     let dir = tempfile::tempdir().unwrap();
-    let (f, a) = (58, 8);
+    let (f, a) = (58, 7);
     let mut cfg = PolicyConfig::new("pull-cube-tool", "PullCubeTool-v1", f, a, vec![32, 16], 40);
     cfg.input_norm =
         Normaliser { mean: (0..f).map(noise).collect(), std: (0..f).map(|i| 0.5 + noise(i + 99).abs()).collect() };
@@ -81,7 +81,7 @@ fn worker_forward_pass_gives_candles_numbers() {
 #[test]
 fn rollouts_refuse_a_policy_of_another_task_or_a_broken_one() {
     let dir = tempfile::tempdir().unwrap();
-    let p = Policy::init(PolicyConfig::new("pick-cube", "PickCube-v1", 4, 8, vec![4], 5), 0).unwrap();
+    let p = Policy::init(PolicyConfig::new("pick-cube", "PickCube-v1", 4, 7, vec![4], 5), 0).unwrap();
     let other = save(dir.path(), "pick", &p);
     let cands = write_candidates(dir.path(), "c.npy", &[top_down([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.06)]);
     let run = |policy: &Path| {
@@ -100,7 +100,7 @@ fn rollouts_refuse_a_policy_of_another_task_or_a_broken_one() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("PickCube-v1") && err.contains("PullCubeTool-v1"), "{err}");
     // Weights of another shape than the JSON says.
-    let small = Policy::init(PolicyConfig::new("pull-cube-tool", "PullCubeTool-v1", 4, 8, vec![3], 5), 0).unwrap();
+    let small = Policy::init(PolicyConfig::new("pull-cube-tool", "PullCubeTool-v1", 4, 7, vec![3], 5), 0).unwrap();
     let broken = save(dir.path(), "broken", &p);
     std::fs::write(dir.path().join("broken.safetensors"), small.to_safetensors().unwrap()).unwrap();
     let o = run(&broken);

@@ -1,6 +1,7 @@
 //! Training of D, E and the risk head (paper Appendix A.1–A.2, A.5), seeded and deterministic:
 //! the same data, configuration and seed give the same weights. Everything runs on candle's CPU
-//! device with Adam (AdamW without weight decay).
+//! device with Adam (the arithmetic of candle_nn's AdamW without weight decay, in one pass per
+//! parameter: `Adam` below).
 //!
 //! - **D**: cross-entropy `−Σ_m target(m)·log p_D(m)` (one-hot targets give the paper's
 //!   `−log p_D(m̃)`; soft middle-band targets work the same way), with a class-weighted sampler
@@ -20,8 +21,11 @@
 //! assert_eq!(split_indices(10, 0.2, 0), (train, val)); // seeded
 //! ```
 
-use candle_core::{D, Device, Tensor};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+use candle_core::backend::BackendStorage;
+use std::sync::OnceLock;
+
+use candle_core::backprop::GradStore;
+use candle_core::{CpuStorage, CustomOp3, D, DType, Device, Layout, Shape, Storage, Tensor, Var};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -29,7 +33,8 @@ use serde::{Deserialize, Serialize};
 use super::features::{DFeatures, Normaliser};
 use super::labels::LabelKind;
 use super::nn::{
-    Discriminator, DiscriminatorConfig, Embedder, EmbedderConfig, RiskHead, RiskHeadConfig, model_err, rows_tensor,
+    Discriminator, DiscriminatorConfig, Embedder, EmbedderConfig, Params, RiskHead, RiskHeadConfig, model_err,
+    rows_tensor,
 };
 use super::{Mode, ModeProbs};
 use crate::error::{Error, Location, Result};
@@ -103,6 +108,218 @@ pub struct History {
     pub val_loss: Vec<f32>,
     /// Validation accuracy after each epoch (D only).
     pub val_accuracy: Vec<f32>,
+}
+
+fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
+    let Some((a, b)) = l.contiguous_offsets() else { candle_core::bail!("train-linear: non-contiguous operand") };
+    Ok(&s.as_slice::<f32>()?[a..b])
+}
+
+/// One linear layer for training, `y = x·Wᵀ + b` (then ReLU with `relu`), as one graph node.
+///
+/// The values are candle's `Linear` and `relu` bit for bit: the same call of the CPU matrix
+/// product, the same f32 sums and `max(z, 0)`. So are the gradients — candle's `g·[z ≥ 0]`, the
+/// bias gradient summed over the rows in the order candle's reduction takes, `(xᵀ·g_z)ᵀ` for
+/// the weight and `g_z·W` for the input — but without what candle's graph of four nodes
+/// (transpose, product, broadcast sum, ReLU) spends besides: a zero tensor and an addition for
+/// the gradient of each node, the ReLU's comparison mask and its f32 copy, the strided
+/// reduction. With `data_input` (the input is data) the input's gradient, a product as large
+/// as the weight's, is not formed at all.
+struct TrainLinear {
+    relu: bool,
+    data_input: bool,
+    /// `z ≥ 0` per output, set by the forward pass (with `relu`).
+    mask: OnceLock<Vec<bool>>,
+}
+
+impl CustomOp3 for TrainLinear {
+    fn name(&self) -> &'static str {
+        "train-linear"
+    }
+
+    fn cpu_fwd(
+        &self,
+        x: &CpuStorage,
+        xl: &Layout,
+        w: &CpuStorage,
+        wl: &Layout,
+        b: &CpuStorage,
+        bl: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (&[m, k], &[n, k2], &[n2]) = (xl.dims(), wl.dims(), bl.dims()) else {
+            candle_core::bail!("train-linear: shapes {:?}, {:?}, {:?}", xl.dims(), wl.dims(), bl.dims())
+        };
+        if k != k2 || n != n2 || n == 0 {
+            candle_core::bail!("train-linear: {k} inputs, a {n}×{k2} weight, {n2} biases")
+        }
+        let CpuStorage::F32(mut z) = x.matmul(w, (1, m, n, k), xl, &wl.transpose(0, 1)?)? else {
+            candle_core::bail!("train-linear: f32 only")
+        };
+        let b = f32_slice(b, bl)?;
+        for row in z.chunks_exact_mut(n) {
+            for (v, b) in row.iter_mut().zip(b) {
+                *v += b;
+            }
+        }
+        if self.relu {
+            if self.mask.set(z.iter().map(|&v| v >= 0.0).collect()).is_err() {
+                candle_core::bail!("train-linear: applied twice")
+            }
+            for v in &mut z {
+                *v = v.max(0f32);
+            }
+        }
+        Ok((CpuStorage::F32(z), Shape::from((m, n))))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let n = b.dim(0)?;
+        let g = grad.contiguous()?;
+        let mut b_grad = vec![0f32; n];
+        let gz: Vec<f32> = {
+            let (gs, gl) = g.storage_and_layout();
+            let Storage::Cpu(gs) = &*gs else { candle_core::bail!("train-linear: CPU tensors only") };
+            let gs = f32_slice(gs, gl)?;
+            // `0 + …`: candle's gradient of z is the sum into a zero tensor.
+            let gz: Vec<f32> = match (self.relu, self.mask.get()) {
+                (false, _) => gs.iter().map(|&g| 0.0 + g).collect(),
+                (true, Some(mask)) if mask.len() == gs.len() => {
+                    gs.iter().zip(mask).map(|(&g, &m)| 0.0 + g * if m { 1.0 } else { 0.0 }).collect()
+                }
+                (true, _) => candle_core::bail!("train-linear: backward without its forward pass"),
+            };
+            for row in gz.chunks_exact(n) {
+                for (s, v) in b_grad.iter_mut().zip(row) {
+                    *s += v;
+                }
+            }
+            gz
+        };
+        let gz = Tensor::from_vec(gz, g.shape(), g.device())?;
+        let w_grad = x.t()?.matmul(&gz)?.t()?;
+        let x_grad = if self.data_input { None } else { Some(gz.matmul(w)?) };
+        Ok((x_grad, Some(w_grad), Some(Tensor::from_vec(b_grad, n, b.device())?)))
+    }
+}
+
+/// The forward pass of the MLP `prefix.0 … prefix.{n−1}` of `params` for training: the values
+/// of `Mlp::forward` (candle's `Linear`, ReLU between layers and after the last with
+/// `final_relu`) from [`TrainLinear`] layers, with cheaper gradients. `data_input`: `x` is
+/// data, no gradient flows to it.
+pub(crate) fn train_mlp(
+    params: &Params,
+    prefix: &str,
+    n_layers: usize,
+    final_relu: bool,
+    data_input: bool,
+    x: &Tensor,
+) -> candle_core::Result<Tensor> {
+    let get = |key: String| {
+        params.tensors.get(&key).ok_or_else(|| candle_core::Error::Msg(format!("tensor `{key}` is missing")))
+    };
+    let mut h = x.clone();
+    for i in 0..n_layers {
+        let (w, b) = (get(format!("{prefix}.{i}.weight"))?, get(format!("{prefix}.{i}.bias"))?);
+        let op = TrainLinear {
+            relu: i + 1 < n_layers || final_relu,
+            data_input: i == 0 && data_input,
+            mask: OnceLock::new(),
+        };
+        h = h.apply_op3(w, b, op)?;
+    }
+    Ok(h)
+}
+
+/// Adam without weight decay, with exactly the arithmetic of `candle_nn::AdamW` at
+/// `weight_decay: 0` and its default β₁ 0.9, β₂ 0.999, ε 1e-8 — the same f32 operations in the
+/// same order per element (`x·c + 0` for each of candle's scalar multiplications, `θ·1 + 0` for
+/// its weight-decay factor), so the weights it produces are bit for bit those of `AdamW`. It
+/// makes one pass over each parameter and its gradient (moments kept as plain vectors) instead
+/// of candle's dozen tensor operations, each a fresh allocation.
+pub(crate) struct Adam {
+    vars: Vec<Var>,
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
+    lr: f64,
+    step_t: i32,
+}
+
+impl Adam {
+    const BETA1: f64 = 0.9;
+    const BETA2: f64 = 0.999;
+    const EPS: f64 = 1e-8;
+
+    pub(crate) fn new(vars: Vec<Var>, lr: f64) -> candle_core::Result<Self> {
+        let mut m = Vec::with_capacity(vars.len());
+        for var in &vars {
+            if var.dtype() != DType::F32 || !var.device().is_cpu() {
+                candle_core::bail!("Adam: f32 CPU variables only, got {:?}", var.dtype());
+            }
+            m.push(vec![0f32; var.elem_count()]);
+        }
+        Ok(Self { v: m.clone(), m, vars, lr, step_t: 0 })
+    }
+
+    /// Backpropagates `loss` and makes one step.
+    pub(crate) fn backward_step(&mut self, loss: &Tensor) -> candle_core::Result<()> {
+        let grads = loss.backward()?;
+        self.step(&grads)
+    }
+
+    fn step(&mut self, grads: &GradStore) -> candle_core::Result<()> {
+        self.step_t += 1;
+        // The scalars as candle's affine ops see them: computed in f64, then cast to f32.
+        #[allow(clippy::cast_possible_truncation)]
+        let f = |x: f64| x as f32;
+        let (b1, nb1) = (f(Self::BETA1), f(1.0 - Self::BETA1));
+        let (b2, nb2) = (f(Self::BETA2), f(1.0 - Self::BETA2));
+        let scale_m = f(1.0 / (1.0 - Self::BETA1.powi(self.step_t)));
+        let scale_v = f(1.0 / (1.0 - Self::BETA2.powi(self.step_t)));
+        let (lr, eps, keep) = (f(self.lr), f(Self::EPS), f(1.0 - self.lr * 0.0));
+        for ((var, m), v) in self.vars.iter().zip(&mut self.m).zip(&mut self.v) {
+            let Some(g) = grads.get(var.as_tensor()) else { continue };
+            let g = g.contiguous()?;
+            let next = {
+                let (gs, gl) = g.storage_and_layout();
+                let (ts, tl) = var.storage_and_layout();
+                let (Storage::Cpu(gs), Storage::Cpu(ts)) = (&*gs, &*ts) else {
+                    candle_core::bail!("Adam: CPU tensors only")
+                };
+                let (Some((g0, g1)), Some((t0, t1))) = (gl.contiguous_offsets(), tl.contiguous_offsets()) else {
+                    candle_core::bail!("Adam: non-contiguous parameter or gradient")
+                };
+                let (gs, ts) = (&gs.as_slice::<f32>()?[g0..g1], &ts.as_slice::<f32>()?[t0..t1]);
+                if gs.len() != m.len() || ts.len() != m.len() {
+                    candle_core::bail!("Adam: gradient of {} values for {} parameters", gs.len(), m.len())
+                }
+                // Plain slice loops, so that they vectorise.
+                for (m, &g) in m.iter_mut().zip(gs) {
+                    *m = (*m * b1 + 0.0) + (g * nb1 + 0.0);
+                }
+                for (v, &g) in v.iter_mut().zip(gs) {
+                    *v = (*v * b2 + 0.0) + ((g * g) * nb2 + 0.0);
+                }
+                m.iter()
+                    .zip(v.iter())
+                    .zip(ts)
+                    .map(|((&m, &v), &theta)| {
+                        let (m_hat, v_hat) = (m * scale_m + 0.0, v * scale_v + 0.0);
+                        let adjusted = m_hat / (v_hat.sqrt() * 1.0 + eps);
+                        (theta * keep + 0.0) - (adjusted * lr + 0.0)
+                    })
+                    .collect::<Vec<f32>>()
+            };
+            var.set(&Tensor::from_vec(next, var.shape(), &Device::Cpu)?)?;
+        }
+        Ok(())
+    }
 }
 
 /// A seeded shuffle of `0..n` split into `(train, validation)` with `round(n·fraction)`
@@ -194,6 +411,15 @@ fn check_targets(targets: &[ModeProbs]) -> Result<()> {
     Ok(())
 }
 
+/// `Discriminator::logits` for training: the same values, cheaper gradients (see [`train_mlp`]).
+fn train_logits(d: &Discriminator, x: &[Tensor; 4]) -> candle_core::Result<Tensor> {
+    let enc = (0..4)
+        .map(|g| train_mlp(&d.params, &format!("enc{g}"), 2, true, true, &x[g]))
+        .collect::<candle_core::Result<Vec<_>>>()?;
+    // The head's input is no data: its first layer needs the input's gradient.
+    train_mlp(&d.params, "head", 2, false, false, &Tensor::cat(&enc, 1)?)
+}
+
 /// Trains D on feature rows and their targets. The normalisers are fitted on the training
 /// part of the split. Errors: no rows, length mismatches, bad targets or feature rows (naming
 /// the row), a bad configuration.
@@ -225,9 +451,7 @@ pub fn train_discriminator(
     }
     let d = Discriminator::init(config, cfg.seed)?;
     let class: Vec<usize> = targets.iter().map(|t| Mode::argmax(*t).index()).collect();
-    let mut opt =
-        AdamW::new(d.params.vars.clone(), ParamsAdamW { lr: cfg.lr, weight_decay: 0.0, ..Default::default() })
-            .map_err(ce)?;
+    let mut opt = Adam::new(d.params.vars.clone(), cfg.lr).map_err(ce)?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_add(1));
     let mut hist = History::default();
     let all_x = d.inputs(&rows.iter().collect::<Vec<_>>())?;
@@ -238,10 +462,24 @@ pub fn train_discriminator(
     };
     let val_x = if val.is_empty() { None } else { Some(gather(&val)?) };
     let val_t = if val.is_empty() { None } else { Some(take(&all_t, &val)?) };
+    let positions: Vec<usize> = (0..train.len()).collect();
     for _ in 0..cfg.epochs {
         let order = weighted_draw(&train, &class, &mut rng);
-        let loss = epoch(&order, cfg.batch_size, |batch| {
-            let loss = soft_ce(&d.logits(&gather(batch)?).map_err(ce)?, &take(&all_t, batch)?).map_err(ce)?;
+        // The epoch's rows gathered once in draw order; each batch is a contiguous slice.
+        let (ex, et) = (gather(&order)?, take(&all_t, &order)?);
+        let loss = epoch(&positions, cfg.batch_size, |batch| {
+            let (start, len) = (batch[0], batch.len());
+            let loss = (|| {
+                let [a, b, c, e] = &ex;
+                let x = [
+                    a.narrow(0, start, len)?,
+                    b.narrow(0, start, len)?,
+                    c.narrow(0, start, len)?,
+                    e.narrow(0, start, len)?,
+                ];
+                soft_ce(&train_logits(&d, &x)?, &et.narrow(0, start, len)?)
+            })()
+            .map_err(ce)?;
             opt.backward_step(&loss).map_err(ce)?;
             Ok(loss)
         })?;
@@ -379,9 +617,7 @@ pub fn train_embedder(
     config.input_dim = config.normaliser.dim();
     let mut e = Embedder::init(config, cfg.seed)?;
     let ids: Vec<usize> = classes.iter().map(|c| c.id()).collect();
-    let mut opt =
-        AdamW::new(e.params.vars.clone(), ParamsAdamW { lr: cfg.lr, weight_decay: 0.0, ..Default::default() })
-            .map_err(ce)?;
+    let mut opt = Adam::new(e.params.vars.clone(), cfg.lr).map_err(ce)?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_add(2));
     let mut order: Vec<usize> = (0..rows.len()).collect();
     let mut hist = History::default();
@@ -442,9 +678,7 @@ pub fn train_risk_head(
     config.normaliser = Normaliser::fit(&idx.iter().map(|&i| rows[i].clone()).collect::<Vec<_>>())?;
     config.input_dim = config.normaliser.dim();
     let r = RiskHead::init(config, cfg.seed)?;
-    let mut opt =
-        AdamW::new(r.params.vars.clone(), ParamsAdamW { lr: cfg.lr, weight_decay: 0.0, ..Default::default() })
-            .map_err(ce)?;
+    let mut opt = Adam::new(r.params.vars.clone(), cfg.lr).map_err(ce)?;
     let mut hist = History::default();
     // Positions into the (sorted) subsample; shuffled in place each epoch.
     let x_sub = rows_tensor(&idx.iter().map(|&i| rows[i].as_slice()).collect::<Vec<_>>(), &r.config.normaliser)?;
@@ -467,4 +701,77 @@ pub fn train_risk_head(
         hist.train_loss.push(loss);
     }
     Ok((r, hist))
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+
+    use super::*;
+
+    fn bits(t: &Tensor) -> Vec<u32> {
+        t.flatten_all().unwrap().to_vec1::<f32>().unwrap().iter().map(|v| v.to_bits()).collect()
+    }
+
+    #[test]
+    fn train_mlp_is_candle_linear_bit_for_bit() {
+        // Outputs and weight gradients of the training forward pass against `Mlp::forward`
+        // (candle's Linear, broadcast_add, relu), with and without a data input, on a batch
+        // sliced out of a larger tensor (as the trainers do).
+        let layers = crate::attribution::nn::mlp_layers("m", &[5, 7, 6, 3]);
+        let x_all =
+            Tensor::from_vec((0..60).map(|i| (i as f32 * 0.71).sin()).collect::<Vec<_>>(), (12, 5), &Device::Cpu)
+                .unwrap();
+        let x = x_all.narrow(0, 3, 8).unwrap();
+        for (final_relu, data_input) in [(false, true), (true, true), (false, false)] {
+            let (p, q) = (Params::init(&layers, 3).unwrap(), Params::init(&layers, 3).unwrap());
+            let ours = train_mlp(&p, "m", 3, final_relu, data_input, &x).unwrap();
+            let theirs = q.mlp("m", 3, final_relu).unwrap().forward(&x).unwrap();
+            assert_eq!(bits(&ours), bits(&theirs));
+            let (g, h) = (ours.sqr().unwrap().sum_all().unwrap().backward().unwrap(), {
+                theirs.sqr().unwrap().sum_all().unwrap().backward().unwrap()
+            });
+            for (a, b) in p.vars.iter().zip(&q.vars) {
+                assert_eq!(bits(g.get(a).unwrap()), bits(h.get(b).unwrap()));
+            }
+        }
+    }
+
+    #[test]
+    fn adam_is_candle_adamw_bit_for_bit() {
+        // A small MLP trained a few steps with each optimiser from the same weights.
+        let make = || -> Vec<Var> {
+            let mut rng = ChaCha8Rng::seed_from_u64(7);
+            [(6usize, 5usize), (6, 1), (3, 6), (3, 1)]
+                .iter()
+                .map(|&(r, c)| {
+                    let v: Vec<f32> = (0..r * c).map(|_| rng.random::<f32>() - 0.5).collect();
+                    Var::from_vec(v, (r, c), &Device::Cpu).unwrap()
+                })
+                .collect()
+        };
+        let x = Tensor::from_vec((0..40).map(|i| (i as f32 * 0.37).sin()).collect::<Vec<_>>(), (8, 5), &Device::Cpu)
+            .unwrap();
+        let loss = |p: &[Var]| -> Tensor {
+            let h = x.matmul(&p[0].t().unwrap()).unwrap().broadcast_add(&p[1].t().unwrap()).unwrap().relu().unwrap();
+            let y = h.matmul(&p[2].t().unwrap()).unwrap().broadcast_add(&p[3].t().unwrap()).unwrap();
+            (y - 0.3).unwrap().sqr().unwrap().mean_all().unwrap()
+        };
+        let (a, b) = (make(), make());
+        let mut ours = Adam::new(a.clone(), 1e-2).unwrap();
+        let mut theirs =
+            AdamW::new(b.clone(), ParamsAdamW { lr: 1e-2, weight_decay: 0.0, ..Default::default() }).unwrap();
+        for _ in 0..25 {
+            ours.backward_step(&loss(&a)).unwrap();
+            theirs.backward_step(&loss(&b)).unwrap();
+        }
+        for (p, q) in a.iter().zip(&b) {
+            let (p, q): (Vec<f32>, Vec<f32>) =
+                (p.flatten_all().unwrap().to_vec1().unwrap(), q.flatten_all().unwrap().to_vec1().unwrap());
+            assert_eq!(
+                p.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                q.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
+    }
 }

@@ -3,7 +3,8 @@
 //! `x` is the worker's input row (`gtpfa_sapien.policy.features`: ManiSkill's flat state
 //! observation, the requested grasp in the object frame and the realised grasp after closing as
 //! position + the first two rotation columns, the control step since the grasp), `a` the action
-//! (7 arm joint-target deltas, then the gripper command). Hidden layers use ReLU; the last layer
+//! (an end-effector delta pose for ManiSkill's `pd_ee_delta_pose` controller: 3 translation, 3
+//! rotation, normalised to [−1, 1]; then the gripper command). Hidden layers use ReLU; the last layer
 //! is linear. Layers are stored as `net.<i>.weight` (out × in) and `net.<i>.bias`, as in
 //! PyTorch, so the worker's NumPy forward pass reads the same file.
 //!
@@ -26,6 +27,10 @@ use crate::attribution::features::Normaliser;
 use crate::attribution::nn::{MODEL_VERSION, Mlp, Model, ModelConfig, Params, mlp_layers, model_err, model_files};
 use crate::error::{Error, Location, Result};
 
+/// The worker's action length: an end-effector delta pose (3 translation, 3 rotation) and the
+/// gripper command.
+pub const ACTION_DIM: usize = 7;
+
 /// The `format` of a policy's JSON file.
 pub const POLICY_FORMAT: &str = "gtpfa.bc-policy";
 
@@ -46,7 +51,7 @@ pub struct PolicyConfig {
     pub env_id: String,
     /// Input row length.
     pub input_dim: usize,
-    /// Action length (8: seven joint deltas, the gripper).
+    /// Action length (7: an end-effector delta pose, the gripper).
     pub action_dim: usize,
     /// Hidden layer widths.
     pub hidden: Vec<usize>,

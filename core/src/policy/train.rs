@@ -27,14 +27,13 @@
 //! ```
 
 use candle_core::{Device, Tensor};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::net::{Policy, PolicyConfig, ce};
 use crate::attribution::features::Normaliser;
-use crate::attribution::train::{History, TrainConfig};
+use crate::attribution::train::{Adam, History, TrainConfig, train_mlp};
 use crate::error::{Error, Location, Result};
 
 /// One (input, expert action) pair and its weight in the loss.
@@ -59,19 +58,23 @@ pub struct BcSettings {
     pub horizon: u32,
     /// Hidden widths (from scratch only; fine-tuning keeps the policy's).
     pub hidden: Vec<usize>,
+    /// Floor on each input's standard deviation in the normaliser (from scratch only).
+    pub min_input_std: f32,
     /// Epochs, batch size, learning rate, seed (`val_fraction` holds out that share of the
     /// samples for a validation loss).
     pub train: TrainConfig,
 }
 
 impl BcSettings {
-    /// Defaults: two hidden layers of 256, 100 epochs, batch 256, lr 1e-3, no validation.
+    /// Defaults: two hidden layers of 256, input spread floored at 0.02, 100 epochs, batch 256,
+    /// lr 1e-3, no validation.
     pub fn new(task: &str, env_id: &str, horizon: u32) -> Self {
         Self {
             task: task.into(),
             env_id: env_id.into(),
             horizon,
             hidden: vec![256, 256],
+            min_input_std: 0.02,
             train: TrainConfig { epochs: 100, batch_size: 256, lr: 1e-3, val_fraction: 0.0, seed: 0 },
         }
     }
@@ -117,6 +120,12 @@ pub fn train_policy(samples: &[Sample], s: &BcSettings) -> Result<(Policy, Histo
     let keep = usable(samples, input_dim, action_dim)?;
     let mut cfg = PolicyConfig::new(&s.task, &s.env_id, input_dim, action_dim, s.hidden.clone(), s.horizon);
     cfg.input_norm = Normaliser::fit(&keep.iter().map(|&i| samples[i].input.clone()).collect::<Vec<_>>())?;
+    // A floor on the inputs' spread: a feature that barely varies in the demonstrations (a
+    // resting object's height, a quaternion component) would otherwise turn the millimetres a
+    // policy run strays by into many standard deviations, inputs the network never saw.
+    for sd in &mut cfg.input_norm.std {
+        *sd = sd.max(s.min_input_std);
+    }
     cfg.action_norm = Normaliser::fit(&keep.iter().map(|&i| samples[i].action.clone()).collect::<Vec<_>>())?;
     let policy = Policy::init(cfg, s.train.seed)?;
     fit(policy, samples, &keep, &s.train)
@@ -137,19 +146,27 @@ fn normalised(rows: impl Iterator<Item = Vec<f32>>, n: &Normaliser, count: usize
     Tensor::from_vec(flat, (count, n.dim()), &Device::Cpu).map_err(ce)
 }
 
-fn take(t: &Tensor, idx: &[usize]) -> Result<Tensor> {
+/// The rows `idx` of `x`, `t` and `w` (one index tensor for the three).
+fn take(x: &Tensor, t: &Tensor, w: &Tensor, idx: &[usize]) -> Result<(Tensor, Tensor, Tensor)> {
     #[allow(clippy::cast_possible_truncation)]
     let i = Tensor::from_vec(idx.iter().map(|&i| i as u32).collect::<Vec<_>>(), idx.len(), &Device::Cpu).map_err(ce)?;
-    t.index_select(&i, 0).map_err(ce)
+    let pick = |a: &Tensor| a.index_select(&i, 0).map_err(ce);
+    Ok((pick(x)?, pick(t)?, pick(w)?))
 }
 
-/// Weighted mean squared error of a batch: `Σ w·‖y − t‖² / (d·Σ w)`.
-fn weighted_mse(y: &Tensor, t: &Tensor, w: &Tensor) -> candle_core::Result<Tensor> {
+/// Weighted mean squared error of a batch, `Σ w·‖y − t‖² / (d·Σ w)`, and `Σ w`.
+fn weighted_mse(y: &Tensor, t: &Tensor, w: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
     let d = y.dim(1)?;
     let per = (y - t)?.sqr()?.sum(1)?;
+    let w_sum = w.sum_all()?;
     #[allow(clippy::cast_precision_loss)]
-    let denom = (w.sum_all()? * d as f64)?;
-    (per * w)?.sum_all()?.div(&denom)
+    let denom = (&w_sum * d as f64)?;
+    Ok(((per * w)?.sum_all()?.div(&denom)?, w_sum))
+}
+
+/// `Policy::forward` for training: the same values, cheaper gradients (see [`train_mlp`]).
+fn forward(policy: &Policy, x: &Tensor) -> candle_core::Result<Tensor> {
+    train_mlp(&policy.params, "net", policy.config.hidden.len() + 1, false, true, x)
 }
 
 fn fit(policy: Policy, samples: &[Sample], keep: &[usize], cfg: &TrainConfig) -> Result<(Policy, History)> {
@@ -167,28 +184,30 @@ fn fit(policy: Policy, samples: &[Sample], keep: &[usize], cfg: &TrainConfig) ->
     let t = normalised(all.iter().map(|&i| samples[i].action.clone()), &pc.action_norm, all.len())?;
     let w = Tensor::from_vec(all.iter().map(|&i| samples[i].weight).collect::<Vec<_>>(), all.len(), &Device::Cpu)
         .map_err(ce)?;
-    let mut opt =
-        AdamW::new(policy.params.vars.clone(), ParamsAdamW { lr: cfg.lr, weight_decay: 0.0, ..Default::default() })
-            .map_err(ce)?;
+    let mut opt = Adam::new(policy.params.vars.clone(), cfg.lr).map_err(ce)?;
     let mut hist = History::default();
     let mut pos: Vec<usize> = (0..train.len()).collect();
     let val_pos: Vec<usize> = (train.len()..all.len()).collect();
+    let val = if val_pos.is_empty() { None } else { Some(take(&x, &t, &w, &val_pos)?) };
     for _ in 0..cfg.epochs {
         shuffle(&mut pos, &mut rng);
+        // The epoch's rows gathered once in batch order; each batch is a contiguous slice.
+        let (xe, te, we) = take(&x, &t, &w, &pos)?;
         let (mut sum, mut weight) = (0.0f64, 0.0f64);
-        for batch in pos.chunks(cfg.batch_size) {
-            let (xb, tb, wb) = (take(&x, batch)?, take(&t, batch)?, take(&w, batch)?);
-            let loss = policy.forward(&xb).and_then(|y| weighted_mse(&y, &tb, &wb)).map_err(ce)?;
+        for start in (0..pos.len()).step_by(cfg.batch_size) {
+            let len = cfg.batch_size.min(pos.len() - start);
+            let slice = |a: &Tensor| a.narrow(0, start, len);
+            let (loss, w_sum) =
+                (|| weighted_mse(&forward(&policy, &slice(&xe)?)?, &slice(&te)?, &slice(&we)?))().map_err(ce)?;
             opt.backward_step(&loss).map_err(ce)?;
-            let bw = f64::from(wb.sum_all().and_then(|s| s.to_scalar::<f32>()).map_err(ce)?);
+            let bw = f64::from(w_sum.to_scalar::<f32>().map_err(ce)?);
             sum += f64::from(loss.to_scalar::<f32>().map_err(ce)?) * bw;
             weight += bw;
         }
         #[allow(clippy::cast_possible_truncation)]
         hist.train_loss.push((sum / weight.max(f64::MIN_POSITIVE)) as f32);
-        if !val_pos.is_empty() {
-            let (xv, tv, wv) = (take(&x, &val_pos)?, take(&t, &val_pos)?, take(&w, &val_pos)?);
-            let l = policy.forward(&xv).and_then(|y| weighted_mse(&y, &tv, &wv)).map_err(ce)?;
+        if let Some((xv, tv, wv)) = &val {
+            let (l, _) = forward(&policy, xv).and_then(|y| weighted_mse(&y, tv, wv)).map_err(ce)?;
             hist.val_loss.push(l.to_scalar::<f32>().map_err(ce)?);
         }
     }

@@ -274,7 +274,10 @@ class Monitor(gym.Wrapper):
         if self.demo is not None:
             self.demo.record(self, action)
         if self.cfg.action_noise > 0:
-            action[:7] += self.rng.normal(0.0, self.cfg.action_noise, 7).astype(np.float32)
+            # On every arm dimension (the last one is the gripper): seven joint targets, or the
+            # six of an end-effector delta pose while a learned policy acts.
+            flat = action.reshape(-1)
+            flat[:-1] += self.rng.normal(0.0, self.cfg.action_noise, flat.size - 1).astype(np.float32)
         obs, rew, term, trunc, info = self.env.step(action)
         self.steps += 1
         self.last_obs = obs
@@ -347,18 +350,21 @@ class DemoRecorder:
         self.tcp_from_object = tcp_from_object
         self.inputs: list[np.ndarray] = []
         self.actions: list[np.ndarray] = []
+        self.kin = None  # gtpfa_sapien.policy.Kinematics, made at the first step
 
     def record(self, mon: Monitor, action: np.ndarray):
-        from .policy import action_of, features
+        from .policy import Kinematics, action_of, features
 
-        qpos = mon.u.agent.robot.get_qpos()[0, :7].cpu().numpy()
+        if self.kin is None:
+            self.kin = Kinematics(mon.u)
+        qpos = mon.u.agent.robot.get_qpos()[0].cpu().numpy()
         self.inputs.append(features(mon.last_obs, self.object_from_grasp, self.tcp_from_object, len(self.inputs)))
-        self.actions.append(action_of(qpos, action))
+        self.actions.append(action_of(self.kin, qpos, action))
 
     def save(self, folder: str, grasp_index: int, trial: int, seed: int, success_once: bool, success_at_end: bool, planner_failed: bool):
         """Writes ``{folder}/g{grasp_index:05d}-t{trial:04d}.npz`` (made in a ``.tmp`` file beside
         it, then renamed, so a reader never sees half a file): ``inputs`` (T×F float32),
-        ``actions`` (T×8 float32) and the trial's identity and outcome as int64 arrays of
+        ``actions`` (T×7 float32) and the trial's identity and outcome as int64 arrays of
         shape (1,)."""
         os.makedirs(folder, exist_ok=True)
         path = os.path.join(folder, f"g{grasp_index:05d}-t{trial:04d}.npz")

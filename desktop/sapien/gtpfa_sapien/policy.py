@@ -11,8 +11,16 @@ trial's perturbation) as p (3) + rot6 (6), the grasp realised after closing
 (``tcp_from_object``) as p (3) + rot6 (6), and ``k``, the control steps since the post-grasp
 phase began. rot6 is the first two columns of the rotation matrix (R·x̂, then R·ŷ).
 
-**Action** (8 floats): the 7 arm joint targets minus the arm's joint positions before the step
-(``dq``), then the gripper command (1 open, −1 closed) of ``pd_joint_pos`` control.
+**Action** (7 floats, each in [−1, 1]): an end-effector delta pose for ManiSkill's
+``pd_ee_delta_pose`` controller, which the policy acts through — the TCP's translation in the
+robot's root frame (3) divided by the controller's bound of 0.1 m per control step, and its
+rotation as XYZ Euler angles applied on the root side (3) divided by −0.1 rad (the controller
+multiplies rotations by its lower bound, −0.1) — then the gripper command
+(1 open, −1 closed). The expert acts in joint space (``pd_joint_pos``, mplib's paths); its
+demonstration's action is the TCP pose its joint target puts the hand at (forward kinematics)
+relative to where the hand is, in the same units, so what the policy learns is what the
+controller executes. Actions on a task-space frame are the same for every grasp and arm
+configuration, which joint targets are not.
 
 **Policy file** (format ``gtpfa.bc-policy`` version 1, written by the Rust side): ``<stem>.json``
 with ``format``, ``version``, ``task``, ``env_id``, ``input_dim``, ``action_dim`` (8), ``hidden``
@@ -32,7 +40,12 @@ import numpy as np
 
 FORMAT = "gtpfa.bc-policy"
 VERSION = 1
-ACTION_DIM = 8
+ACTION_DIM = 7
+#: ``pd_ee_delta_pose``'s bound of a normalised action of 1: metres and radians per step.
+EE_DELTA_BOUND = 0.1
+#: The controller the policy acts through, and the one the rest of an episode uses.
+POLICY_CONTROL_MODE = "pd_ee_delta_pose"
+EPISODE_CONTROL_MODE = "pd_joint_pos"
 #: Features after the observation: two grasps (p + rot6 each) and ``k``.
 EXTRA_FEATURES = 2 * 9 + 1
 
@@ -57,15 +70,41 @@ def input_dim(env) -> int:
     return int(env.observation_space.shape[-1]) + EXTRA_FEATURES
 
 
-def action_of(qpos, env_action) -> np.ndarray:
-    """The policy action (``dq``, gripper) of an env action taken at arm joint positions ``qpos``."""
-    return np.concatenate([np.asarray(env_action[:7]) - qpos, env_action[7:8]]).astype(np.float32)
+class Kinematics:
+    """The TCP's pose in the robot's root frame for a joint configuration (SAPIEN's pinocchio
+    model of the arm): the frame ``pd_ee_delta_pose`` acts in."""
+
+    def __init__(self, u):
+        robot = u.agent.robot._objs[0]
+        self.model = robot.create_pinocchio_model()
+        names = [link.name for link in robot.get_links()]
+        self.tcp = names.index(u.agent.tcp._objs[0].name)
+
+    def tcp_at(self, qpos) -> "np.ndarray":
+        """The TCP's 4×4 pose in the root frame at full joint positions ``qpos``."""
+        self.model.compute_forward_kinematics(np.asarray(qpos, dtype=np.float64))
+        return self.model.get_link_pose(self.tcp).to_transformation_matrix()
 
 
-def env_action_of(qpos, action) -> np.ndarray:
-    """The env action of a policy ``action`` at arm joint positions ``qpos``; the gripper command
-    is clipped to [−1, 1]."""
-    return np.concatenate([qpos + action[:7], [float(np.clip(action[7], -1.0, 1.0))]]).astype(np.float32)
+def action_of(kin: Kinematics, qpos, env_action) -> np.ndarray:
+    """The policy action of a joint-space ``env_action`` (7 arm joint targets, gripper) taken
+    at full joint positions ``qpos``: the TCP's delta pose from where it is to where the joint
+    target puts it, in ``pd_ee_delta_pose``'s units (module docstring), then the gripper."""
+    from transforms3d import euler
+
+    target = np.array(qpos, dtype=np.float64)
+    target[:7] = env_action[:7]
+    now, goal = kin.tcp_at(qpos), kin.tcp_at(target)
+    dp = goal[:3, 3] - now[:3, 3]
+    rot = euler.mat2euler(goal[:3, :3] @ now[:3, :3].T, "rxyz")
+    # The controller scales translations by +0.1 and rotations by its `rot_lower`, −0.1.
+    arm = np.clip(np.concatenate([dp / EE_DELTA_BOUND, np.asarray(rot) / -EE_DELTA_BOUND]), -1.0, 1.0)
+    return np.concatenate([arm, env_action[7:8]]).astype(np.float32)
+
+
+def env_action_of(action) -> np.ndarray:
+    """The ``pd_ee_delta_pose`` action (batch of one) of a policy ``action``, clipped to [−1, 1]."""
+    return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)[None]
 
 
 class Policy:
@@ -144,7 +183,7 @@ def load(path) -> Policy:
             raise bad(field, f"expected a string, got {get(field)!r}")
     f = count("input_dim", 1)
     if get("action_dim") != ACTION_DIM:
-        raise bad("action_dim", f"expected {ACTION_DIM} (7 arm joint offsets and the gripper), got {get('action_dim')!r}")
+        raise bad("action_dim", f"expected {ACTION_DIM} (an end-effector delta pose and the gripper), got {get('action_dim')!r}")
     count("horizon", 1)
     hidden = get("hidden")
     if not isinstance(hidden, list) or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in hidden):
@@ -185,16 +224,25 @@ def load(path) -> Policy:
 
 def execute(policy: Policy, skills, object_from_grasp):
     """Runs ``policy`` for its horizon from the grasped state (after
-    :meth:`gtpfa_sapien.episode.Skills.execute_grasp`), in phase ``policy``. A gripper command
-    that opens ends the carrying (as :meth:`~gtpfa_sapien.episode.Skills.release` does), so an
-    intended release is not counted as a drop; the last command is kept for the settle hold."""
+    :meth:`gtpfa_sapien.episode.Skills.execute_grasp`), in phase ``policy``, through
+    ``pd_ee_delta_pose``; joint control comes back afterwards (the settle hold). A gripper
+    command that opens ends the carrying (as :meth:`~gtpfa_sapien.episode.Skills.release`
+    does), so an intended release is not counted as a drop; the last command is kept for the
+    settle hold."""
     mon = skills.mon
+    agent = mon.u.agent
     skills.phase("policy")
-    for k in range(policy.horizon):
-        x = features(mon.last_obs, object_from_grasp, skills.tcp_from_obj, k)
-        qpos = mon.u.agent.robot.get_qpos()[0, :7].cpu().numpy()
-        action = env_action_of(qpos, policy.forward(x[None])[0])
-        if action[7] > 0:
-            mon.carrying = False
-        skills.solver.gripper_state = float(action[7])
-        mon.step(action)
+    agent.set_control_mode(POLICY_CONTROL_MODE)
+    agent.controller.reset()
+    try:
+        for k in range(policy.horizon):
+            x = features(mon.last_obs, object_from_grasp, skills.tcp_from_obj, k)
+            action = env_action_of(policy.forward(x[None])[0])
+            grip = float(action[0, -1])
+            if grip > 0:
+                mon.carrying = False
+            skills.solver.gripper_state = grip
+            mon.step(action)
+    finally:
+        agent.set_control_mode(EPISODE_CONTROL_MODE)
+        agent.controller.reset()

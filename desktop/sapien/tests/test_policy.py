@@ -45,11 +45,11 @@ def write_policy(folder, f, hidden=(16,), horizon=20, env_id=TASK.env_id, tensor
         "task": tasks.BY_ENV_ID[env_id].name,
         "env_id": env_id,
         "input_dim": f,
-        "action_dim": 8,
+        "action_dim": policy.ACTION_DIM,
         "hidden": list(hidden),
         "horizon": horizon,
         "input_norm": {"mean": [0.0] * f, "std": [1.0] * f},
-        "action_norm": {"mean": [0.0] * 7 + [-1.0], "std": [1.0] * 8},
+        "action_norm": {"mean": [0.0] * (policy.ACTION_DIM - 1) + [-1.0], "std": [1.0] * policy.ACTION_DIM},
         "trained_on": "tests",  # other keys are ignored
         **meta,
     }
@@ -148,7 +148,7 @@ class PolicyTests(unittest.TestCase):
         self.assertEqual(t, sum(n for p, n in steps.items() if p not in (*GRASP_PHASES, "settle")))
         self.assertGreater(t, 50)
         self.assertEqual((demo["inputs"].dtype, demo["inputs"].shape), (np.float32, (t, self.f)))
-        self.assertEqual((demo["actions"].dtype, demo["actions"].shape), (np.float32, (t, 8)))
+        self.assertEqual((demo["actions"].dtype, demo["actions"].shape), (np.float32, (t, policy.ACTION_DIM)))
         for k, v in (("grasp_index", 7), ("trial", 0), ("seed", 1000), ("success_once", 1), ("success_at_end", int(rec["success_at_end"])), ("planner_failed", 0)):
             self.assertEqual((demo[k].dtype, demo[k].shape, int(demo[k][0])), (np.int64, (1,), v), k)
         np.testing.assert_array_equal(demo["inputs"][:, -1], np.arange(t))
@@ -156,8 +156,11 @@ class PolicyTests(unittest.TestCase):
         np.testing.assert_allclose(demo["inputs"][:, d : d + 9], np.tile(policy.pose_features(self.grasp), (t, 1)), atol=1e-6)
         realised = policy.pose_features(pose_from_record(rec["x_g"]["tcp_from_object"]))
         np.testing.assert_allclose(demo["inputs"][:, d + 9 : d + 18], np.tile(realised, (t, 1)), atol=1e-6)
-        np.testing.assert_array_equal(demo["actions"][:, 7], -1.0)  # the tool is held throughout
-        self.assertLess(float(np.abs(demo["actions"][:, :7]).max()), 0.3)  # joint offsets, not targets
+        np.testing.assert_array_equal(demo["actions"][:, -1], -1.0)  # the tool is held throughout
+        # End-effector deltas in the controller's units: within its bound, and the hand moves.
+        arm = demo["actions"][:, :-1]
+        self.assertLessEqual(float(np.abs(arm).max()), 1.0)
+        self.assertGreater(float(np.abs(arm[:, :3]).max()), 0.05)
 
         again = self.folder()
         self.simulate(demo_out=again)
@@ -182,7 +185,7 @@ class PolicyTests(unittest.TestCase):
         path = write_policy(folder, self.f, hidden=(32, 16), rng=rng)
         meta = read_json(path)
         meta["input_norm"] = {"mean": rng.normal(0, 1, self.f).tolist(), "std": rng.uniform(0.5, 2, self.f).tolist()}
-        meta["action_norm"] = {"mean": rng.normal(0, 1, 8).tolist(), "std": rng.uniform(0.5, 2, 8).tolist()}
+        meta["action_norm"] = {"mean": rng.normal(0, 1, policy.ACTION_DIM).tolist(), "std": rng.uniform(0.5, 2, policy.ACTION_DIM).tolist()}
         write_json(path, meta)
         pol = policy.load(path)
         self.assertEqual((pol.horizon, pol.env_id, pol.task, pol.input_dim), (20, TASK.env_id, TASK.name, self.f))
@@ -198,7 +201,7 @@ class PolicyTests(unittest.TestCase):
         y = torch.nn.functional.linear(h, w["net.2.weight"], w["net.2.bias"])
         want = (y * t(meta["action_norm"]["std"]) + t(meta["action_norm"]["mean"])).numpy()
         got = pol.forward(x)
-        self.assertEqual((got.dtype, got.shape), (np.float32, (5, 8)))
+        self.assertEqual((got.dtype, got.shape), (np.float32, (5, policy.ACTION_DIM)))
         self.assertLess(float(np.abs(got - want).max()), 1e-4)
         np.testing.assert_allclose(pol.forward(x[2:3])[0], got[2], rtol=1e-5)  # one row as in a batch
 

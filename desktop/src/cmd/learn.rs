@@ -23,7 +23,8 @@ Example (about 25 minutes on 2 cores):
 Stages, each writing into --out: candidates.npy, check.json, pool.json (the training pool), then
 demos/base.jsonl + demos/base/*.npz (the task's scripted planner from each pool grasp: the expert),
 policy/base.* (behaviour cloning in candle: an MLP from ManiSkill's state observation, the grasp and
-the realised grasp to arm joint deltas and the gripper), round/rollouts.jsonl (the base policy over
+the realised grasp to an end-effector delta pose for ManiSkill's pd_ee_delta_pose controller
+and the gripper), round/rollouts.jsonl (the base policy over
 the pool), round/attribution/ (weak labels, D, E, fusion, risk head, routing.json), then per
 planning side fine-tune/<side>/ (starts.json, expert demonstrations from those starts) and
 policy/<side>.* (fine-tuned on the old and the new demonstrations with the starts' weights), then

@@ -108,6 +108,14 @@ pub fn check_policy(json: &Path, env_id: &str) -> Result<()> {
     let bytes = crate::inputs::read(&weights, crate::inputs::Kind::LoopState)?;
     let p = gtpfa::policy::net::Policy::from_bytes(&text, &bytes)
         .map_err(|e| BadInput(format!("{}: not a usable policy: {e}", json.display())))?;
+    if p.config.action_dim != gtpfa::policy::net::ACTION_DIM {
+        return bad(format!(
+            "{}: the policy gives {} actions; the worker acts with {} (an end-effector delta pose and the gripper)",
+            json.display(),
+            p.config.action_dim,
+            gtpfa::policy::net::ACTION_DIM
+        ));
+    }
     if p.config.env_id != env_id {
         return bad(format!(
             "{}: the policy was trained for {} ({}), this run is {env_id}",
