@@ -35,7 +35,13 @@ Variants: 00 the base policy on the argmax-s_base grasp; 01 fine-tuned on the st
 failure (weight 1), s_base grasp; 10 the base policy on the argmax-S grasp (S = s_base + λ·s_prior
 − β·r with the attributed risk head); 11 both without attribution (every failure's start with
 weight 1, and a risk head that counts every failure); gtpfa: hard-P starts drawn from the reshaped
-distribution μ_ρ with the attributed w_P as weights, and the argmax-S grasp.")]
+distribution μ_ρ with the attributed w_P as weights, and the argmax-S grasp.
+
+The weak labels put a failure on the planner (FM-P) only where the grasp usually succeeds
+(q_end ≥ θ_high); with a base policy that succeeds less often than that on every grasp, nothing
+is labelled P and GTP-FA's starts fall back to the uniform distribution (the report says so).
+--soft gives middle-band failures without instability evidence the P target, as in
+`gtpfa attribute --soft`.")]
 pub struct Args {
     /// Built-in task (see `gtpfa tasks`).
     #[arg(long, short = 't', default_value = "pull-cube-tool")]
@@ -52,8 +58,9 @@ pub struct Args {
     /// Grasp conditions in the training pool.
     #[arg(long, default_value_t = 8)]
     pub pool: usize,
-    /// Expert demonstrations per pool grasp (the scripted planner; only successful ones are used).
-    #[arg(long, default_value_t = 6)]
+    /// Expert demonstrations per pool grasp (the scripted planner; only successful ones are used;
+    /// behaviour cloning needs many: 24 x 8 grasps gave ~80 successful ones on PullCubeTool).
+    #[arg(long, default_value_t = 24)]
     pub demo_trials: u32,
     /// Trials of the base policy per pool grasp (what attribution diagnoses; at least 5 for the
     /// hard-P screening's minimum count).

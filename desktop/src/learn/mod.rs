@@ -156,34 +156,30 @@ impl Ctx<'_> {
         sim
     }
 
-    /// Runs `rows` × `k` trials of `grasps` into `file` (resuming).
-    fn rollouts(
-        &self,
-        grasps: &[Grasp],
-        source: &str,
-        rows: Vec<usize>,
-        k: u32,
-        seeds: Seeds,
-        file: &Path,
-        sim: &SimArgs,
-    ) -> Result<Vec<EpisodeRecord>> {
-        if let Some(dir) = file.parent() {
+    /// Runs a batch (its records file's folder created first); its records in (grasp, trial)
+    /// order.
+    fn rollouts(&self, b: &Batch<'_>) -> Result<Vec<EpisodeRecord>> {
+        if let Some(dir) = b.out.parent() {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        let out = rollout::run_batch(&Batch {
+        let mut recs = rollout::run_batch(b)?.records;
+        recs.sort_by_key(EpisodeRecord::key);
+        Ok(recs)
+    }
+
+    /// A batch over this run's candidates, resuming.
+    fn batch<'b>(&'b self, rows: Vec<usize>, k: u32, seeds: Seeds, out: &'b Path, sim: &'b SimArgs) -> Batch<'b> {
+        Batch {
             task: &self.p.task,
-            grasps,
-            source: source.into(),
+            grasps: &self.p.grasps,
+            source: self.p.cand_path.display().to_string(),
             rows,
             k,
             seeds,
-            out: file,
+            out,
             resume: true,
             sim,
-        })?;
-        let mut recs = out.records;
-        recs.sort_by_key(EpisodeRecord::key);
-        Ok(recs)
+        }
     }
 }
 
@@ -283,15 +279,9 @@ fn base_demonstrations(ctx: &Ctx<'_>, pool: &[usize], st: &mut Stages) -> Result
     let cfg = ctx.cfg();
     st.begin(&format!("expert demonstrations ({} grasps x {} trials, scripted planner)", pool.len(), cfg.demo_trials));
     let dir = ctx.abs.join("demos/base");
-    let recs = ctx.rollouts(
-        &ctx.p.grasps,
-        &ctx.p.cand_path.display().to_string(),
-        pool.to_vec(),
-        cfg.demo_trials,
-        Seeds::PerCondition(cfg.seed ^ DEMO_SEEDS),
-        &ctx.abs.join("demos/base.jsonl"),
-        &ctx.sim_with(None, Some(&dir)),
-    )?;
+    let (file, sim) = (ctx.abs.join("demos/base.jsonl"), ctx.sim_with(None, Some(&dir)));
+    let seeds = Seeds::PerCondition(cfg.seed ^ DEMO_SEEDS);
+    let recs = ctx.rollouts(&ctx.batch(pool.to_vec(), cfg.demo_trials, seeds, &file, &sim))?;
     let set = read_demos(&dir, &recs)?;
     if set.demos.is_empty() {
         return bad(format!(
@@ -388,15 +378,10 @@ fn base_policy(ctx: &Ctx<'_>, demos: &[Demo], st: &mut Stages) -> Result<(Policy
 fn policy_round(ctx: &Ctx<'_>, pool: &[usize], st: &mut Stages) -> Result<Vec<EpisodeRecord>> {
     let cfg = ctx.cfg();
     st.begin(&format!("base policy on the pool ({} grasps x {} trials)", pool.len(), cfg.round_trials));
-    let recs = ctx.rollouts(
-        &ctx.p.grasps,
-        &ctx.p.cand_path.display().to_string(),
-        pool.to_vec(),
-        cfg.round_trials,
-        Seeds::PerCondition(cfg.seed ^ ROUND_SEEDS),
-        &ctx.abs.join("round/rollouts.jsonl"),
-        &ctx.sim_with(Some(&ctx.abs.join("policy/base.json")), None),
-    )?;
+    let (file, sim) =
+        (ctx.abs.join("round/rollouts.jsonl"), ctx.sim_with(Some(&ctx.abs.join("policy/base.json")), None));
+    let seeds = Seeds::PerCondition(cfg.seed ^ ROUND_SEEDS);
+    let recs = ctx.rollouts(&ctx.batch(pool.to_vec(), cfg.round_trials, seeds, &file, &sim))?;
     let ok = recs.iter().filter(|r| r.is_ok()).count();
     let failed = recs.iter().filter(|r| r.is_ok() && !r.success_at_end).count();
     st.end("round", &format!("{ok} episodes, {failed} failed"));
@@ -467,7 +452,7 @@ fn planning_side(
     let (starts, on_disk) = cached(
         &sdir.join("starts.json"),
         |_| true,
-        || Ok(choose_starts(side, name, round, attr, failures.clone(), budget, cfg.seed)?),
+        || choose_starts(side, name, round, attr, failures.clone(), budget, cfg.seed),
     )?;
     let note = if on_disk { "on disk" } else { "chosen" };
     // One row per start: the start's grasp, its seed as trial 0's.
@@ -477,15 +462,12 @@ fn planning_side(
     let recs = if starts.starts.is_empty() {
         Vec::new()
     } else {
-        ctx.rollouts(
-            &grasps,
-            &format!("the starts of {}", sdir.join("starts.json").display()),
-            (0..grasps.len()).collect(),
-            1,
-            seeds,
-            &sdir.join("demos.jsonl"),
-            &ctx.sim_with(None, Some(&demo_dir)),
-        )?
+        let (file, sim) = (sdir.join("demos.jsonl"), ctx.sim_with(None, Some(&demo_dir)));
+        ctx.rollouts(&Batch {
+            grasps: &grasps,
+            source: format!("the starts of {}", sdir.join("starts.json").display()),
+            ..ctx.batch((0..grasps.len()).collect(), 1, seeds, &file, &sim)
+        })?
     };
     let set = if recs.is_empty() { DemoSet::default() } else { read_demos(&demo_dir, &recs)? };
     for n in &starts.notes {
@@ -622,15 +604,8 @@ fn evaluate(
     st.begin(&format!("evaluate `{v}`: grasp {row} ({why}), policy `{policy}`, {} trials", cfg.eval_trials));
     // Variants with the same grasp and policy share their records (the seeds are shared).
     let file = ctx.abs.join("eval").join(format!("{policy}-g{row}.jsonl"));
-    let recs = ctx.rollouts(
-        &ctx.p.grasps,
-        &ctx.p.cand_path.display().to_string(),
-        vec![row],
-        cfg.eval_trials,
-        eval_seeds(cfg.seed),
-        &file,
-        &ctx.sim_with(Some(path), None),
-    )?;
+    let sim = ctx.sim_with(Some(path), None);
+    let recs = ctx.rollouts(&ctx.batch(vec![row], cfg.eval_trials, eval_seeds(cfg.seed), &file, &sim))?;
     let res = VariantResult::of(v, row, why, policy, &recs);
     st.end("evaluate", &res.line());
     Ok(res)
