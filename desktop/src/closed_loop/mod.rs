@@ -28,7 +28,7 @@ use gtpfa::task::Task;
 use serde::{Deserialize, Serialize};
 
 pub use self::config::{LoopConfig, config_diff};
-use self::store::{Stages, cached, cached_as, read_json, write_json};
+use self::store::{Stages, cached, cached_as, claim_folder, read_json, write_json};
 use crate::attribution::{self, AttributionError, MetricsFile, Settings};
 use crate::inputs::{self, bad};
 use crate::loop_report::{self, IterationSummary, ObbNote, Summary};
@@ -116,7 +116,7 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
     if task.spec.env_id.ends_with("-real") {
         return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));
     }
-    check_folder(r)?;
+    claim_folder(r.out, "loop.json", &r.config)?;
     let mut st = Stages::new(3 + 4 * r.config.iters + 3);
     let ctx = prepare(r, task, &mut st)?;
     // Stage 3 of `prepare` scored without risk: those are the prior scores.
@@ -149,22 +149,6 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
     let files = loop_report::write(r.out, &serde_json::to_value(cfg)?, &summary, &detail, &r.command, &st.timings)?;
     st.end("report", &format!("{} and {} plots", r.out.join("report.md").display(), files));
     Ok(summary)
-}
-
-/// Creates the folder; a folder made with other settings is refused, naming what differs.
-fn check_folder(r: &LoopRun<'_>) -> Result<()> {
-    let dir = r.out;
-    std::fs::create_dir_all(dir).map_err(|e| inputs::BadInput(format!("{}: cannot create: {e}", dir.display())))?;
-    let cfg_path = dir.join("loop.json");
-    match read_json::<LoopConfig>(&cfg_path)? {
-        Some(old) if old != r.config => bad(format!(
-            "{} was made with other settings ({}); rerun with the same arguments or use another --out",
-            dir.display(),
-            config_diff(&serde_json::to_value(&old)?, &serde_json::to_value(&r.config)?)
-        )),
-        Some(_) => Ok(()),
-        None => write_json(&cfg_path, &r.config),
-    }
 }
 
 /// Stages 1–3: candidates, geometry checks, prior.

@@ -52,6 +52,22 @@ pub fn cached_as<T: Serialize + DeserializeOwned>(
     }
 }
 
+/// Creates the folder `dir` and records its settings in `dir/name`; a folder made with other
+/// settings is refused, naming what differs (a rerun with the same ones resumes).
+pub fn claim_folder<T: Serialize + DeserializeOwned + PartialEq>(dir: &Path, name: &str, config: &T) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| inputs::BadInput(format!("{}: cannot create: {e}", dir.display())))?;
+    let path = dir.join(name);
+    match read_json::<T>(&path)? {
+        Some(old) if old != *config => inputs::bad(format!(
+            "{} was made with other settings ({}); rerun with the same arguments or use another --out",
+            dir.display(),
+            super::config_diff(&serde_json::to_value(&old)?, &serde_json::to_value(config)?)
+        )),
+        Some(_) => Ok(()),
+        None => write_json(&path, config),
+    }
+}
+
 /// Prints one progress line per stage and keeps the timings.
 #[derive(Debug)]
 pub struct Stages {

@@ -33,8 +33,8 @@ use serde::{Deserialize, Serialize};
 pub use self::demos::{Demo, DemoSet, read_demos};
 pub use self::report::{LearnSummary, VariantResult};
 use crate::attribution::{self, Settings};
-use crate::closed_loop::store::{Stages, cached, read_json, write_json};
-use crate::closed_loop::{Prepared, config_diff, load_risk, prepare_candidates};
+use crate::closed_loop::store::{Stages, cached, claim_folder, read_json, write_json};
+use crate::closed_loop::{Prepared, load_risk, prepare_candidates};
 use crate::inputs::{self, bad};
 use crate::rollout::{self, Batch, Seeds, SimArgs};
 
@@ -189,7 +189,7 @@ pub fn run(r: &LearnRun<'_>) -> Result<LearnSummary> {
     if task.spec.env_id.ends_with("-real") {
         return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));
     }
-    check_folder(r)?;
+    claim_folder(r.out, "learn.json", &r.config)?;
     let abs = std::fs::canonicalize(r.out).with_context(|| format!("resolving {}", r.out.display()))?;
     let sides: Vec<PlanningSide> = [PlanningSide::EveryFailure, PlanningSide::Routed]
         .into_iter()
@@ -222,22 +222,6 @@ pub fn run(r: &LearnRun<'_>) -> Result<LearnSummary> {
     let summary = report::write(&ctx, &pool, &round, &attr, &policies, results, &st.timings)?;
     st.end("report", &format!("{}", r.out.join("report.md").display()));
     Ok(summary)
-}
-
-/// Creates the folder; a folder made with other settings is refused, naming what differs.
-fn check_folder(r: &LearnRun<'_>) -> Result<()> {
-    let dir = r.out;
-    std::fs::create_dir_all(dir).map_err(|e| inputs::BadInput(format!("{}: cannot create: {e}", dir.display())))?;
-    let path = dir.join("learn.json");
-    match read_json::<LearnConfig>(&path)? {
-        Some(old) if old != r.config => bad(format!(
-            "{} was made with other settings ({}); rerun with the same arguments or use another --out",
-            dir.display(),
-            config_diff(&serde_json::to_value(&old)?, &serde_json::to_value(&r.config)?)
-        )),
-        Some(_) => Ok(()),
-        None => write_json(&path, &r.config),
-    }
 }
 
 #[derive(Debug, Serialize, Deserialize)]
