@@ -215,8 +215,15 @@ pub fn reliability(title: &str, bins: &[gtpfa::attribution::metrics::Reliability
     })
 }
 
-/// Lines over labelled x positions (`x_names`), values in [0, 1]; `None` values are gaps.
-pub fn lines(title: &str, y_label: &str, x_names: &[String], series: &[(String, Vec<Option<f64>>)]) -> Result<Vec<u8>> {
+/// Lines over labelled x positions (`x_names`, described by `x_desc`), values in [0, 1]; `None`
+/// values are gaps.
+pub fn lines(
+    title: &str,
+    x_desc: &str,
+    y_label: &str,
+    x_names: &[String],
+    series: &[(String, Vec<Option<f64>>)],
+) -> Result<Vec<u8>> {
     let n = x_names.len().max(1);
     let names = |x: &f64| {
         let i = x.round();
@@ -232,7 +239,7 @@ pub fn lines(title: &str, y_label: &str, x_names: &[String], series: &[(String, 
         x: -0.5..(n as f64 - 0.5),
         y: 0.0..1.05,
         x_label_area: 44,
-        x_desc: Some("θ_low / θ_high"),
+        x_desc: Some(x_desc),
         y_desc: y_label,
         label_size: 14,
         x_mesh: true,
@@ -255,6 +262,37 @@ pub fn lines(title: &str, y_label: &str, x_names: &[String], series: &[(String, 
             let pts: Vec<(f64, f64)> = runs.concat();
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                .map_err(err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], c.stroke_width(2)));
+        }
+        Ok(())
+    })
+}
+
+/// Curves over a numeric x axis (e.g. loss per epoch), each series `(name, points)`; the y
+/// axis spans 0 to the largest value.
+pub fn curves(title: &str, x_desc: &str, y_desc: &str, series: &[(String, Vec<(f64, f64)>)]) -> Result<Vec<u8>> {
+    let pts = series.iter().flat_map(|s| s.1.iter());
+    let x_max = pts.clone().map(|p| p.0).fold(1.0f64, f64::max);
+    let y_max = pts.map(|p| p.1).filter(|v| v.is_finite()).fold(1e-9f64, f64::max);
+    let axes = Axes {
+        title,
+        title_size: 22,
+        x: 0.0..x_max,
+        y: 0.0..y_max * 1.05,
+        x_label_area: 44,
+        x_desc: Some(x_desc),
+        y_desc,
+        label_size: 14,
+        x_mesh: false,
+        x_ticks: None,
+    };
+    plot(&axes, SeriesLabelPosition::UpperRight, |chart| {
+        for (s, (name, values)) in series.iter().enumerate() {
+            let c = COLOURS[s % COLOURS.len()];
+            chart
+                .draw_series(LineSeries::new(values.iter().copied().filter(|p| p.1.is_finite()), c.stroke_width(2)))
                 .map_err(err)?
                 .label(name.as_str())
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], c.stroke_width(2)));
@@ -305,6 +343,7 @@ mod tests {
         assert!(coloured(&px) > 200);
         let l = lines(
             "sweep",
+            "θ",
             "F1",
             &["x".into(), "y".into(), "z".into()],
             &[("f".into(), vec![Some(0.2), None, Some(0.9)])],
@@ -312,5 +351,13 @@ mod tests {
         .expect("lines");
         let (_, _, px) = decode(&l);
         assert!(coloured(&px) > 50);
+        // Two falling curves over 300 epochs: drawn, and more colour for more curves.
+        let curve = |k: f64| (1..=300).map(|e| (f64::from(e), k / f64::from(e))).collect::<Vec<_>>();
+        let one = curves("loss", "epoch", "loss", &[("a".into(), curve(1.0))]).expect("curves");
+        let two =
+            curves("loss", "epoch", "loss", &[("a".into(), curve(1.0)), ("b".into(), curve(0.5))]).expect("curves");
+        let (w, h, px1) = decode(&one);
+        assert_eq!((w, h), SIZE);
+        assert!(coloured(&decode(&two).2) > coloured(&px1) && coloured(&px1) > 300);
     }
 }

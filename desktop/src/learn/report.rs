@@ -99,8 +99,8 @@ pub struct LearnSummary {
     pub pool: Vec<usize>,
     /// The base policy's round over the pool: success_at_end.
     pub round_success_at_end: Rate,
-    /// Weak labels of the round's episodes (G1, G2, P, success), when attribution ran.
-    pub labels: Option<[usize; 4]>,
+    /// Weak labels of the round's episodes (G1, G2, P, soft G2/P, success), when attribution ran.
+    pub labels: Option<[usize; 5]>,
     /// Hard-P conditions.
     pub hard_p: Vec<usize>,
     /// Why attribution did not run.
@@ -118,6 +118,24 @@ pub struct LearnSummary {
 }
 
 type Policies = BTreeMap<&'static str, (PathBuf, TrainedPolicy, Option<StartsFile>)>;
+
+/// Seconds per stage as long as the stage took when it ran: a rerun reads most stages from
+/// disk in no time, so a stage keeps the longer of its time now and in the summary already
+/// there.
+fn kept_timings(old: &std::path::Path, now: &[(String, f64)]) -> Vec<(String, f64)> {
+    let before: Vec<(String, f64)> = std::fs::read(old)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .and_then(|v| serde_json::from_value(v["timings"].clone()).ok())
+        .unwrap_or_default();
+    now.iter()
+        .enumerate()
+        .map(|(i, (name, t))| match before.get(i) {
+            Some((n, b)) if n == name => (name.clone(), t.max(*b)),
+            _ => (name.clone(), *t),
+        })
+        .collect()
+}
 
 /// Writes `summary.json`, `plots/*.png` and `report.md`.
 pub(super) fn write(
@@ -137,14 +155,14 @@ pub(super) fn write(
         config: cfg.clone(),
         pool: pool.to_vec(),
         round_success_at_end: Rate::of(round, |r| r.success_at_end),
-        labels: attr.metrics.as_ref().map(|m| [m.labels.g1, m.labels.g2, m.labels.p, m.labels.success]),
+        labels: attr.metrics.as_ref().map(|m| [m.labels.g1, m.labels.g2, m.labels.p, m.labels.soft, m.labels.success]),
         hard_p: attr.routing.as_ref().map(|r| r.hard_p.iter().map(|h| h.grasp_index).collect()).unwrap_or_default(),
         attribution_skipped: attr.skipped.clone(),
         policies: policies.values().map(|p| p.1.clone()).collect(),
         starts: policies.values().filter_map(|p| p.2.clone()).collect(),
         eval_seeds: (0..cfg.eval_trials).map(|t| eval_seeds(cfg.seed).of(0, t)).collect(),
         variants,
-        timings: timings.to_vec(),
+        timings: kept_timings(&ctx.run.out.join("summary.json"), timings),
     };
     let dir = ctx.run.out;
     crate::output::write_file(&dir.join("summary.json"), serde_json::to_string_pretty(&s)?.as_bytes())?;
@@ -163,20 +181,23 @@ pub(super) fn write(
     )?;
     crate::output::write_file(&pdir.join("success.png"), &png)?;
     // Training curves: the base policy's epochs, then each fine-tuning's after them.
-    let base = &policies["base"].1;
-    let n_base = base.history.train_loss.len();
-    let longest = s.policies.iter().map(|p| p.history.train_loss.len()).max().unwrap_or(0);
-    let epochs: Vec<String> = (1..=n_base + longest).map(|e| e.to_string()).collect();
-    let mut series = Vec::new();
-    for p in &s.policies {
-        let offset = if p.name == "base" { 0 } else { n_base };
-        let mut v = vec![None; n_base + longest];
-        for (i, l) in p.history.train_loss.iter().enumerate() {
-            v[offset + i] = Some(f64::from(*l));
-        }
-        series.push((format!("{} loss", p.name), v));
-    }
-    let png = plots::lines("behaviour cloning: weighted MSE per epoch (normalised actions)", "loss", &epochs, &series)?;
+    let n_base = policies["base"].1.history.train_loss.len();
+    let series: Vec<(String, Vec<(f64, f64)>)> = s
+        .policies
+        .iter()
+        .map(|p| {
+            let offset = if p.name == "base" { 0 } else { n_base };
+            #[allow(clippy::cast_precision_loss)]
+            let pts = p.history.train_loss.iter().enumerate().map(|(i, l)| ((offset + i + 1) as f64, f64::from(*l)));
+            (p.name.clone(), pts.collect())
+        })
+        .collect();
+    let png = plots::curves(
+        "behaviour cloning: weighted MSE of normalised actions",
+        "epoch (fine-tuning continues after the base policy's)",
+        "loss",
+        &series,
+    )?;
     crate::output::write_file(&pdir.join("training.png"), &png)?;
     // Success before and after fine-tuning, on the same grasp: 00 → 01 (s_base), 10 → GTP-FA (S).
     let by: BTreeMap<Variant, &VariantResult> = s.variants.iter().map(|v| (v.variant, v)).collect();
@@ -186,6 +207,7 @@ pub(super) fn write(
     let rounds = vec!["round 0 (base policy)".to_string(), "round 1 (fine-tuned)".to_string()];
     let png = plots::lines(
         "success_at_end per fine-tuning round",
+        "round",
         "success rate",
         &rounds,
         &[
@@ -235,9 +257,12 @@ pub fn markdown(s: &LearnSummary, command: &str) -> String {
     let _ = writeln!(w, "## The round and its attribution\n");
     let _ = writeln!(w, "Base policy over the pool: success_at_end {}.", s.round_success_at_end.text());
     match (&s.labels, &s.attribution_skipped) {
-        (Some([g1, g2, p, ok]), _) => {
-            let _ =
-                writeln!(w, "Weak labels: G1 {g1}, G2 {g2}, P {p}, success {ok}. Hard-P conditions: {:?}.\n", s.hard_p);
+        (Some([g1, g2, p, soft, ok]), _) => {
+            let _ = writeln!(
+                w,
+                "Weak labels: G1 {g1}, G2 {g2}, P {p}, soft G2/P {soft} (`--soft`), success {ok}. Hard-P conditions: {:?}.\n",
+                s.hard_p
+            );
         }
         (None, Some(why)) => {
             let _ = writeln!(w, "Attribution skipped: {why}.\n");

@@ -51,6 +51,7 @@ pub fn write(
             let cov: Vec<Option<f64>> = m.sweep.iter().map(|r| Some(f64::from(r.counts.coverage()))).collect();
             let png = plots::lines(
                 &format!("threshold sweep (iteration {i})"),
+                "θ_low / θ_high",
                 "value",
                 &names,
                 &[("unseen-grasp fused macro-F1".into(), f1), ("label coverage".into(), cov)],
