@@ -458,7 +458,7 @@ fn planning_side(
         eprintln!("note: {n}");
     }
     st.end(
-        "starts",
+        &format!("starts `{name}`"),
         &format!(
             "{} starts ({note}), {} successful expert demonstrations, {} failed, {} without a grasp",
             starts.starts.len(),
@@ -472,7 +472,7 @@ fn planning_side(
     let pdir = ctx.abs.join("policy");
     let path = pdir.join(format!("{name}.json"));
     if let Some((_, info)) = load_policy(&pdir, name)? {
-        st.end("fine-tune", "on disk");
+        st.end(&format!("fine-tune `{name}`"), "on disk");
         return Ok((name, path, info, starts));
     }
     // Old data with weight 1, new demonstrations with their start's weight.
@@ -494,7 +494,7 @@ fn planning_side(
     };
     save_policy(&pdir, name, &p, &info)?;
     st.end(
-        "fine-tune",
+        &format!("fine-tune `{name}`"),
         &format!(
             "{} new demonstrations of total weight {new_weight:.1} (in steps) on top of {} old ({:.1} s)",
             set.demos.len(),
@@ -591,6 +591,6 @@ fn evaluate(
     let sim = ctx.sim_with(Some(path), None);
     let recs = ctx.rollouts(&ctx.batch(vec![row], cfg.eval_trials, eval_seeds(cfg.seed), &file, &sim))?;
     let res = VariantResult::of(v, row, why, policy, &recs);
-    st.end("evaluate", &res.line());
+    st.end(&format!("evaluate `{v}`"), &res.line());
     Ok(res)
 }
