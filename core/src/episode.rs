@@ -182,6 +182,17 @@ pub struct ExecutionSummary {
     pub last_phase: String,
     /// Number of control steps the episode ran.
     pub steps: u32,
+    /// Closed-loop corrections the scripted planner made: re-plans after the held object
+    /// missed a waypoint before a contact (bounded by the worker's `max_corrections`).
+    pub corrections: u32,
+    /// Control steps the corrective motions (and the settling before each check) took.
+    pub correction_steps: u32,
+    /// The phase of each correction, in order.
+    pub correction_phases: Vec<String>,
+    /// Largest waypoint miss that caused a correction, metres.
+    pub max_correction_m: f32,
+    /// Largest waypoint miss in orientation that caused a correction, radians.
+    pub max_correction_rad: f32,
 }
 
 /// A contact between a finger (or the hand) and the target object right after closing.

@@ -15,6 +15,7 @@ mod mask_file;
 mod output;
 mod plots;
 mod progress;
+mod results;
 mod rollout;
 mod stdout;
 #[cfg(feature = "vlm")]
@@ -80,6 +81,9 @@ enum Command {
     /// of rollouts, attribution, fine-tuning on routed starts, and the paper's 00/01/10/11/GTP-FA
     /// ablation with 95 % intervals, plots and a report.
     Learn(Box<cmd::learn::Args>),
+    /// The results section of docs/results.md from many `gtpfa loop` folders: per task and
+    /// method rates with 95 % intervals, paired differences, attribution F1, plots.
+    Results(Box<cmd::results::Args>),
     /// The desktop tool: the inspector's views plus rollouts, episodes, replay and attribution
     /// in one window.
     Gui(Box<gui::Args>),
@@ -105,6 +109,7 @@ fn main() -> ExitCode {
         Command::Attribute(a) => cmd::attribute::run(&a),
         Command::Loop(a) => cmd::closed_loop::run(&a),
         Command::Learn(a) => cmd::learn::run(&a),
+        Command::Results(a) => cmd::results::run(&a),
     };
     // A local Ray cluster started for this command goes with it.
     rollout::ray::Cluster::stop_local();

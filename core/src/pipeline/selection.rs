@@ -21,6 +21,10 @@ pub enum Method {
     /// through gtpfa's planner like the others.
     #[serde(rename = "maniskill_obb")]
     ManiSkillObb,
+    /// ManiSkill's own hand-written motion-planning solution, run through its own code (its
+    /// own grasp and planner) on the same seeds and perturbations: the reference, no grasp row.
+    #[serde(rename = "maniskill_solution")]
+    ManiSkillSolution,
 }
 
 impl Method {
@@ -31,6 +35,7 @@ impl Method {
             Self::SBasePrior => "s_base + prior",
             Self::GtpFa => "GTP-FA",
             Self::ManiSkillObb => "ManiSkill OBB",
+            Self::ManiSkillSolution => "ManiSkill solution",
         }
     }
 }

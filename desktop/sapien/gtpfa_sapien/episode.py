@@ -77,6 +77,14 @@ class Config:
     # A folder for the scripted planner's post-grasp expert demonstrations, one .npz per trial
     # (DemoRecorder); "" = none. Nothing is recorded while a policy runs.
     demo_out: str
+    # Closed-loop correction of the scripted planners (Skills.place_object): at most this many
+    # re-plans per episode after the held object missed a waypoint; 0 = plan once, never look again.
+    max_corrections: int
+    correction_tol_m: float  # m, a waypoint missed by more than this is corrected
+    correction_tol_rad: float  # rad (where the object's orientation matters)
+    # Run the task's ManiSkill motion-planning solution through its own code instead of the
+    # grasp and our planner (gtpfa_sapien.solution): the reference on the same seeds and noise.
+    maniskill_solution: bool
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "Config":
@@ -399,6 +407,12 @@ class Skills:
         self.cfg = cfg
         self.tcp_from_obj: sapien.Pose | None = None
         self.x_g: dict | None = None
+        # Closed-loop corrections made (Skills.place_object): phase, the error that caused it.
+        self.corrections: list[dict] = []
+        self.correction_steps = 0  # control steps the corrective motions took
+        self.obstacles: dict[str, np.ndarray] = {}  # name → surface points the planner avoids
+        self.arm_target: np.ndarray | None = None  # the joint target the last path ended on
+        self.tcp_target: sapien.Pose | None = None  # the TCP pose the last path was planned to
 
     @property
     def u(self):
@@ -420,6 +434,8 @@ class Skills:
         if plan is None:
             raise PlannerFailed(phase, "; ".join(statuses))
         self.solver.follow_path(plan)
+        self.arm_target = np.asarray(plan["position"][-1], dtype=float)
+        self.tcp_target = pose
 
     def reachable(self, tcp_goal: sapien.Pose) -> bool:
         """Whether inverse kinematics finds the arm a configuration for ``tcp_goal``."""
@@ -473,12 +489,104 @@ class Skills:
         """TCP pose that puts the held object at ``world_from_obj_goal`` (realised grasp)."""
         return world_from_obj_goal * self.tcp_from_obj.inv()
 
+    def reread(self):
+        """Re-reads where the object sits in the hand (the state a state-based policy
+        observes), so that the next motion is planned through the grasp as it is now, not as it
+        was right after closing. Nothing changes while the object is not held, or with
+        ``max_corrections`` 0 (the open-loop planner)."""
+        if self.cfg.max_corrections > 0 and self.tcp_from_obj is not None and self.mon.is_held():
+            self.tcp_from_obj = self.mon.tcp_from_obj()
+
     def move_object(self, world_from_obj_goal: sapien.Pose, phase: str, screw_only: bool = False):
+        """Moves the held object to ``world_from_obj_goal``, planned through the in-hand pose
+        re-read now (:meth:`reread`)."""
+        self.reread()
         self.move_tcp(self.tcp_for_object(world_from_obj_goal), phase, screw_only)
+
+    def object_error(self, world_from_obj_goal: sapien.Pose) -> tuple[float, float]:
+        """How far the object is from ``world_from_obj_goal``: metres, and radians where its
+        orientation matters to the task (else 0)."""
+        now = self.mon.obj()
+        dm = float(np.linalg.norm(now.p - world_from_obj_goal.p))
+        dr = pose_angle(now, world_from_obj_goal) if self.mon.task.rotation_matters else 0.0
+        return dm, dr
+
+    def place_object(self, world_from_obj_goal: sapien.Pose, phase: str, screw_only: bool = False):
+        """:meth:`move_object`, then closed-loop correction: while the object misses the goal by
+        more than ``correction_tol_m`` / ``correction_tol_rad`` (the in-hand pose drifted on the
+        way, the arm sags under the load or lags), re-read the in-hand pose and move again,
+        aiming past the goal by what was missed (the arm's steady-state error repeats), within
+        the episode's ``max_corrections`` (each correction is one more planned motion, at most
+        ``max_path_steps`` long; one without a path ends the correcting). Used for the
+        waypoints before a contact (the hover above the place, the tool's pose behind the
+        cube), where an error would carry into it."""
+        goal = world_from_obj_goal
+        self.move_object(goal, phase, screw_only)
+        while len(self.corrections) < self.cfg.max_corrections and self.mon.is_held():
+            self.settle_arm()
+            dm, dr = self.object_error(goal)
+            if dm <= self.cfg.correction_tol_m and dr <= self.cfg.correction_tol_rad:
+                return
+            self.corrections.append({"phase": phase, "error_m": dm, "error_rad": dr})
+            # Where the arm ended against where it was sent: its steady-state error, which the
+            # next motion repeats, so aim past the goal by it. The in-hand drift is the other
+            # part of the miss, and re-reading the in-hand pose takes it out.
+            lag = self.tcp_target * self.mon.tcp().inv()
+            self.reread()
+            aim = lag * self.tcp_for_object(goal)
+            before = self.mon.steps
+            try:
+                self.move_tcp(aim, phase, screw_only)
+            except PlannerFailed:
+                return  # no corrective path: go on from where the object is
+            finally:
+                self.correction_steps += self.mon.steps - before
+
+    def settle_arm(self, steps: int = 5):
+        """A few steps on the last planned joint target, so that the arm's tracking lag at the
+        end of a path is not mistaken for a missed waypoint."""
+        if self.arm_target is None:
+            return
+        before = self.mon.steps
+        for _ in range(steps):
+            self.mon.step(np.hstack([self.arm_target, self.solver.gripper_state]))
+        self.correction_steps += self.mon.steps - before
+
+    def avoid(self, name: str, actor, world_from_obj: sapien.Pose | None = None, margin: float = 0.005):
+        """Makes the motion planner keep the arm and hand out of ``actor``'s oriented bounding
+        box (at its pose now, or at ``world_from_obj``: where it will be), grown by ``margin``:
+        the object a tool acts on is the tool's to touch, not the hand's. The held object is
+        not part of the planner's model, so the tool itself may go anywhere. Replaces what was
+        avoided under ``name``."""
+        from mani_skill.examples.motionplanning.base_motionplanner.utils import get_actor_obb
+
+        obb = get_actor_obb(actor)
+        pts = box_surface_points(np.asarray(obb.primitive.extents, dtype=float), np.asarray(obb.primitive.transform, dtype=float))
+        if world_from_obj is not None:
+            move = (world_from_obj * actor.pose.sp.inv()).to_transformation_matrix()
+            pts = pts @ move[:3, :3].T + move[:3, 3]
+        self.obstacles[name] = pts
+        self._update_obstacles(margin)
+
+    def forget(self, name: str):
+        """Stops avoiding what :meth:`avoid` put under ``name``."""
+        self.obstacles.pop(name, None)
+        self._update_obstacles(0.005)
+
+    def _update_obstacles(self, margin: float):
+        s = self.solver
+        if not self.obstacles:
+            s.clear_collisions()  # the planner stops using its point cloud
+            return
+        s.all_collision_pts = np.vstack(list(self.obstacles.values()))
+        s.use_point_cloud = True
+        s.planner.update_point_cloud(s.all_collision_pts, radius=margin)
 
     def object_goal_shifted(self, dp, q=None) -> sapien.Pose:
         """Where the object would be if it moved by ``dp`` (world) from where the hand holds it
-        now, with orientation ``q`` (default: unchanged)."""
+        now, with orientation ``q`` (default: unchanged). The in-hand pose is re-read first
+        (:meth:`reread`)."""
+        self.reread()
         now = self.mon.tcp() * self.tcp_from_obj
         return sapien.Pose(now.p + np.asarray(dp, dtype=float), now.q if q is None else q)
 
@@ -502,6 +610,25 @@ class Skills:
         qpos = self.u.agent.robot.get_qpos()[0, :7].cpu().numpy()
         for _ in range(n):
             self.mon.step(np.hstack([qpos, self.solver.gripper_state]))
+
+
+def box_surface_points(extents: np.ndarray, world_from_box: np.ndarray, spacing: float = 0.005) -> np.ndarray:
+    """Points on the surface of a box (full ``extents``, centred at ``world_from_box``), on a
+    grid no coarser than ``spacing`` on every face: a deterministic stand-in for the box in the
+    motion planner's point-cloud collision model (ManiSkill's ``add_box_collision`` samples at
+    random, with NumPy's global generator)."""
+    h = np.asarray(extents, dtype=float) / 2.0
+    faces = []
+    for axis in range(3):
+        a, b = [i for i in range(3) if i != axis]
+        na, nb = (max(2, int(math.ceil(2 * h[i] / spacing)) + 1) for i in (a, b))
+        ga, gb = np.meshgrid(np.linspace(-h[a], h[a], na), np.linspace(-h[b], h[b], nb), indexing="ij")
+        for side in (-1.0, 1.0):
+            f = np.zeros((ga.size, 3))
+            f[:, a], f[:, b], f[:, axis] = ga.ravel(), gb.ravel(), side * h[axis]
+            faces.append(f)
+    local = np.vstack(faces)
+    return local @ world_from_box[:3, :3].T + world_from_box[:3, 3]
 
 
 def pose_record(p: sapien.Pose) -> dict:

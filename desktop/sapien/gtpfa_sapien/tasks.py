@@ -6,6 +6,17 @@ through the realised grasp. The phases follow the structure of ManiSkill's motio
 solutions (reach, grasp, lift, transport, place/act, release); PokeCube, which has none, is our
 own (align the peg behind the cube, push along the goal direction).
 
+Closed loop: the in-hand pose is re-read before every motion (:meth:`Skills.reread`), and the
+waypoints before a contact (the hover above a place, the tool behind the cube) are corrected
+until the object is there (:meth:`Skills.place_object`, bounded by ``max_corrections``): the
+planners observe the state the way a state-based policy would, so in-hand drift on the way does
+not carry into the contact.
+
+The tools are used by their functional part whatever the grasp: PullCubeTool's hook pulls the
+cube, PokeCube's peg head pushes it. The hand keeps out of the cube's box (now, and where the
+tool will leave it: :meth:`Skills.avoid`), so a grasp on the working end has no path and fails
+because of the grasp (the paper's FM-G1), not succeeds by another strategy.
+
 Each task also defines its terminal goal error (metres, and radians where the goal has an
 orientation), recorded in ξ.
 """
@@ -21,6 +32,8 @@ from .episode import Skills, align_quat, rot_z, yaw_of
 
 #: Lift before transporting, metres.
 LIFT = 0.10
+#: An object frame aligned with the world's: a tool lying flat, its length along +x.
+FLAT = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 class Task:
@@ -55,7 +68,7 @@ class PickCube(Task):
     def plan(self, s, u):
         s.move_object(s.object_goal_shifted([0, 0, LIFT]), "lift")
         goal = p(u.goal_site)
-        s.move_object(sapien.Pose(goal, s.object_goal_shifted([0, 0, 0]).q), "transport")
+        s.place_object(sapien.Pose(goal, s.object_goal_shifted([0, 0, 0]).q), "transport")
 
     def goal_error(self, u):
         return float(np.linalg.norm(p(u.goal_site) - p(u.cube))), 0.0
@@ -71,8 +84,8 @@ class StackCube(Task):
         s.move_object(s.object_goal_shifted([0, 0, LIFT]), "lift")
         q = s.object_goal_shifted([0, 0, 0]).q
         b = p(u.cubeB)
-        s.move_object(sapien.Pose(b + [0, 0, 0.04 + 0.05], q), "transport")
-        s.move_object(sapien.Pose(b + [0, 0, 0.04 + 0.004], q), "place", screw_only=False)
+        s.place_object(sapien.Pose(b + [0, 0, 0.04 + 0.05], q), "transport")
+        s.place_object(sapien.Pose(b + [0, 0, 0.04 + 0.004], q), "place")
         s.release()
 
     def goal_error(self, u):
@@ -102,7 +115,7 @@ class LiftPegUpright(Task):
                 q = (sapien.Pose(q=rot_z(k * math.pi / 4)) * upright).q
                 goals.append(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.03], q))
         g = s.first_reachable_object_goal(goals)
-        s.move_object(g, "rotate")
+        s.place_object(g, "rotate")
         s.move_object(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.003], g.q), "place")
         s.release(retreat=0.06)
 
@@ -127,8 +140,8 @@ class PlaceSphere(Task):
         q = s.object_goal_shifted([0, 0, 0]).q
         b = p(u.bin)
         rest = b + [0, 0, self.RADIUS + self.PLATE]
-        s.move_object(sapien.Pose(rest + [0, 0, 0.06], q), "transport")
-        s.move_object(sapien.Pose(rest + [0, 0, 0.003], q), "place")
+        s.place_object(sapien.Pose(rest + [0, 0, 0.06], q), "transport")
+        s.place_object(sapien.Pose(rest + [0, 0, 0.003], q), "place")
         s.release()
 
     def goal_error(self, u):
@@ -146,7 +159,7 @@ class _SlideToRegion(Task):
         # A millimetre of lift so the cube slides without dragging the table's friction.
         s.move_object(s.object_goal_shifted([0, 0, 0.002]), "lift")
         goal = p(u.goal_region)
-        s.move_object(sapien.Pose([goal[0], goal[1], now.p[2] + 0.002], now.q), "transport")
+        s.place_object(sapien.Pose([goal[0], goal[1], now.p[2] + 0.002], now.q), "transport")
         s.release()
 
     def goal_error(self, u):
@@ -175,20 +188,32 @@ class PullCubeTool(Task):
         return u.l_shape_tool
 
     def plan(self, s, u):
-        s.move_object(s.object_goal_shifted([0, 0, 0.06]), "lift")
-        now = s.object_goal_shifted([0, 0, 0])
-        q = (sapien.Pose(q=rot_z(-yaw_of(now.q))) * sapien.Pose(q=now.q)).q  # tool along world x
+        # Lift clear of the cube and level the tool first: a tool hanging tilted in the hand
+        # would sweep its far end through the cube on the way.
+        s.move_object(s.object_goal_shifted([0, 0, 0.10]), "lift")
+        s.place_object(sapien.Pose(s.object_goal_shifted([0, 0, 0]).p, FLAT), "level")
+        z = self.HALF_HEIGHT + 0.008  # the hook clear of the table, low enough for the cube
+        s.avoid("cube", u.cube)
+        s.place_object(self.hook_behind(u, z + 0.07), "transport")
+        # The cube read again right before the contact (it may have been nudged on the way).
+        s.avoid("cube", u.cube)
+        at = self.hook_behind(u, z)
+        s.move_object(at, "lower")
         cube = p(u.cube)
-        x = cube[0] + 0.03 + 0.01 - self.HOOK_INNER_X
-        y = cube[1] - self.HOOK_MID_Y
-        z = self.HALF_HEIGHT + 0.004
-        s.move_object(sapien.Pose([x, y, z + 0.07], q), "transport")
-        s.move_object(sapien.Pose([x, y, z], q), "lower")
         base = u.agent.robot.pose.sp.p
         dy = cube[1] - base[1]
         target_dx = math.sqrt(max((self.REACH - 0.07) ** 2 - dy * dy, 0.0))
         pull = max(0.05, (cube[0] - base[0]) - target_dx)
-        s.move_object(sapien.Pose([x - pull, y, z], q), "pull")
+        # The hook drags the cube along at a fixed place relative to the hand, clear of it as at
+        # the lowered pose; the hand sweeps through where the cube ends before it gets there.
+        s.forget("cube")
+        s.move_object(sapien.Pose(at.p - [pull, 0, 0], FLAT), "pull")
+
+    def hook_behind(self, u, z: float) -> sapien.Pose:
+        """The tool flat along world +x at height ``z``, its hook 2 cm beyond the cube as it
+        is now, the middle of the hook's protruding part in line with it."""
+        cube = p(u.cube)
+        return sapien.Pose([cube[0] + 0.03 + 0.01 - self.HOOK_INNER_X, cube[1] - self.HOOK_MID_Y, z], FLAT)
 
     def goal_error(self, u):
         base = u.agent.robot.pose.sp.p
@@ -212,20 +237,31 @@ class PokeCube(Task):
         return u.peg
 
     def plan(self, s, u):
-        s.move_object(s.object_goal_shifted([0, 0, 0.05]), "lift")
-        now = s.object_goal_shifted([0, 0, 0])
-        q = (sapien.Pose(q=rot_z(-yaw_of(now.q))) * sapien.Pose(q=now.q)).q  # peg along world +x
-        cube = p(u.cube)
+        # Lift clear of the cube and level the peg first (see PullCubeTool).
+        s.move_object(s.object_goal_shifted([0, 0, 0.10]), "lift")
+        s.place_object(sapien.Pose(s.object_goal_shifted([0, 0, 0]).p, FLAT), "level")
+        z = self.HALF_WIDTH + 0.006  # the peg clear of the table, its head level with the cube
+        s.avoid("cube", u.cube)
+        s.place_object(self.head_behind(u, z + 0.06), "transport")
+        s.avoid("cube", u.cube)  # the cube read again right before the contact
+        at = self.head_behind(u, z)
+        s.move_object(at, "lower")
         goal = p(u.goal_region)
+        end_x = goal[0] - self.cube_reach(u) - self.HEAD_X
+        # The head pushes the cube ahead of it into the goal: the hand must stay clear of it there.
+        cube_pose = u.cube.pose.sp
+        s.avoid("cube", u.cube, sapien.Pose([goal[0], goal[1], cube_pose.p[2]], cube_pose.q))
+        s.move_object(sapien.Pose([end_x, goal[1], z], FLAT), "poke")
+
+    def cube_reach(self, u) -> float:
+        """The cube's half-extent along world x, at its yaw now."""
         yaw = yaw_of(u.cube.pose.sp.q)
-        reach = self.CUBE_HALF * (abs(math.cos(yaw)) + abs(math.sin(yaw)))  # cube's x half-extent
-        y = cube[1]
-        z = self.HALF_WIDTH + 0.004
-        start_x = cube[0] - reach - 0.03 - self.HEAD_X
-        s.move_object(sapien.Pose([start_x, y, z + 0.06], q), "transport")
-        s.move_object(sapien.Pose([start_x, y, z], q), "lower")
-        end_x = goal[0] - reach - self.HEAD_X
-        s.move_object(sapien.Pose([end_x, goal[1], z], q), "poke")
+        return self.CUBE_HALF * (abs(math.cos(yaw)) + abs(math.sin(yaw)))
+
+    def head_behind(self, u, z: float) -> sapien.Pose:
+        """The peg flat along world +x at height ``z``, its head 3 cm behind the cube as it is now."""
+        cube = p(u.cube)
+        return sapien.Pose([cube[0] - self.cube_reach(u) - 0.03 - self.HEAD_X, cube[1], z], FLAT)
 
     def goal_error(self, u):
         return float(np.linalg.norm(p(u.cube)[:2] - p(u.goal_region)[:2])), 0.0

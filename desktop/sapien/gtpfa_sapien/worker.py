@@ -197,6 +197,18 @@ class Runner:
                 self.live_view()  # reports a view that broke during the trial
         self.chan.send({"type": "done", "grasp_index": gi})
 
+    def simulate_solution(self, task, cfg, gi, trial, seed, env, hooks=()) -> dict:
+        """One trial of the task's ManiSkill solution instead of a grasp and our planner
+        (``cfg.maniskill_solution``; :mod:`gtpfa_sapien.solution`): the same start, the same
+        noise, the same settle hold; ``x_g`` is empty (the grasp is the solution's own)."""
+        from . import solution
+
+        mon, _, failed_phase, abort, perturbation = solution.run(env, task, cfg, seed, self.heartbeat, gi, trial, hooks)
+        outcome = _solution_outcome(mon, task, failed_phase, abort, perturbation)
+        for h in mon.hooks:
+            h.finish(mon, outcome["xi"])
+        return outcome
+
     def run_episode(self, task, cfg, gi, trial, seed, object_from_grasp, width) -> dict:
         """One trial's record (status ``ok``; without ``grasp`` and ``wall_s``, which the
         protocol adds): for running episodes in-process (tools, tests)."""
@@ -213,6 +225,8 @@ class Runner:
         from .policy import EXTRA_FEATURES, execute, input_dim
 
         env, _ = self.env_for(task)
+        if cfg.maniskill_solution:
+            return self.simulate_solution(task, cfg, gi, trial, seed, env, hooks)
         policy = None
         if cfg.policy:
             policy = self.policy_for(cfg.policy)
@@ -256,32 +270,7 @@ class Runner:
                 skills.hold(min(cfg.settle_steps, max(0, cfg.max_steps - mon.steps)), mon.phase)
             except StepBudget:
                 pass
-        goal_m, goal_rad = task.goal_error(u)
-        functional_blocked = bool(mon.gripper_touched_task_object)
-        dt = u.control_timestep
-        xi = {
-            "grasped": mon.grasped,
-            "grasp_step": mon.grasp_step,
-            "dropped": mon.dropped,
-            "drop_step": mon.drop_step,
-            "slipped": mon.slipped,
-            "slip_step": mon.slip_step,
-            "max_slip_m": mon.max_slip_m,
-            "max_slip_rad": mon.max_slip_rad,
-            "holding_steps": mon.holding_steps,
-            "holding_s": mon.holding_steps * dt,
-            "table_contact_steps": mon.table_steps,
-            "other_contact_steps": mon.other_steps,
-            "other_contacts": sorted(mon.others),
-            "functional_blocked": functional_blocked,
-            "goal_error": goal_m,
-            "goal_angle_error": goal_rad,
-            "planner_failed": planner_failed,
-            "failed_phase": failed_phase,
-            "abort": abort,
-            "last_phase": mon.phase,
-            "steps": mon.steps,
-        }
+        xi = execution_summary(mon, task, planner_failed, failed_phase, abort, skills.corrections, skills.correction_steps)
         for h in mon.hooks:
             h.finish(mon, xi)
         if demo is not None and demo.inputs:
@@ -299,6 +288,53 @@ class Runner:
             "xi": xi,
             "x_g": skills.x_g,
         }
+
+
+def _solution_outcome(mon, task, failed_phase, abort, perturbation) -> dict:
+    xi = execution_summary(mon, task, abort == "planner_failed", failed_phase, abort, [], 0)
+    return {
+        "perturbation": perturbation,
+        "success_once": bool(mon.success_once),
+        "success_at_end": bool(mon.success_now),
+        "xi": xi,
+        "x_g": None,
+    }
+
+
+def execution_summary(mon, task, planner_failed, failed_phase, abort, corrections, correction_steps) -> dict:
+    """The record's ξ from what the monitor saw, how the episode ended, and the closed-loop
+    corrections the planner made (:attr:`gtpfa_sapien.episode.Skills.corrections`)."""
+    goal_m, goal_rad = task.goal_error(mon.u)
+    functional_blocked = bool(mon.gripper_touched_task_object)
+    dt = mon.u.control_timestep
+    return {
+        "grasped": mon.grasped,
+        "grasp_step": mon.grasp_step,
+        "dropped": mon.dropped,
+        "drop_step": mon.drop_step,
+        "slipped": mon.slipped,
+        "slip_step": mon.slip_step,
+        "max_slip_m": mon.max_slip_m,
+        "max_slip_rad": mon.max_slip_rad,
+        "holding_steps": mon.holding_steps,
+        "holding_s": mon.holding_steps * dt,
+        "table_contact_steps": mon.table_steps,
+        "other_contact_steps": mon.other_steps,
+        "other_contacts": sorted(mon.others),
+        "functional_blocked": functional_blocked,
+        "goal_error": goal_m,
+        "goal_angle_error": goal_rad,
+        "planner_failed": planner_failed,
+        "failed_phase": failed_phase,
+        "abort": abort,
+        "last_phase": mon.phase,
+        "steps": mon.steps,
+        "corrections": len(corrections),
+        "correction_steps": correction_steps,
+        "correction_phases": [c["phase"] for c in corrections],
+        "max_correction_m": max((c["error_m"] for c in corrections), default=0.0),
+        "max_correction_rad": max((c["error_rad"] for c in corrections), default=0.0),
+    }
 
 
 def episode_record(task, grasp_index, trial, seed, outcome=None, error=None, **extra) -> dict:
@@ -388,7 +424,7 @@ def begin_episode(env, task, cfg, seed, object_from_grasp, heartbeat):
     import sapien
     from mani_skill.examples.motionplanning.panda.motionplanner import PandaArmMotionPlanningSolver
 
-    from .episode import Monitor, Skills, flip_to_match, perturbation_pose, rot_z
+    from .episode import Monitor, Skills, flip_to_match, perturbation_pose
 
     rng = np.random.default_rng(seed)
     seed_c_rand(seed)
@@ -396,12 +432,7 @@ def begin_episode(env, task, cfg, seed, object_from_grasp, heartbeat):
     u = env.unwrapped
     mon = Monitor(env, task, cfg, rng, heartbeat)
 
-    # Perturb the target's initial pose (in the table plane), then let it settle.
-    target = task.target(u)
-    dxy = np.clip(rng.normal(0.0, cfg.object_xy_sigma, 2), -2 * cfg.object_xy_sigma, 2 * cfg.object_xy_sigma) if cfg.object_xy_sigma > 0 else np.zeros(2)
-    dyaw = float(np.clip(rng.normal(0.0, cfg.object_yaw_sigma), -2 * cfg.object_yaw_sigma, 2 * cfg.object_yaw_sigma)) if cfg.object_yaw_sigma > 0 else 0.0
-    p0 = target.pose.sp
-    target.set_pose(sapien.Pose(p0.p + np.array([dxy[0], dxy[1], 0.0]), (sapien.Pose(q=rot_z(dyaw)) * sapien.Pose(q=p0.q)).q))
+    dxy, dyaw = perturb_object(u, task, cfg, rng)
     solver = PandaArmMotionPlanningSolver(
         mon,
         debug=False,
@@ -414,9 +445,26 @@ def begin_episode(env, task, cfg, seed, object_from_grasp, heartbeat):
     )
     skills = Skills(mon, solver, cfg)
     dpose, dp, dr = perturbation_pose(rng, cfg.grasp_pos_sigma, cfg.grasp_rot_sigma)
-    world_from_grasp = target.pose.sp * object_from_grasp * dpose
+    world_from_grasp = task.target(u).pose.sp * object_from_grasp * dpose
     world_from_grasp = flip_to_match(world_from_grasp, mon.tcp())
     return u, mon, skills, world_from_grasp, (dxy, dyaw, dp, dr)
+
+
+def perturb_object(u, task, cfg, rng):
+    """Shifts the target's initial pose in the table plane (position and yaw, each drawn from a
+    normal clipped at two sigmas) with the trial's ``rng``: the first draws of every trial, so
+    that a trial's start is the same whoever plans it. Returns ``(dxy, dyaw)``."""
+    import numpy as np
+    import sapien
+
+    from .episode import rot_z
+
+    target = task.target(u)
+    dxy = np.clip(rng.normal(0.0, cfg.object_xy_sigma, 2), -2 * cfg.object_xy_sigma, 2 * cfg.object_xy_sigma) if cfg.object_xy_sigma > 0 else np.zeros(2)
+    dyaw = float(np.clip(rng.normal(0.0, cfg.object_yaw_sigma), -2 * cfg.object_yaw_sigma, 2 * cfg.object_yaw_sigma)) if cfg.object_yaw_sigma > 0 else 0.0
+    p0 = target.pose.sp
+    target.set_pose(sapien.Pose(p0.p + np.array([dxy[0], dxy[1], 0.0]), (sapien.Pose(q=rot_z(dyaw)) * sapien.Pose(q=p0.q)).q))
+    return dxy, dyaw
 
 
 def requests(chan, lines=None):

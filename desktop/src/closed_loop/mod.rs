@@ -48,6 +48,9 @@ pub struct LoopRun<'a> {
     pub out: &'a Path,
     /// Evaluate ManiSkill's own OBB grasp as a fourth method.
     pub maniskill_obb: bool,
+    /// Evaluate ManiSkill's own hand-written solution (its own grasp and planner) on the same
+    /// seeds and perturbations, where the task has one.
+    pub maniskill_solution: bool,
     /// The command line, for the report.
     pub command: String,
 }
@@ -117,7 +120,7 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
         return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));
     }
     claim_folder(r.out, "loop.json", &r.config)?;
-    let mut st = Stages::new(3 + 4 * r.config.iters + 3);
+    let mut st = Stages::new(3 + 4 * r.config.iters + 4);
     let ctx = prepare(r, task, &mut st)?;
     // Stage 3 of `prepare` scored without risk: those are the prior scores.
     let prior_scores = ctx.p.filtered.scored.clone();
@@ -129,6 +132,7 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
     let (selection, eval_grasps, prior_ext, full_ext, reports_ext, obb_note) =
         select(&ctx, &state, &prior_scores, current, &mut st)?;
     let eval = evaluate(&ctx, &selection, &eval_grasps, &mut st)?;
+    let solution = evaluate_solution(&ctx, &eval_grasps, &mut st)?;
 
     st.begin("report");
     let cfg = &r.config;
@@ -142,8 +146,13 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
         top_k: cfg.top_k,
         eval_trials: cfg.eval_trials,
         eval_seeds: (0..cfg.eval_trials).map(|t| eval_seeds(cfg.seed).of(0, t)).collect(),
-        methods: loop_report::method_results(&selection, &eval),
+        methods: {
+            let mut m = loop_report::method_results(&selection, &eval);
+            m.extend(solution.as_ref().ok().cloned());
+            m
+        },
         maniskill_obb: obb_note,
+        maniskill_solution_missing: solution.err(),
     };
     let detail = loop_report::selection_detail(&selection, &prior_ext, &full_ext, &reports_ext, &eval);
     let files = loop_report::write(r.out, &serde_json::to_value(cfg)?, &summary, &detail, &r.command, &st.timings)?;
@@ -491,6 +500,66 @@ fn evaluate(
         &format!("{} new episodes, {} on disk; success_at_end {}", out.tally.written, out.existing, rates.join(", ")),
     );
     Ok(eval)
+}
+
+/// The tasks whose ManiSkill solution the worker runs (`gtpfa_sapien.solution.SOLUTIONS`; a
+/// Python test checks the two lists agree).
+pub const MANISKILL_SOLUTIONS: &[&str] =
+    &["lift-peg-upright", "pick-cube", "place-sphere", "pull-cube", "pull-cube-tool", "push-cube", "stack-cube"];
+
+/// ManiSkill's own solution of the task on the evaluation seeds (`eval/solution.jsonl`, resumed
+/// like the others): its rates as a method with no grasp row, or why there are none.
+fn evaluate_solution(
+    ctx: &Ctx<'_>,
+    eval_grasps: &[Grasp],
+    st: &mut Stages,
+) -> Result<std::result::Result<loop_report::MethodResult, String>> {
+    let cfg = &ctx.run.config;
+    let name = ctx.p.task.spec.name.as_str();
+    if !ctx.run.maniskill_solution {
+        return Ok(Err("left out (--no-maniskill-solution)".into()));
+    }
+    if !MANISKILL_SOLUTIONS.contains(&name) {
+        return Ok(Err(format!("task `{name}` has no ManiSkill motion-planning solution")));
+    }
+    let Some(any) = eval_grasps.first() else {
+        return Ok(Err("no candidate to carry the request".into()));
+    };
+    st.begin(&format!("ManiSkill's solution through its own code ({} trials, the same seeds)", cfg.eval_trials));
+    let mut sim = ctx.run.sim.clone();
+    sim.set.push("maniskill_solution=true".into());
+    // The worker ignores the grasp of a solution request; row 0 of a one-grasp list names it.
+    let out = rollout::run_batch(&Batch {
+        task: &ctx.p.task,
+        grasps: std::slice::from_ref(any),
+        source: format!("ManiSkill's {} solution", ctx.p.task.spec.env_id),
+        rows: vec![0],
+        k: cfg.eval_trials,
+        seeds: eval_seeds(cfg.seed),
+        out: &ctx.run.out.join("eval").join("solution.jsonl"),
+        resume: true,
+        sim: &sim,
+    })?;
+    let recs = out.records;
+    let result = loop_report::MethodResult {
+        method: Method::ManiSkillSolution,
+        rows: Vec::new(),
+        episodes: recs.iter().filter(|r| r.is_ok()).count(),
+        errors: recs.iter().filter(|r| !r.is_ok()).count(),
+        success_once: loop_report::success_rate(&recs, |r| r.success_once),
+        success_at_end: loop_report::success_rate(&recs, |r| r.success_at_end),
+        seeds: recs.iter().map(|r| r.seed).collect::<BTreeSet<_>>().into_iter().collect(),
+    };
+    st.end(
+        "solution",
+        &format!(
+            "{} new episodes, {} on disk; success_at_end {}",
+            out.tally.written,
+            out.existing,
+            loop_report::fmt_rate(result.success_at_end)
+        ),
+    );
+    Ok(Ok(result))
 }
 
 /// What `eval/obb_grasp.json` holds: ManiSkill's grasp of the task, or why there is none.

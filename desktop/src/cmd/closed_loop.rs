@@ -75,6 +75,10 @@ pub struct Args {
     /// through gtpfa's planner on the same seeds; only tasks whose ManiSkill solution grasps).
     #[arg(long)]
     pub no_maniskill_obb: bool,
+    /// Leave out ManiSkill's own hand-written solution (its own grasp and planner, run through
+    /// its own code on the same seeds and perturbations; every task but PokeCube has one).
+    #[arg(long)]
+    pub no_maniskill_solution: bool,
     #[command(flatten)]
     pub sim: SimArgs,
 }
@@ -136,6 +140,7 @@ pub fn run(a: &Args) -> Result<()> {
         sim: &a.sim,
         out: &a.out,
         maniskill_obb: !a.no_maniskill_obb,
+        maniskill_solution: !a.no_maniskill_solution,
         command: command.join(" "),
     })?;
     outln!("{}", loop_report::headline(&summary))?;

@@ -8,6 +8,7 @@ pub mod filter;
 pub mod info;
 pub mod learn;
 pub mod prompt;
+pub mod results;
 pub mod rollout;
 pub mod sample;
 pub mod serve;

@@ -322,6 +322,17 @@ pub fn episode_words(r: &EpisodeRecord) -> String {
     if x.functional_blocked {
         parts.push("functional part blocked".into());
     }
+    if x.corrections > 0 {
+        let mut phases = x.correction_phases.clone();
+        phases.dedup();
+        parts.push(format!(
+            "corrected {}× in {} (missed by up to {:.1} mm, {:.1}°)",
+            x.corrections,
+            phases.join(", "),
+            x.max_correction_m * 1e3,
+            x.max_correction_rad.to_degrees()
+        ));
+    }
     if x.planner_failed {
         parts.push(format!("planner failed in {}", x.failed_phase.as_deref().unwrap_or("?")));
     } else if let Some(a) = &x.abort {
@@ -430,10 +441,15 @@ mod tests {
             last_phase: "transport".into(),
             steps: 60,
             goal_error: 0.2,
+            corrections: 3,
+            correction_phases: vec!["transport".into(), "transport".into(), "lower".into()],
+            max_correction_m: 0.0123,
+            max_correction_rad: 0.5f32.to_radians(),
             ..ExecutionSummary::default()
         };
         let w = episode_words(&record(xi, false));
         assert!(w.starts_with("grasped at step 12; dropped at step 40;"), "{w}");
+        assert!(w.contains("corrected 3× in transport, lower (missed by up to 12.3 mm, 0.5°)"), "{w}");
         assert!(w.ends_with("failure (goal error 0.200 m)"), "{w}");
         let none = episode_words(&EpisodeRecord::failed("pick-cube", "PickCube-v1", 0, 0, 0, "worker hung"));
         assert_eq!(none, "no outcome: worker hung");

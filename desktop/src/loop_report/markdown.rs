@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 
 use super::summary::{SelectedGrasp, Summary, fmt_rate, last_metrics};
 use crate::attribution::{MetricsFile, splits_markdown, sweep_markdown};
+use gtpfa::pipeline::Method;
 
 /// Plot files that exist, by key (`success`, `reliability`, `sweep`) → relative path.
 pub type Plots<'a> = [(&'a str, &'a str)];
@@ -62,11 +63,12 @@ fn evaluation(w: &mut String, s: &Summary, plots: &Plots<'_>) {
     let _ = writeln!(w, "|---|---|---:|---:|---:|");
     for m in &s.methods {
         let rows: Vec<String> = m.rows.iter().map(ToString::to_string).collect();
+        let rows = if m.method == Method::ManiSkillSolution { "its own".to_string() } else { rows.join(", ") };
         let _ = writeln!(
             w,
             "| {} | {} | {} | {} | {} |",
             m.method.name(),
-            rows.join(", "),
+            rows,
             m.episodes,
             fmt_rate(m.success_once),
             fmt_rate(m.success_at_end)
@@ -89,6 +91,17 @@ fn evaluation(w: &mut String, s: &Summary, plots: &Plots<'_>) {
             let _ = writeln!(w, "\nNo ManiSkill OBB baseline: {}", obb.text);
         }
         None => {}
+    }
+    match &s.maniskill_solution_missing {
+        None => {
+            let _ = writeln!(
+                w,
+                "\nManiSkill solution: ManiSkill's own hand-written motion-planning solution of the task (its grasp, its planner), run through its own code from the same starts, with the same arm-command noise."
+            );
+        }
+        Some(why) => {
+            let _ = writeln!(w, "\nNo ManiSkill solution: {why}.");
+        }
     }
     if let Some(p) = plot(plots, "success") {
         let _ = writeln!(w, "\n![success per method]({p})\n");

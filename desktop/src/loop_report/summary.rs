@@ -115,6 +115,10 @@ pub struct Summary {
     /// The ManiSkill OBB baseline: where its grasp came from, or why there is none.
     #[serde(default)]
     pub maniskill_obb: ObbNote,
+    /// ManiSkill's own solution: why it is not in `methods` (no solution for the task, left
+    /// out), or `None` when it is.
+    #[serde(default)]
+    pub maniskill_solution_missing: Option<String>,
 }
 
 /// What the report says about the ManiSkill OBB baseline.
@@ -173,7 +177,7 @@ pub fn selection_detail(
                 Method::SBase => p.s_base,
                 Method::SBasePrior => p.score,
                 // ManiSkill's grasp has no score of its own: GTP-FA's S shows how it would rank.
-                Method::GtpFa | Method::ManiSkillObb => f.score,
+                Method::GtpFa | Method::ManiSkillObb | Method::ManiSkillSolution => f.score,
             };
             out.push(SelectedGrasp {
                 method: m.method,

@@ -65,6 +65,18 @@ pub struct WorkerConfig {
     /// A folder the worker writes each scripted episode's post-grasp demonstration into
     /// (`g<row>-t<trial>.npz`: inputs, actions, outcome); empty = none (`gtpfa learn` sets it).
     pub demo_out: String,
+    /// Closed-loop correction of the scripted planners: at most this many corrective re-plans
+    /// per episode when the held object missed a waypoint before a contact; 0 = plan once
+    /// after the grasp and never look again.
+    pub max_corrections: u32,
+    /// A waypoint missed by more than this is corrected, metres.
+    pub correction_tol_m: f64,
+    /// The same for the object's orientation (where it matters to the task), radians.
+    pub correction_tol_rad: f64,
+    /// Run the task's ManiSkill motion-planning solution through its own code instead of the
+    /// grasp and gtpfa's planner (the reference of `gtpfa loop`'s evaluation; same seeds,
+    /// same perturbations of the start and of the arm commands).
+    pub maniskill_solution: bool,
 }
 
 /// The trajectory rate `--trajectories` asks for, Hz.
@@ -397,11 +409,12 @@ mod tests {
 
     #[test]
     fn recorded_config_keeps_its_old_keys() {
-        // A loop.json written before the worker needed every setting holds exactly this for the
-        // default options; a rerun must compare equal to it.
+        // A loop.json written before the worker needed every setting holds these keys for the
+        // default options (with the defaults of then: a folder made with another action noise
+        // is another run); a rerun must compare equal to it.
         let old = serde_json::json!({
             "object_xy_sigma": 0.005, "object_yaw_sigma": 0.05, "grasp_pos_sigma": 0.002,
-            "grasp_rot_sigma": 0.02, "action_noise": 0.002
+            "grasp_rot_sigma": 0.02, "action_noise": 0.001
         });
         assert_eq!(Value::Object(sim(&[]).config().expect("config")), old);
         // What loop.json records: the five perturbations and the --set pairs, as before.
@@ -446,7 +459,7 @@ mod tests {
     #[test]
     fn set_rejects_unknown_keys_and_wrong_types() {
         let e = sim(&["--set", "drop_stpes=4"]).config().expect_err("unknown key").to_string();
-        assert!(e.contains("unknown worker setting `drop_stpes`; known: action_noise, demo_out, drop_steps, "), "{e}");
+        assert!(e.contains("unknown worker setting `drop_stpes`; known: action_noise, correction_tol_m, correction_tol_rad, demo_out, drop_steps, "), "{e}");
         assert!(e.contains("settle_steps") && e.contains("use_rrt"), "{e}");
         for (kv, what) in [
             ("drop_steps=abc", "a whole number >= 0"),
