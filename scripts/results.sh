@@ -25,8 +25,8 @@ done
 
 source scripts/bench-env.sh # $py (the worker's Python, installed when missing) and $gtpfa
 workers="${GTPFA_WORKERS:-$(nproc)}"
-tasks="${GTPFA_RESULTS_TASKS:-stack-cube poke-cube lift-peg-upright place-sphere pick-cube push-cube pull-cube pull-cube-tool}"
-ablate="pull-cube-tool lift-peg-upright pick-cube stack-cube place-sphere"
+tasks="${GTPFA_RESULTS_TASKS:-pull-cube-tool poke-cube lift-peg-upright stack-cube place-sphere pick-cube push-cube pull-cube}"
+ablate="pull-cube-tool lift-peg-upright pick-cube stack-cube place-sphere push-cube pull-cube"
 
 if [ "$quick" = 1 ]; then
   root="$(mktemp -d "${TMPDIR:-/tmp}/gtpfa-results-quick.XXXXXX")"
@@ -52,8 +52,9 @@ fi
 mkdir -p "$runs"
 
 start=$SECONDS
-for task in $tasks; do
-  for seed in $seeds; do
+# Seeds outside, tasks inside: an interrupted run has every task at its first seeds.
+for seed in $seeds; do
+  for task in $tasks; do
     dir="$runs/$task-s$seed"
     t0=$SECONDS
     echo "== [$(((SECONDS - start) / 60))m] gtpfa loop --task $task --seed $seed -> $dir"
@@ -66,7 +67,7 @@ for task in $ablate; do
   f="$runs/ablation-$task.json"
   if [ ! -s "$f" ]; then
     echo "== [$(((SECONDS - start) / 60))m] perturbation ablation of $task's ManiSkill OBB grasp ($ablation_trials trials per setting)"
-    (cd desktop/sapien && "$py" -m gtpfa_sapien.perturb_ablation "$task" --trials "$ablation_trials" --json) 2>/dev/null >"$f.tmp"
+    (cd "${GTPFA_SAPIEN_DIR:-desktop/sapien}" && "$py" -m gtpfa_sapien.perturb_ablation "$task" --trials "$ablation_trials" --json) 2>/dev/null >"$f.tmp"
     mv "$f.tmp" "$f"
   fi
 done

@@ -63,6 +63,10 @@ if [ -x scripts/bench-peer.sh ]; then
   scripts/bench-peer.sh --quick
 fi
 
+step "results pipeline, quick (scripts/results.sh --quick: two tasks at tiny sizes; every stage and table)"
+# The dev build of the tests above; the full run (docs/results.md) is the same script without --quick.
+GTPFA_BIN="${CARGO_TARGET_DIR:-target}/debug/gtpfa" scripts/results.sh --quick
+
 step "main job (README)"
 # (the dev build of the tests above; the README's command is the same with --release)
 "${CARGO_TARGET_DIR:-target}/debug/gtpfa" check --task pull-cube-tool -n 300

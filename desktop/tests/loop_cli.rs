@@ -66,6 +66,7 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
         "re-score",
         "select top 2",
         "evaluation rollouts",
+        "ManiSkill's solution through its own code",
         "report",
     ] {
         assert!(err.contains(stage), "a progress line for `{stage}`:\n{err}");
@@ -80,6 +81,7 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
         "iter-0/pool.jsonl",
         "eval/selection.json",
         "eval/eval.jsonl",
+        "eval/solution.jsonl",
         "summary.json",
         "report.md",
         "plots/success.png",
@@ -150,6 +152,23 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
     assert!(seeds_per_method.windows(2).all(|w| w[0] == w[1]), "the four methods used the same seeds");
     let eval_seeds: Vec<u64> = summary["eval_seeds"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
     assert_eq!(seeds_per_method[0].values().map(|s| *s.iter().next().unwrap()).collect::<Vec<_>>(), eval_seeds);
+
+    // ManiSkill's own solution: run through its own code on the same trial seeds, a fifth
+    // method without a grasp row, its rate recomputed from its records.
+    let sol = records(&out.join("eval/solution.jsonl"));
+    assert_eq!(sol.iter().map(|r| r.seed).collect::<Vec<_>>(), eval_seeds, "the evaluation's seeds, in order");
+    assert!(sol.iter().all(|r| r.is_ok() && r.x_g.is_none()), "solution episodes have outcomes and no x_g");
+    let s5 = &summary["methods"][4];
+    assert_eq!(s5["method"], "maniskill_solution");
+    assert_eq!(s5["rows"], serde_json::json!([]));
+    let sol_refs: Vec<_> = sol.iter().collect();
+    assert_eq!(s5["success_at_end"].as_f64(), rate(&sol_refs, |r| r.success_at_end));
+    let line = format!(
+        "| ManiSkill solution | its own | 2 | {} | {} |",
+        fmt(rate(&sol_refs, |r| r.success_once)),
+        fmt(rate(&sol_refs, |r| r.success_at_end))
+    );
+    assert!(report.contains(&line), "report has `{line}`:\n{report}");
 
     // Attribution: either its metrics are in the report as in metrics.json, or the report says why not.
     let it = &summary["iterations"][0];

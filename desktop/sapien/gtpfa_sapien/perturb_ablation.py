@@ -1,5 +1,8 @@
 """Which trial perturbation makes a grasp fail: ManiSkill's OBB grasp of a task rolled out with
 no perturbation, with each perturbation alone, and with all of them (the worker's defaults).
+A task whose ManiSkill solution does not grasp (PushCube, PullCube) has its solution run
+instead, through its own code (:mod:`gtpfa_sapien.solution`; the grasp perturbation then has
+nothing to act on). PokeCube has neither.
 
     python -m gtpfa_sapien.perturb_ablation pull-cube-tool --trials 8
 
@@ -39,16 +42,27 @@ def ablate(task_name: str, trials: int, settings: list[str] | None = None, env=N
     from .obb import maniskill_obb_grasp
     from .worker import NullChannel, Runner, make_env
 
+    import sapien
+
+    from .obb import OBB_TASKS, NoObbGrasp
+    from .solution import SOLUTIONS
+
     task = tasks.get(task_name)
+    use_solution = task.name not in OBB_TASKS and task.name in SOLUTIONS
+    if task.name not in OBB_TASKS and not use_solution:
+        raise NoObbGrasp(f"task `{task.name}` has neither a ManiSkill OBB grasp nor a ManiSkill solution")
     env = env or make_env(task.env_id)
-    grasp = maniskill_obb_grasp(env, task.name, 0)
-    object_from_grasp = pose_from_record(grasp["object_from_tcp"])
+    if use_solution:
+        object_from_grasp, width = sapien.Pose(), 0.08
+    else:
+        grasp = maniskill_obb_grasp(env, task.name, 0)
+        object_from_grasp, width = pose_from_record(grasp["object_from_tcp"]), grasp["width"]
     runner = Runner(NullChannel())
     runner.envs[task.env_id] = (env, None)
     out = []
     for name in settings or list(SETTINGS):
-        cfg = _config(SETTINGS[name])
-        recs = [runner.run_episode(task, cfg, 0, t, 1000 + t, object_from_grasp, grasp["width"]) for t in range(trials)]
+        cfg = _config({**SETTINGS[name], "maniskill_solution": use_solution})
+        recs = [runner.run_episode(task, cfg, 0, t, 1000 + t, object_from_grasp, width) for t in range(trials)]
         ok = [r for r in recs if r["status"] == "ok"]
         drift = [r["xi"]["max_slip_rad"] for r in ok]
         phases: dict[str, int] = {}
@@ -57,6 +71,7 @@ def ablate(task_name: str, trials: int, settings: list[str] | None = None, env=N
         out.append(
             {
                 "setting": name,
+                "subject": subject(task.name, use_solution),
                 "trials": trials,
                 "errors": len(recs) - len(ok),
                 "successes": sum(bool(r["success_at_end"]) for r in ok),
@@ -69,9 +84,14 @@ def ablate(task_name: str, trials: int, settings: list[str] | None = None, env=N
     return out
 
 
+def subject(task_name: str, use_solution: bool) -> str:
+    """What was rolled out, in words."""
+    return "ManiSkill's solution, its own code" if use_solution else "ManiSkill's OBB grasp, gtpfa's planner"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m gtpfa_sapien.perturb_ablation", description=__doc__.split("\n\n")[0])
-    ap.add_argument("task", help="a task whose ManiSkill solution grasps (pull-cube-tool, lift-peg-upright, ...)")
+    ap.add_argument("task", help="a task with a ManiSkill OBB grasp (pull-cube-tool, lift-peg-upright, ...) or solution (push-cube, pull-cube)")
     ap.add_argument("--trials", type=int, default=8, help="trials per setting (default 8)")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     a = ap.parse_args(argv)
@@ -88,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         out.write(json.dumps({"task": a.task, "rows": rows}) + "\n")
         return 0
-    out.write(f"{a.task}: ManiSkill's OBB grasp, {a.trials} trials per setting (seeds 1000..)\n")
+    out.write(f"{a.task}: {rows[0]['subject'] if rows else ''}, {a.trials} trials per setting (seeds 1000..)\n")
     out.write("| setting | success | slips | mean / max in-hand drift (rad) | ended in |\n|---|---:|---:|---:|---|\n")
     for r in rows:
         drift = "—" if r["max_slip_rad"] is None else f"{r['mean_max_slip_rad']:.3f} / {r['max_slip_rad']:.3f}"

@@ -32,6 +32,13 @@ class PerturbAblationTest(unittest.TestCase):
         self.assertLess(none["max_slip_rad"], 0.1)
         self.assertEqual(sum(none["last_phases"].values()), 2)
 
+    def test_a_task_whose_solution_does_not_grasp_ablates_the_solution(self):
+        rows = pa.ablate("push-cube", 1, ["none"])
+        self.assertEqual(rows[0]["subject"], "ManiSkill's solution, its own code")
+        # ManiSkill's PushCube solution pushes the cube into the goal from an unperturbed start.
+        self.assertEqual((rows[0]["errors"], rows[0]["successes"]), (0, 1))
+        self.assertEqual(pa.ablate("pick-cube", 1, ["none"])[0]["subject"], "ManiSkill's OBB grasp, gtpfa's planner")
+
     def test_a_task_without_an_obb_grasp_exits_2(self):
         self.assertEqual(pa.main(["poke-cube", "--trials", "1"]), 2)
 

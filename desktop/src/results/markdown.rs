@@ -160,20 +160,21 @@ pub fn section(results: &[TaskResult], ablations: &[Ablation], h: &Header, plots
         );
     }
     if !ablations.is_empty() {
-        let _ = writeln!(w, "\n### Trial perturbations: ManiSkill's OBB grasp through gtpfa's planner\n");
+        let _ = writeln!(w, "\n### Trial perturbations, with no grasp-side problem\n");
         let _ = writeln!(
             w,
-            "success_at_end with no perturbation, each perturbation alone and all of them (the defaults), trial t on seed 1000 + t under every setting (`python -m gtpfa_sapien.perturb_ablation TASK --json`):\n"
+            "ManiSkill's OBB grasp through gtpfa's planner, or, where ManiSkill's solution does not grasp, that solution through its own code: success_at_end with no perturbation, each perturbation alone and all of them (the defaults), trial t on seed 1000 + t under every setting (`python -m gtpfa_sapien.perturb_ablation TASK --json`). The perturbations are small when the last column stays within ±0.10:\n"
         );
         let settings: Vec<&str> = ablations[0].rows.iter().map(|r| r.setting.as_str()).collect();
-        let _ = write!(w, "| task |");
+        let _ = write!(w, "| task | rolled out |");
         for s in &settings {
             let _ = write!(w, " {s} |");
         }
         let _ = writeln!(w, " all − none |");
-        let _ = writeln!(w, "|---|{}---:|", "---:|".repeat(settings.len()));
+        let _ = writeln!(w, "|---|---|{}---:|", "---:|".repeat(settings.len()));
         for a in ablations {
-            let _ = write!(w, "| {} |", a.task);
+            let subject = a.rows.first().map_or("", |r| r.subject.as_str());
+            let _ = write!(w, "| {} | {subject} |", a.task);
             for s in &settings {
                 let cell = a.rows.iter().find(|r| r.setting == *s).map_or_else(
                     || "—".into(),

@@ -340,6 +340,9 @@ pub struct AblationRow {
     /// Trials that slipped.
     #[serde(default)]
     pub slips: usize,
+    /// What was rolled out (ManiSkill's OBB grasp through gtpfa's planner, or its solution).
+    #[serde(default)]
+    pub subject: String,
 }
 
 /// One task's perturbation ablation.
@@ -518,6 +521,26 @@ mod tests {
             "{g}"
         );
         assert!(g.contains("pull-cube-tool: GTP-FA − s_base +0.60"), "{g}");
+    }
+
+    #[test]
+    fn ablation_files_make_their_table() {
+        let dir = tempfile::tempdir().unwrap();
+        let row = |setting: &str, k: usize| serde_json::json!({"setting": setting, "subject": "ManiSkill's OBB grasp, gtpfa's planner", "trials": 20, "errors": 0, "successes": k, "slips": 1});
+        let a = serde_json::json!({"task": "pick-cube", "rows": [row("none", 20), row("all (defaults)", 17)]});
+        let b = serde_json::json!({"task": "pull-cube-tool", "rows": [row("none", 18), row("all (defaults)", 18)]});
+        std::fs::write(dir.path().join("ablation-pull-cube-tool.json"), b.to_string()).unwrap();
+        std::fs::write(dir.path().join("ablation-pick-cube.json"), a.to_string()).unwrap();
+        std::fs::write(dir.path().join("notes.json"), "{}").unwrap(); // not an ablation file
+        let abl = load_ablations(dir.path()).unwrap();
+        // In the tables' task order (pick-cube before pull-cube-tool), whatever the file names.
+        assert_eq!(abl.iter().map(|a| a.task.as_str()).collect::<Vec<_>>(), ["pick-cube", "pull-cube-tool"]);
+        let text = markdown::section(&[], &abl, &markdown::Header::default(), "results");
+        assert!(text.contains("| pick-cube | ManiSkill's OBB grasp, gtpfa's planner | 1.00 [0.84, 1.00] (20/20) | 0.85 [0.64, 0.95] (17/20) | -0.15 |"), "{text}");
+        assert!(text.contains("| +0.00 |"), "{text}");
+        std::fs::write(dir.path().join("ablation-bad.json"), "{\"task\": 3}").unwrap();
+        let e = load_ablations(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("ablation-bad.json") && e.contains("not a perturbation ablation"), "{e}");
     }
 
     #[test]
