@@ -126,6 +126,9 @@ pub fn load_run(dir: &Path) -> Result<Run> {
 /// Every loop folder directly under `root` (those with a `summary.json`), by name; the folders
 /// without one are returned apart (runs not finished yet).
 pub fn load_runs(root: &Path) -> Result<(Vec<Run>, Vec<PathBuf>)> {
+    if !root.is_dir() {
+        return bad(format!("--runs {}: not a folder (the folder of `gtpfa loop` folders)", root.display()));
+    }
     let entries = std::fs::read_dir(root).with_context(|| format!("reading {}", root.display()))?;
     let mut dirs: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
     dirs.sort();
