@@ -15,6 +15,7 @@ import unittest
 import numpy as np
 import sapien
 
+from envs import EnvPerTask
 from gtpfa_sapien import solution, tasks
 from gtpfa_sapien.episode import Config, PlannerFailed, box_surface_points, driver_defaults, pose_from_record
 from gtpfa_sapien.obb import maniskill_obb_grasp
@@ -50,21 +51,7 @@ class BoxPointsTest(unittest.TestCase):
         np.testing.assert_array_equal(pts, box_surface_points(ext, pose.to_transformation_matrix(), spacing=0.005))
 
 
-class ClosedLoopTest(unittest.TestCase):
-    envs: dict = {}
-
-    @classmethod
-    def env(cls, task: str):
-        env_id = tasks.get(task).env_id
-        if env_id not in cls.envs:
-            cls.envs[env_id] = make_env(env_id)
-        return cls.envs[env_id]
-
-    @classmethod
-    def tearDownClass(cls):
-        for e in cls.envs.values():
-            e.close()
-
+class ClosedLoopTest(EnvPerTask, unittest.TestCase):
     def start(self, task_name: str, seed: int, **over):
         """A trial of ManiSkill's OBB grasp, up to the end of the grasp phase."""
         task = tasks.get(task_name)

@@ -17,10 +17,10 @@ import unittest
 import numpy as np
 import sapien
 
+from envs import EnvPerTask
 from gtpfa_sapien import tasks
 from gtpfa_sapien.episode import pose_from_record
 from gtpfa_sapien.obb import NoObbGrasp, maniskill_obb_grasp
-from gtpfa_sapien.worker import make_env
 
 PKG_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -30,21 +30,7 @@ def axes(pose: sapien.Pose) -> np.ndarray:
     return pose.to_transformation_matrix()[:3, :3]
 
 
-class ObbGraspTest(unittest.TestCase):
-    envs: dict = {}
-
-    @classmethod
-    def env(cls, task: str):
-        env_id = tasks.get(task).env_id
-        if env_id not in cls.envs:
-            cls.envs[env_id] = make_env(env_id)
-        return cls.envs[env_id]
-
-    @classmethod
-    def tearDownClass(cls):
-        for e in cls.envs.values():
-            e.close()
-
+class ObbGraspTest(EnvPerTask, unittest.TestCase):
     def check_frames(self, g: dict, actor) -> tuple[sapien.Pose, sapien.Pose]:
         world_from_tcp = pose_from_record(g["world_from_tcp"])
         object_from_tcp = pose_from_record(g["object_from_tcp"])

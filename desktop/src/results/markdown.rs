@@ -83,6 +83,31 @@ pub fn goals(results: &[TaskResult]) -> Vec<String> {
     out
 }
 
+/// One table of rates: a row per task, a column per method, the paired difference last.
+fn rate_table(
+    w: &mut String,
+    results: &[TaskResult],
+    title: &str,
+    rate: fn(&super::MethodRow) -> super::stats::Rate,
+    diff: fn(&TaskResult) -> Option<Diff>,
+) {
+    let _ = write!(w, "### {title}\n\n| task | seeds |");
+    for m in super::METHODS {
+        let _ = write!(w, " {} |", m.name());
+    }
+    let _ = writeln!(w, " GTP-FA − s_base |");
+    let _ = writeln!(w, "|---|---:|{}---|", "---|".repeat(super::METHODS.len()));
+    for t in results {
+        let _ = write!(w, "| {} | {} |", t.task, t.seeds.len());
+        for m in super::METHODS {
+            let cell = t.methods.iter().find(|r| r.method == m).map_or_else(|| "—".into(), |r| rate(r).cell());
+            let _ = write!(w, " {cell} |");
+        }
+        let _ = writeln!(w, " {} |", diff_cell(diff(t)));
+    }
+    let _ = writeln!(w);
+}
+
 /// The generated section, markers included. `plots` is the plots folder as the document
 /// links it.
 pub fn section(results: &[TaskResult], ablations: &[Ablation], h: &Header, plots: &str) -> String {
@@ -100,37 +125,9 @@ pub fn section(results: &[TaskResult], ablations: &[Ablation], h: &Header, plots
         "Per task, every loop seed's evaluation pooled: each method's top grasps on the same trial seeds (a grasp two methods select counts for both), ManiSkill's OBB grasp through gtpfa's planner, and ManiSkill's own hand-written solution through its own code from the same starts with the same arm-command noise. Rates with 95 % Wilson intervals (successes/episodes); GTP-FA − s_base paired on the trial seeds (cluster bootstrap over (loop seed, trial seed), {} resamples, 95 % percentile interval); macro-F1 on the unseen-grasp split of each seed's last iteration, the confusion matrices summed over seeds, with a bootstrap interval over the labelled failures.\n",
         h.resamples
     );
-    let _ = writeln!(w, "### success_at_end\n");
-    let _ = write!(w, "| task | seeds |");
-    for m in super::METHODS {
-        let _ = write!(w, " {} |", m.name());
-    }
-    let _ = writeln!(w, " GTP-FA − s_base |");
-    let _ = writeln!(w, "|---|---:|{}---|", "---|".repeat(super::METHODS.len()));
-    for t in results {
-        let _ = write!(w, "| {} | {} |", t.task, t.seeds.len());
-        for m in super::METHODS {
-            let cell = t.methods.iter().find(|r| r.method == m).map_or_else(|| "—".into(), |r| r.end.cell());
-            let _ = write!(w, " {cell} |");
-        }
-        let _ = writeln!(w, " {} |", diff_cell(t.gtpfa_minus_sbase));
-    }
-    let _ = writeln!(w, "\n### success_once\n");
-    let _ = write!(w, "| task |");
-    for m in super::METHODS {
-        let _ = write!(w, " {} |", m.name());
-    }
-    let _ = writeln!(w, " GTP-FA − s_base |");
-    let _ = writeln!(w, "|---|{}---|", "---|".repeat(super::METHODS.len()));
-    for t in results {
-        let _ = write!(w, "| {} |", t.task);
-        for m in super::METHODS {
-            let cell = t.methods.iter().find(|r| r.method == m).map_or_else(|| "—".into(), |r| r.once.cell());
-            let _ = write!(w, " {cell} |");
-        }
-        let _ = writeln!(w, " {} |", diff_cell(t.gtpfa_minus_sbase_once));
-    }
-    let _ = writeln!(w, "\n### Failure attribution on unseen grasps (macro-F1)\n");
+    rate_table(&mut w, results, "success_at_end", |r| r.end, |t| t.gtpfa_minus_sbase);
+    rate_table(&mut w, results, "success_once", |r| r.once, |t| t.gtpfa_minus_sbase_once);
+    let _ = writeln!(w, "### Failure attribution on unseen grasps (macro-F1)\n");
     let _ = writeln!(w, "| task | seeds with a split | failures | D | E (kNN prior) | fused (switch) |");
     let _ = writeln!(w, "|---|---:|---:|---|---|---|");
     for t in results {
