@@ -103,17 +103,16 @@ class LiftPegUpright(Task):
         s.move_object(s.object_goal_shifted([0, 0, 0.16]), "lift")
         now = s.object_goal_shifted([0, 0, 0])
         axis = now.to_transformation_matrix()[:3, 0]
-        # Prefer standing the peg on the end away from the hand (the hand ends up above the
-        # table); any turn about the vertical is as good for the task, so try a few for reach.
-        grasp_x = float((s.tcp_from_obj.inv()).p[0])
-        ups = [1.0, -1.0] if grasp_x >= 0 else [-1.0, 1.0]
+        # Stood on its red end (local -x), whatever the grasp: the end the task's object model
+        # lists as functional, and the one ManiSkill's own solution puts down (it holds the
+        # blue end). A hand on the red end then ends at the table and finds no path: a failure
+        # of the grasp. Any turn about the vertical is as good for the task; try a few for reach.
         xy = now.p[:2]
+        upright = sapien.Pose(q=align_quat(axis, np.array([0.0, 0.0, 1.0]))) * sapien.Pose(q=now.q)
         goals = []
-        for up in ups:
-            upright = sapien.Pose(q=align_quat(axis, np.array([0, 0, up]))) * sapien.Pose(q=now.q)
-            for k in range(8):
-                q = (sapien.Pose(q=rot_z(k * math.pi / 4)) * upright).q
-                goals.append(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.03], q))
+        for k in range(8):
+            q = (sapien.Pose(q=rot_z(k * math.pi / 4)) * upright).q
+            goals.append(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.03], q))
         g = s.first_reachable_object_goal(goals)
         s.place_object(g, "rotate")
         s.move_object(sapien.Pose([xy[0], xy[1], self.HALF_LENGTH + 0.003], g.q), "place")

@@ -115,6 +115,29 @@ class ClosedLoopTest(EnvPerTask, unittest.TestCase):
         now = mon.tcp_from_obj()
         np.testing.assert_allclose(skills.tcp_from_obj.p, now.p, atol=2e-3)
 
+    def test_the_peg_is_stood_on_its_red_end_whatever_the_grasp(self):
+        # ManiSkill's grasp holds the blue (+x) half; mirrored, the same grasp holds the red
+        # half. Either way the planner aims the peg's +x axis up (red end down): the blue-end
+        # grasp stands it, the red-end grasp never ends with the blue end down.
+        task = tasks.get("lift-peg-upright")
+        env = self.env("lift-peg-upright")
+        g = maniskill_obb_grasp(env, task.name, 0)
+        blue = pose_from_record(g["object_from_tcp"])
+        red = sapien.Pose(blue.p * np.array([-1.0, 1.0, 1.0]), blue.q)
+        runner = Runner(NullChannel())
+        runner.envs[task.env_id] = (env, None)
+        off = {k: 0 for k in ("object_xy_sigma", "object_yaw_sigma", "grasp_pos_sigma", "grasp_rot_sigma", "action_noise")}
+        stood = 0
+        for name, grasp in (("blue", blue), ("red", red)):
+            for seed in (1000, 1001):
+                rec = runner.run_episode(task, config(**off), 0, 0, seed, grasp, g["width"])
+                axis_z = float(env.unwrapped.peg.pose.sp.to_transformation_matrix()[2, 0])
+                self.assertGreater(axis_z, -0.9, f"{name}: stood on its blue end: {rec['xi']}")
+                if rec["success_at_end"]:
+                    self.assertGreater(axis_z, 0.95)
+                    stood += name == "blue"
+        self.assertGreater(stood, 0, "ManiSkill's grasp stands the peg")
+
     def test_records_carry_the_corrections(self):
         task = tasks.get("pick-cube")
         env = self.env("pick-cube")
