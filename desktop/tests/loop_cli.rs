@@ -127,7 +127,10 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
             m["rows"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as usize).collect();
         assert!(!rows.is_empty() && rows.len() <= 2, "{m}");
         let mine: Vec<_> = eval.iter().filter(|r| rows.contains(&r.grasp_index)).collect();
-        assert_eq!(mine.len(), rows.len() * 2, "every selected grasp has its 2 trials");
+        // ManiSkill's OBB grasp, a reference, has top-k × eval-trials trials (as many episodes as
+        // a method); its first 2 are the shared seeds.
+        let trials = if m["method"] == "maniskill_obb" { 4 } else { 2 };
+        assert_eq!(mine.len(), rows.len() * trials, "every selected grasp has its {trials} trials");
         let once = rate(&mine, |r| r.success_once);
         let end = rate(&mine, |r| r.success_at_end);
         assert_eq!(s["success_once"].as_f64(), once, "{m}");
@@ -147,7 +150,7 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
             acc
         });
         assert!(by_trial.values().all(|s| s.len() == 1), "one seed per trial: {by_trial:?}");
-        seeds_per_method.push(by_trial);
+        seeds_per_method.push(by_trial.into_iter().filter(|(t, _)| *t < 2).collect::<BTreeMap<_, _>>());
     }
     assert!(seeds_per_method.windows(2).all(|w| w[0] == w[1]), "the four methods used the same seeds");
     let eval_seeds: Vec<u64> = summary["eval_seeds"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
@@ -155,8 +158,10 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
 
     // ManiSkill's own solution: run through its own code on the same trial seeds, a fifth
     // method without a grasp row, its rate recomputed from its records.
-    let sol = records(&out.join("eval/solution.jsonl"));
-    assert_eq!(sol.iter().map(|r| r.seed).collect::<Vec<_>>(), eval_seeds, "the evaluation's seeds, in order");
+    let mut sol = records(&out.join("eval/solution.jsonl"));
+    sol.sort_by_key(|r| r.trial);
+    assert_eq!(sol.len(), 4, "top-k × eval-trials episodes");
+    assert_eq!(sol.iter().take(2).map(|r| r.seed).collect::<Vec<_>>(), eval_seeds, "the evaluation's seeds first");
     assert!(sol.iter().all(|r| r.is_ok() && r.x_g.is_none()), "solution episodes have outcomes and no x_g");
     let s5 = &summary["methods"][4];
     assert_eq!(s5["method"], "maniskill_solution");
@@ -164,7 +169,7 @@ fn loop_runs_end_to_end_reports_recomputable_numbers_and_resumes() {
     let sol_refs: Vec<_> = sol.iter().collect();
     assert_eq!(s5["success_at_end"].as_f64(), rate(&sol_refs, |r| r.success_at_end));
     let line = format!(
-        "| ManiSkill solution | its own | 2 | {} | {} |",
+        "| ManiSkill solution | its own | 4 | {} | {} |",
         fmt(rate(&sol_refs, |r| r.success_once)),
         fmt(rate(&sol_refs, |r| r.success_at_end))
     );

@@ -26,6 +26,8 @@ SETTINGS = {
     "grasp pose only": {**_OFF, "grasp_pos_sigma": None, "grasp_rot_sigma": None},
     "action noise only": {**_OFF, "action_noise": None},
     "all (defaults)": {},
+    # The same perturbations with the planner open-loop: what the closed-loop corrections buy.
+    "all, open loop": {"max_corrections": 0},
 }
 
 

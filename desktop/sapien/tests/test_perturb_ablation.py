@@ -23,6 +23,9 @@ class PerturbAblationTest(unittest.TestCase):
         self.assertEqual((grasp.grasp_pos_sigma, grasp.grasp_rot_sigma), (d.grasp_pos_sigma, d.grasp_rot_sigma))
         self.assertEqual((grasp.object_xy_sigma, grasp.action_noise), (0, 0))
         self.assertEqual(pa._config(pa.SETTINGS["all (defaults)"]), d)
+        open_loop = pa._config(pa.SETTINGS["all, open loop"])
+        self.assertEqual(open_loop.max_corrections, 0)
+        self.assertEqual(Config.from_dict({**open_loop.__dict__, "max_corrections": d.max_corrections}), d)
 
     def test_unperturbed_obb_grasp_pulls_the_cube(self):
         rows = pa.ablate("pull-cube-tool", 2, ["none", "action noise only"])

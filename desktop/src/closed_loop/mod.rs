@@ -51,6 +51,9 @@ pub struct LoopRun<'a> {
     /// Evaluate ManiSkill's own hand-written solution (its own grasp and planner) on the same
     /// seeds and perturbations, where the task has one.
     pub maniskill_solution: bool,
+    /// Trials of ManiSkill's OBB grasp and of its solution (at least the evaluation's: the
+    /// first ones share the methods' seeds).
+    pub baseline_trials: u32,
     /// The command line, for the report.
     pub command: String,
 }
@@ -490,15 +493,30 @@ fn evaluate(
         resume: true,
         sim: ctx.run.sim,
     })?;
-    let mut eval = out.records;
+    let (mut written, existing, mut eval) = (out.tally.written, out.existing, out.records);
+    // ManiSkill's OBB grasp, a reference, gets its own number of trials (the first ones are
+    // the shared seeds, run above).
+    let obb_rows: Vec<usize> =
+        selection.methods.iter().filter(|m| m.method == Method::ManiSkillObb).flat_map(|m| m.rows.clone()).collect();
+    if ctx.run.baseline_trials > cfg.eval_trials && !obb_rows.is_empty() {
+        let more = rollout::run_batch(&Batch {
+            task: &ctx.p.task,
+            grasps: eval_grasps,
+            source: ctx.p.cand_path.display().to_string(),
+            rows: obb_rows,
+            k: ctx.run.baseline_trials,
+            seeds: eval_seeds(cfg.seed),
+            out: &ctx.run.out.join("eval").join("eval.jsonl"),
+            resume: true,
+            sim: ctx.run.sim,
+        })?;
+        (written, eval) = (written + more.tally.written, more.records);
+    }
     eval.sort_by_key(EpisodeRecord::key);
     let results = loop_report::method_results(selection, &eval);
     let rates: Vec<String> =
         results.iter().map(|m| format!("{} {}", m.method.name(), loop_report::fmt_rate(m.success_at_end))).collect();
-    st.end(
-        "evaluation",
-        &format!("{} new episodes, {} on disk; success_at_end {}", out.tally.written, out.existing, rates.join(", ")),
-    );
+    st.end("evaluation", &format!("{written} new episodes, {existing} on disk; success_at_end {}", rates.join(", ")));
     Ok(eval)
 }
 
@@ -525,7 +543,8 @@ fn evaluate_solution(
     let Some(any) = eval_grasps.first() else {
         return Ok(Err("no candidate to carry the request".into()));
     };
-    st.begin(&format!("ManiSkill's solution through its own code ({} trials, the same seeds)", cfg.eval_trials));
+    let k = ctx.run.baseline_trials.max(cfg.eval_trials);
+    st.begin(&format!("ManiSkill's solution through its own code ({k} trials, the evaluation's seeds)"));
     let mut sim = ctx.run.sim.clone();
     sim.set.push("maniskill_solution=true".into());
     // The worker ignores the grasp of a solution request; row 0 of a one-grasp list names it.
@@ -534,7 +553,7 @@ fn evaluate_solution(
         grasps: std::slice::from_ref(any),
         source: format!("ManiSkill's {} solution", ctx.p.task.spec.env_id),
         rows: vec![0],
-        k: cfg.eval_trials,
+        k,
         seeds: eval_seeds(cfg.seed),
         out: &ctx.run.out.join("eval").join("solution.jsonl"),
         resume: true,

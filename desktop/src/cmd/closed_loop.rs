@@ -79,6 +79,11 @@ pub struct Args {
     /// its own code on the same seeds and perturbations; every task but PokeCube has one).
     #[arg(long)]
     pub no_maniskill_solution: bool,
+    /// Trials of each reference, ManiSkill's OBB grasp and ManiSkill's solution: trial t on
+    /// the evaluation's t-th seed, the first --eval-trials shared with the methods (default:
+    /// top-k × eval-trials, as many episodes as each method has).
+    #[arg(long, value_name = "N")]
+    pub baseline_trials: Option<u32>,
     #[command(flatten)]
     pub sim: SimArgs,
 }
@@ -86,13 +91,14 @@ pub struct Args {
 fn validate(a: &Args) -> Result<()> {
     inputs::not_stdio("--out", &a.out, "the run writes a folder of files; give a folder name")?;
     inputs::sample_count("--candidates", a.count)?;
-    let checks: [(bool, &str); 8] = [
+    let checks: [(bool, &str); 9] = [
         (a.iters >= 1, "--iters: need at least 1"),
         (a.count >= 1, "--candidates: need at least 1"),
         (a.pool >= 1, "--pool: need at least 1 grasp"),
         (a.k >= 1, "-k: need at least one trial per grasp"),
         (a.top_k >= 1, "--top-k: need at least 1"),
         (a.eval_trials >= 1, "--eval-trials: need at least 1"),
+        (a.baseline_trials != Some(0), "--baseline-trials: need at least 1"),
         (a.lambda.is_finite(), "--lambda: must be a finite number"),
         (a.beta.is_finite() && a.beta >= 0.0, "--beta: must be a finite number >= 0"),
     ];
@@ -141,6 +147,9 @@ pub fn run(a: &Args) -> Result<()> {
         out: &a.out,
         maniskill_obb: !a.no_maniskill_obb,
         maniskill_solution: !a.no_maniskill_solution,
+        baseline_trials: a
+            .baseline_trials
+            .unwrap_or_else(|| u32::try_from(a.top_k).unwrap_or(u32::MAX).saturating_mul(a.eval_trials)),
         command: command.join(" "),
     })?;
     outln!("{}", loop_report::headline(&summary))?;
