@@ -240,7 +240,7 @@ pub fn run_batch_with(
     if workers == 0 {
         return bad("--workers: need at least one");
     }
-    let used_workers = workers.min(jobs.len().max(1));
+    let used_workers = workers.min(todo.max(1));
     let on = match (&b.sim.backend, &b.sim.ray_address) {
         (super::settings::Backend::Process, _) => "worker(s)".to_owned(),
         (super::settings::Backend::Ray, Some(a)) => format!("Ray actor(s) on the cluster at {a}"),

@@ -126,6 +126,26 @@ pub fn pending_jobs(
         .collect()
 }
 
+/// Splits conditions into runs of their trials while there are fewer jobs than workers, so that
+/// every worker has work: a reference rolled out as one condition with many trials (ManiSkill's
+/// solution, its OBB grasp) then runs on every core. An episode depends on its seed only, so the
+/// records are the same; the largest job is halved each time, its trials kept in order.
+fn spread(mut jobs: Vec<Job>, workers: usize) -> Vec<Job> {
+    while jobs.len() < workers {
+        let Some(i) = (0..jobs.len())
+            .max_by_key(|&i| (jobs[i].trials.len(), std::cmp::Reverse(i)))
+            .filter(|&i| jobs[i].trials.len() >= 2)
+        else {
+            break;
+        };
+        let half = jobs[i].trials.len() / 2;
+        let rest = jobs[i].trials.split_off(half);
+        let second = Job { trials: rest, ..jobs[i].clone() };
+        jobs.insert(i + 1, second);
+    }
+    jobs
+}
+
 /// An append-only records file, and its trajectories sidecar ([`trajectory::SidecarWriter`]).
 #[derive(Debug)]
 pub struct RecordWriter {
@@ -295,6 +315,7 @@ pub fn run(
     if total == 0 {
         return Ok(());
     }
+    let jobs = spread(jobs, plan.workers);
     let n_workers = plan.workers.clamp(1, jobs.len());
     let queue = Arc::new(Mutex::new(jobs.into_iter().collect::<VecDeque<_>>()));
     let (tx, rx) = mpsc::channel::<ToMain>();
@@ -598,5 +619,43 @@ impl Tally {
         if rec.status == EpisodeStatus::Error {
             self.errors += 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(row: usize, trials: std::ops::Range<u32>) -> Job {
+        let grasp = GraspCondition {
+            object_from_grasp: gtpfa::episode::PoseRecord { p: [0.0; 3], q: [1.0, 0.0, 0.0, 0.0] },
+            width: 0.05,
+            depth: 0.02,
+        };
+        Job {
+            grasp_index: row,
+            grasp,
+            trials: trials.map(|t| TrialSpec { trial: t, seed: 100 + u64::from(t) }).collect(),
+            attempt: 0,
+        }
+    }
+
+    fn shape(jobs: &[Job]) -> Vec<(usize, Vec<u32>)> {
+        jobs.iter().map(|j| (j.grasp_index, j.trials.iter().map(|t| t.trial).collect())).collect()
+    }
+
+    #[test]
+    fn one_condition_is_spread_over_the_workers_and_nothing_is_lost() {
+        // One condition of 5 trials, 2 workers: two runs, the trials in order, each once.
+        assert_eq!(shape(&spread(vec![job(7, 0..5)], 2)), [(7, vec![0, 1]), (7, vec![2, 3, 4])]);
+        // 4 workers, 2 conditions of 3 and 1 trials: the larger one is split until there are 4
+        // jobs or nothing left to split.
+        let s = spread(vec![job(1, 0..3), job(2, 0..1)], 4);
+        assert_eq!(shape(&s), [(1, vec![0]), (1, vec![1]), (1, vec![2]), (2, vec![0])]);
+        assert_eq!(s.iter().flat_map(|j| j.trials.iter().map(|t| t.seed)).collect::<Vec<_>>(), [100, 101, 102, 100]);
+        // As many jobs as workers already: unchanged; single trials are not split.
+        assert_eq!(shape(&spread(vec![job(1, 0..9), job(2, 0..9)], 2)), [(1, (0..9).collect()), (2, (0..9).collect())]);
+        assert_eq!(shape(&spread(vec![job(3, 0..1)], 8)), [(3, vec![0])]);
+        assert!(spread(Vec::new(), 2).is_empty());
     }
 }
