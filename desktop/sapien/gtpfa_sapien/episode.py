@@ -495,7 +495,12 @@ class Skills:
         was right after closing. Nothing changes while the object is not held, or with
         ``max_corrections`` 0 (the open-loop planner)."""
         if self.cfg.max_corrections > 0 and self.tcp_from_obj is not None and self.mon.is_held():
-            self.tcp_from_obj = self.mon.tcp_from_obj()
+            now = self.mon.tcp_from_obj()
+            if not self.mon.task.rotation_matters:
+                # A sphere turns in the fingers without the task minding: where it sits counts,
+                # not how it is turned (reading that would swing the hand round it).
+                now = sapien.Pose(now.p, self.tcp_from_obj.q)
+            self.tcp_from_obj = now
 
     def move_object(self, world_from_obj_goal: sapien.Pose, phase: str, screw_only: bool = False):
         """Moves the held object to ``world_from_obj_goal``, planned through the in-hand pose

@@ -138,6 +138,13 @@ class ClosedLoopTest(EnvPerTask, unittest.TestCase):
                     stood += name == "blue"
         self.assertGreater(stood, 0, "ManiSkill's grasp stands the peg")
 
+    def test_a_sphere_is_reread_by_where_it_sits_not_how_it_is_turned(self):
+        _, u, mon, skills = self.start("place-sphere", 4)
+        closing = skills.tcp_from_obj
+        skills.move_object(skills.object_goal_shifted([0, 0, 0.10]), "lift")
+        np.testing.assert_array_equal(skills.tcp_from_obj.q, closing.q)
+        np.testing.assert_allclose(skills.tcp_from_obj.p, mon.tcp_from_obj().p, atol=2e-3)
+
     def test_records_carry_the_corrections(self):
         task = tasks.get("pick-cube")
         env = self.env("pick-cube")
