@@ -532,7 +532,6 @@ class Skills:
             dm, dr = self.object_error(goal)
             if dm <= self.cfg.correction_tol_m and dr <= self.cfg.correction_tol_rad:
                 return
-            self.corrections.append({"phase": phase, "error_m": dm, "error_rad": dr})
             # Where the arm ended against where it was sent: its steady-state error, which the
             # next motion repeats, so aim past the goal by it. The in-hand drift is the other
             # part of the miss, and re-reading the in-hand pose takes it out.
@@ -546,6 +545,8 @@ class Skills:
                 return  # no corrective path: go on from where the object is
             finally:
                 self.correction_steps += self.mon.steps - before
+            # Counted once made (a correction with no path is no correction).
+            self.corrections.append({"phase": phase, "error_m": dm, "error_rad": dr})
 
     def settle_arm(self, steps: int = 5):
         """A few steps on the last planned joint target, so that the arm's tracking lag at the

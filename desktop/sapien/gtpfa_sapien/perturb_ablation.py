@@ -62,7 +62,11 @@ def ablate(task_name: str, trials: int, settings: list[str] | None = None, env=N
     runner = Runner(NullChannel())
     runner.envs[task.env_id] = (env, None)
     out = []
-    for name in settings or list(SETTINGS):
+    names = settings or list(SETTINGS)
+    if use_solution:
+        # The solution has no corrections of ours to switch off.
+        names = [n for n in names if "max_corrections" not in SETTINGS[n]]
+    for name in names:
         cfg = _config({**SETTINGS[name], "maniskill_solution": use_solution})
         recs = [runner.run_episode(task, cfg, 0, t, 1000 + t, object_from_grasp, width) for t in range(trials)]
         ok = [r for r in recs if r["status"] == "ok"]

@@ -57,17 +57,29 @@ class TrialStart(gym.Wrapper):
         return self.start
 
 
-class LastAction(gym.Wrapper):
-    """Remembers the last action (its gripper command holds the hand as the solution left it
-    during the settle hold)."""
+class GraspWatch(gym.Wrapper):
+    """Between the solution and the monitor: remembers the last action (its gripper command
+    holds the hand as the solution left it during the settle hold), and tells the monitor when
+    the solution holds the target and when it lets go, so that ξ's slips and drops are measured
+    as for our planner. The hold starts at the first step the closed hand holds the target and
+    ends when the hand is commanded open (Panda: a gripper command above 0)."""
 
-    def __init__(self, env):
-        super().__init__(env)
+    def __init__(self, mon):
+        super().__init__(mon)
+        self.mon = mon
         self.last = None
 
     def step(self, action):
         self.last = np.array(action, dtype=np.float32, copy=True)
-        return self.env.step(action)
+        opening = float(self.last.reshape(-1)[-1]) > 0
+        if opening:
+            self.mon.carrying = False
+        out = self.env.step(action)
+        mon = self.mon
+        if not opening and not mon.carrying and mon.is_held():
+            mon.carrying = mon.lifted = True
+            mon.ref_tcp_from_obj = mon.tcp_from_obj()
+        return out
 
 
 def run(env, task, cfg, seed, heartbeat, grasp_index=None, trial=None, hooks=()):
@@ -92,14 +104,16 @@ def run(env, task, cfg, seed, heartbeat, grasp_index=None, trial=None, hooks=())
     mon.hooks = list(hooks)
     for h in mon.hooks:
         h.start(mon, mon.tcp())
-    last = LastAction(mon)
+    watch = GraspWatch(mon)
     result, failed_phase, abort = None, None, None
     try:
-        result = solve(last, seed=seed, debug=False, vis=False)
-        if isinstance(result, int) and result == -1:
+        result = solve(watch, seed=seed, debug=False, vis=False)
+        planned = not (isinstance(result, int) and result == -1)
+        if not planned:
             failed_phase, abort = "solution", "planner_failed"
-        settle(last, cfg.settle_steps)
-        mon.phase = "done"
+        settle(watch, cfg.settle_steps)
+        if planned:
+            mon.phase = "done"
     except StepBudget:
         failed_phase, abort = mon.phase, "step_budget"
     perturbation = {
@@ -112,15 +126,11 @@ def run(env, task, cfg, seed, heartbeat, grasp_index=None, trial=None, hooks=())
     return mon, result, failed_phase, abort, perturbation
 
 
-def settle(env: LastAction, steps: int):
-    """Holds the arm where it is, the gripper as last commanded, for ``steps`` steps."""
-    from .episode import StepBudget
-
+def settle(env: GraspWatch, steps: int):
+    """Holds the arm where it is, the gripper as last commanded, for ``steps`` steps (a step
+    past ``max_steps`` raises :class:`gtpfa_sapien.episode.StepBudget`, as in our trials)."""
     u = env.unwrapped
-    gripper = float(env.last[-1]) if env.last is not None else 1.0
+    gripper = float(env.last.reshape(-1)[-1]) if env.last is not None else 1.0
     qpos = u.agent.robot.get_qpos()[0, :7].cpu().numpy()
     for _ in range(steps):
-        try:
-            env.step(np.hstack([qpos, [gripper]]))
-        except StepBudget:
-            return
+        env.step(np.hstack([qpos, [gripper]]))

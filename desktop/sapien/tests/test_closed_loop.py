@@ -84,24 +84,30 @@ class ClosedLoopTest(EnvPerTask, unittest.TestCase):
         self.assertFalse(skills.solver.use_point_cloud)
 
     def test_corrections_are_bounded_recorded_and_reach_the_waypoint(self):
-        # The arm sags under the cube and lags at the end of a path: the waypoint is missed by
-        # millimetres, and the corrections bring the cube within the tolerance.
-        for max_corr in (4, 1):
-            _, u, mon, skills = self.start("pick-cube", 7, action_noise=0.0, max_corrections=max_corr)
-            skills.move_object(skills.object_goal_shifted([0, 0, 0.10]), "lift")
-            goal = sapien.Pose(u.goal_site.pose.sp.p, skills.object_goal_shifted([0, 0, 0]).q)
-            skills.place_object(goal, "transport")
-            dm, dr = skills.object_error(goal)
-            n = len(skills.corrections)
-            self.assertLessEqual(n, max_corr)
-            if n < max_corr:
-                self.assertLessEqual(dm, skills.cfg.correction_tol_m)
-                self.assertLessEqual(dr, skills.cfg.correction_tol_rad)
-            for c in skills.corrections:
-                self.assertEqual(c["phase"], "transport")
-                self.assertGreater(max(c["error_m"] - skills.cfg.correction_tol_m, c["error_rad"] - skills.cfg.correction_tol_rad), 0)
-            if n:
-                self.assertGreater(skills.correction_steps, 0)
+        # The L-tool sags in the arm: a waypoint 15 cm away is missed by millimetres (more
+        # than the tolerance), and the corrections bring the tool within it.
+        off = {k: 0 for k in ("object_xy_sigma", "object_yaw_sigma", "grasp_pos_sigma", "grasp_rot_sigma", "action_noise")}
+        _, u, mon, skills = self.start("pull-cube-tool", 1000, **off)
+        skills.move_object(skills.object_goal_shifted([0, 0, 0.10]), "lift")
+        goal = skills.object_goal_shifted([0.15, -0.05, 0.0])
+        skills.place_object(goal, "transport")
+        dm, dr = skills.object_error(goal)
+        tol = skills.cfg.correction_tol_m, skills.cfg.correction_tol_rad
+        c = skills.corrections
+        self.assertGreaterEqual(len(c), 1, "the first motion missed the waypoint")
+        self.assertLessEqual(len(c), skills.cfg.max_corrections)
+        self.assertLessEqual(dm, tol[0], c)
+        self.assertLessEqual(dr, tol[1], c)
+        self.assertLess(dm, c[0]["error_m"], "the corrections brought the tool closer")
+        self.assertTrue(all(x["phase"] == "transport" for x in c))
+        self.assertTrue(all(x["error_m"] > tol[0] or x["error_rad"] > tol[1] for x in c), "each one was needed")
+        self.assertGreater(skills.correction_steps, 0)
+        # One correction allowed: exactly one made, the miss then left as it is.
+        _, u, mon, skills = self.start("pull-cube-tool", 1000, max_corrections=1, **off)
+        skills.move_object(skills.object_goal_shifted([0, 0, 0.10]), "lift")
+        goal = skills.object_goal_shifted([0.15, -0.05, 0.0])
+        skills.place_object(goal, "transport")
+        self.assertEqual(len(skills.corrections), 1)
 
     def test_open_loop_never_rereads_the_grasp(self):
         _, u, mon, skills = self.start("pick-cube", 7, max_corrections=0)
@@ -109,11 +115,15 @@ class ClosedLoopTest(EnvPerTask, unittest.TestCase):
         skills.place_object(skills.object_goal_shifted([0, 0, 0.10]), "lift")
         self.assertIs(skills.tcp_from_obj, closing)
         self.assertEqual(skills.corrections, [])
-        # With corrections on, the in-hand pose is the one measured now.
+        # With corrections on, the in-hand pose is measured again: a new pose, the one now.
         _, u, mon, skills = self.start("pick-cube", 7)
+        closing = skills.tcp_from_obj
         skills.move_object(skills.object_goal_shifted([0, 0, 0.10]), "lift")
+        self.assertIsNot(skills.tcp_from_obj, closing)
+        skills.reread()
         now = mon.tcp_from_obj()
-        np.testing.assert_allclose(skills.tcp_from_obj.p, now.p, atol=2e-3)
+        np.testing.assert_allclose(skills.tcp_from_obj.p, now.p, atol=1e-6)
+        np.testing.assert_allclose(abs(float(np.dot(skills.tcp_from_obj.q, now.q))), 1.0, atol=1e-6)
 
     def test_the_peg_is_stood_on_its_red_end_whatever_the_grasp(self):
         # ManiSkill's grasp holds the blue (+x) half; mirrored, the same grasp holds the red
@@ -185,6 +195,12 @@ class SolutionTest(unittest.TestCase):
             runner = Runner(NullChannel())
             runner.envs[task.env_id] = (env, None)
             for seed, start in zip(seeds, ours):
+                # Where the target is when the solution makes its first step: the start of our
+                # trial of that seed, not ManiSkill's own reset (which would undo the shift).
+                first = FirstStep()
+                _, _, _, _, _ = solution.run(env, task, config(), seed, lambda *a: None, 0, 0, [first])
+                np.testing.assert_allclose(first.target.p, start.p, atol=1e-5)
+                self.assertGreater(abs(float(np.dot(first.target.q, start.q))), 1 - 1e-9)
                 rec = runner.run_episode(task, config(maniskill_solution=True), 0, 0, seed, sapien.Pose(), 0.08)
                 self.assertEqual(rec["status"], "ok")
                 self.assertIsNone(rec["x_g"])
@@ -199,6 +215,23 @@ class SolutionTest(unittest.TestCase):
                 self.assertTrue(rec["success_once"])
         finally:
             env.close()
+
+
+class FirstStep:
+    """A monitor hook that keeps the target's pose at the first step."""
+
+    def __init__(self):
+        self.target = None
+
+    def start(self, mon, world_from_grasp):
+        pass
+
+    def step(self, mon):
+        if self.target is None:
+            self.target = mon.obj()
+
+    def finish(self, mon, xi):
+        pass
 
 
 def make_reset_pose(env, task, seed) -> sapien.Pose:
