@@ -24,13 +24,15 @@ for a in "$@"; do
 done
 
 source scripts/bench-env.sh # $py (the worker's Python, installed when missing) and $gtpfa
+py="$(cd "$(dirname "$py")" && pwd)/$(basename "$py")" # absolute: the ablation runs elsewhere
 workers="${GTPFA_WORKERS:-$(nproc)}"
 tasks="${GTPFA_RESULTS_TASKS:-pull-cube-tool poke-cube lift-peg-upright stack-cube place-sphere pick-cube push-cube pull-cube}"
 ablate="pull-cube-tool lift-peg-upright pick-cube stack-cube place-sphere push-cube pull-cube"
 
 if [ "$quick" = 1 ]; then
   root="$(mktemp -d "${TMPDIR:-/tmp}/gtpfa-results-quick.XXXXXX")"
-  trap 'rm -rf "$root"' EXIT
+  # Removed when the check passes; kept (and named) when it does not.
+  trap 'echo "results.sh --quick: the runs are kept in $root" >&2' ERR
   runs="$root/runs"
   out="$root/results.md"
   plots="$root/plots"
@@ -65,14 +67,26 @@ done
 
 for task in $ablate; do
   f="$runs/ablation-$task.json"
-  if [ ! -s "$f" ]; then
-    echo "== [$(((SECONDS - start) / 60))m] perturbation ablation of $task's ManiSkill OBB grasp ($ablation_trials trials per setting)"
-    (cd "${GTPFA_SAPIEN_DIR:-desktop/sapien}" && "$py" -m gtpfa_sapien.perturb_ablation "$task" --trials "$ablation_trials" --json) 2>/dev/null >"$f.tmp"
-    mv "$f.tmp" "$f"
+  # Done already, with as many trials per setting as asked for now?
+  if [ -s "$f" ] && grep -q "\"trials\": $ablation_trials[,}]" "$f"; then
+    continue
   fi
+  echo "== [$(((SECONDS - start) / 60))m] perturbation ablation of $task ($ablation_trials trials per setting)"
+  if ! (cd "${GTPFA_SAPIEN_DIR:-desktop/sapien}" && "$py" -m gtpfa_sapien.perturb_ablation "$task" --trials "$ablation_trials" --json) \
+    2>"$f.log" >"$f.tmp"; then
+    echo "results.sh: the perturbation ablation of $task failed; its log, $f.log:" >&2
+    tail -n 30 "$f.log" >&2
+    exit 1
+  fi
+  mv "$f.tmp" "$f"
+  rm -f "$f.log"
 done
 
-machine="$(nproc) CPU cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')), $(free -g | awk '/Mem:/ {print $2}') GiB, no GPU (physx_cpu)"
+cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//' || true)"
+mem="$(awk '/MemTotal/ {printf "%.0f", $2 / 1048576}' /proc/meminfo || true)"
+gpu="no GPU"
+if command -v nvidia-smi >/dev/null && nvidia-smi -L >/dev/null 2>&1; then gpu="$(nvidia-smi -L | head -n1)"; fi
+machine="$(nproc) CPU cores (${cpu:-unknown CPU}), ${mem:-?} GiB, $gpu; simulation on physx_cpu"
 command="scripts/results.sh   # seeds: $seeds; gtpfa loop ${loop_args[*]} per task and seed"
 "$gtpfa" results --runs "$runs" --out "$out" --plots "$plots" --command "$command" --machine "$machine"
 
@@ -85,10 +99,11 @@ if [ "$quick" = 1 ]; then
     done
     [ -s "$plots/$task.png" ] || { echo "results.sh --quick: plot $plots/$task.png missing" >&2; exit 1; }
   done
-  [ -s "$runs/pick-cube-s0/eval/solution.jsonl" ] || { echo "results.sh --quick: ManiSkill's solution did not run" >&2; exit 1; }
+  ls "$runs"/*-s0/eval/solution.jsonl >/dev/null 2>&1 || { echo "results.sh --quick: ManiSkill's solution did not run" >&2; exit 1; }
   for h in "### success_at_end" "### success_once" "### Failure attribution on unseen grasps" "### Time" \
     "### Trial perturbations" "### Against the goals" "ManiSkill solution |"; do
     grep -qF "$h" "$out" || { echo "results.sh --quick: \`$h\` missing from the section" >&2; cat "$out" >&2; exit 1; }
   done
   echo "results.sh --quick: every stage and table produced in $((SECONDS - start)) s"
+  rm -rf "$root"
 fi

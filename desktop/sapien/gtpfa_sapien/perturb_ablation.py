@@ -103,9 +103,28 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.trials < 1:
         ap.error("--trials: need at least 1")
+    import os
+
+    # The table or JSON goes to the original stdout; everything the libraries print (the motion
+    # planner's "screw plan failed", C++ warnings) to stderr meanwhile, so that `--json` stays
+    # JSON. Restored afterwards (main may run inside another program, a test).
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+    try:
+        with os.fdopen(os.dup(saved), "w") as out:
+            return _report(a, out)
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        sys.stdout = sys.__stdout__
+
+
+def _report(a, out) -> int:
     from .obb import NoObbGrasp
 
-    out = sys.__stdout__
     try:
         rows = ablate(a.task, a.trials)
     except (NoObbGrasp, KeyError) as e:
@@ -121,7 +140,6 @@ def main(argv: list[str] | None = None) -> int:
         phases = ", ".join(f"{k} {v}" for k, v in sorted(r["last_phases"].items()))
         out.write(f"| {r['setting']} | {r['successes']}/{r['trials']} | {r['slips']} | {drift} | {phases} |\n")
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

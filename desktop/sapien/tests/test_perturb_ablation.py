@@ -42,6 +42,22 @@ class PerturbAblationTest(unittest.TestCase):
         self.assertEqual((rows[0]["errors"], rows[0]["successes"]), (0, 1))
         self.assertEqual(pa.ablate("pick-cube", 1, ["none"])[0]["subject"], "ManiSkill's OBB grasp, gtpfa's planner")
 
+    def test_json_on_stdout_is_json_whatever_the_planner_prints(self):
+        # The motion planner prints ("screw plan failed") on stdout; --json must stay parseable.
+        import json
+        import os
+        import subprocess
+        import sys
+
+        pkg = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        o = subprocess.run(
+            [sys.executable, "-m", "gtpfa_sapien.perturb_ablation", "pick-cube", "--trials", "1", "--json"],
+            cwd=pkg, capture_output=True, text=True, timeout=600, check=True,
+        )
+        d = json.loads(o.stdout)
+        self.assertEqual(d["task"], "pick-cube")
+        self.assertEqual([r["setting"] for r in d["rows"]], list(pa.SETTINGS))
+
     def test_a_task_without_an_obb_grasp_exits_2(self):
         self.assertEqual(pa.main(["poke-cube", "--trials", "1"]), 2)
 

@@ -123,7 +123,8 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
         return bad(format!("task `{}` has no simulator environment ({})", task.spec.name, task.spec.env_id));
     }
     claim_folder(r.out, "loop.json", &r.config)?;
-    let mut st = Stages::new(3 + 4 * r.config.iters + 4);
+    let solution_stage = r.maniskill_solution && MANISKILL_SOLUTIONS.contains(&task.spec.name.as_str());
+    let mut st = Stages::new(3 + 4 * r.config.iters + 3 + usize::from(solution_stage));
     let ctx = prepare(r, task, &mut st)?;
     // Stage 3 of `prepare` scored without risk: those are the prior scores.
     let prior_scores = ctx.p.filtered.scored.clone();
@@ -156,6 +157,7 @@ pub fn run(r: &LoopRun<'_>) -> Result<Summary> {
         },
         maniskill_obb: obb_note,
         maniskill_solution_missing: solution.err(),
+        baseline_trials: Some(r.baseline_trials.max(cfg.eval_trials)),
     };
     let detail = loop_report::selection_detail(&selection, &prior_ext, &full_ext, &reports_ext, &eval);
     let files = loop_report::write(r.out, &serde_json::to_value(cfg)?, &summary, &detail, &r.command, &st.timings)?;
@@ -512,6 +514,11 @@ fn evaluate(
         })?;
         (written, eval) = (written + more.tally.written, more.records);
     }
+    // Only the trials asked for now: a folder run before with more trials keeps them on disk.
+    let obb: BTreeSet<usize> =
+        selection.methods.iter().filter(|m| m.method == Method::ManiSkillObb).flat_map(|m| m.rows.clone()).collect();
+    let refs = ctx.run.baseline_trials.max(cfg.eval_trials);
+    eval.retain(|r| r.trial < if obb.contains(&r.grasp_index) { refs } else { cfg.eval_trials });
     eval.sort_by_key(EpisodeRecord::key);
     let results = loop_report::method_results(selection, &eval);
     let rates: Vec<String> =
@@ -546,7 +553,7 @@ fn evaluate_solution(
     let k = ctx.run.baseline_trials.max(cfg.eval_trials);
     st.begin(&format!("ManiSkill's solution through its own code ({k} trials, the evaluation's seeds)"));
     let mut sim = ctx.run.sim.clone();
-    sim.set.push("maniskill_solution=true".into());
+    sim.maniskill_solution = true;
     // The worker ignores the grasp of a solution request; row 0 of a one-grasp list names it.
     let out = rollout::run_batch(&Batch {
         task: &ctx.p.task,
@@ -559,7 +566,7 @@ fn evaluate_solution(
         resume: true,
         sim: &sim,
     })?;
-    let recs = out.records;
+    let recs: Vec<EpisodeRecord> = out.records.into_iter().filter(|r| r.trial < k).collect();
     let result = loop_report::MethodResult {
         method: Method::ManiSkillSolution,
         rows: Vec::new(),

@@ -25,7 +25,8 @@ third top by s_base, the rest drawn at random among geometry-passing candidates 
 before), iter-N/pool.jsonl (K trials per pool grasp), iter-N/attribution/ (weak labels, D, E,
 fusion, risk head trained on the records of iterations 0..N; metrics.json, models), then
 eval/selection.json (top-k by each method), eval/eval.jsonl (the selected grasps, every one on
-the same trial seeds), and report.md with plots/*.png and summary.json.
+the same trial seeds; ManiSkill's OBB grasp on --baseline-trials of them), eval/solution.jsonl
+(ManiSkill's own solution, --baseline-trials), and report.md with plots/*.png and summary.json.
 
 Methods compared: `s_base` (geometry-passing candidates by s_base alone), `s_base + prior`
 (S = s_base + λ·s_prior among prior-kept/buffered candidates) and `GTP-FA` (S = s_base +

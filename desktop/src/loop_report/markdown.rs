@@ -56,8 +56,16 @@ fn evaluation(w: &mut String, s: &Summary, plots: &Plots<'_>) {
     let _ = writeln!(w, "## Evaluation\n");
     let _ = writeln!(
         w,
-        "Each method's top-{} grasps, each rolled out {} times; trial t of every grasp starts from the same seed, so the methods are compared on paired trials (a grasp selected by two methods is rolled out once and counts for both).\n",
-        s.top_k, s.eval_trials
+        "Each method's top-{} grasps, each rolled out {} times; trial t of every grasp starts from the same seed, so the methods are compared on paired trials (a grasp selected by two methods is rolled out once and counts for both).{}\n",
+        s.top_k,
+        s.eval_trials,
+        match s.baseline_trials {
+            Some(b) if b != s.eval_trials => format!(
+                " The references, ManiSkill's OBB grasp and ManiSkill's solution, have {b} trials each, trial t on the same t-th seed: the first {} are the methods' seeds.",
+                s.eval_trials
+            ),
+            _ => String::new(),
+        }
     );
     let _ = writeln!(w, "| method | grasps (rows) | episodes | success_once | success_at_end |");
     let _ = writeln!(w, "|---|---|---:|---:|---:|");

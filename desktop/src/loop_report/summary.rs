@@ -119,6 +119,10 @@ pub struct Summary {
     /// out), or `None` when it is.
     #[serde(default)]
     pub maniskill_solution_missing: Option<String>,
+    /// Trials of the references (ManiSkill's OBB grasp and solution), trial t on the t-th
+    /// evaluation seed; `None` in summaries from before it existed (then `eval_trials`).
+    #[serde(default)]
+    pub baseline_trials: Option<u32>,
 }
 
 /// What the report says about the ManiSkill OBB baseline.
@@ -208,7 +212,11 @@ pub fn headline(s: &Summary) -> String {
         .iter()
         .map(|m| format!("{} {} (once {})", m.method.name(), fmt_rate(m.success_at_end), fmt_rate(m.success_once)))
         .collect();
-    format!("{}: success_at_end on the same {} seeds: {}", s.task, s.eval_trials, parts.join(" · "))
+    let refs = match s.baseline_trials {
+        Some(b) if b != s.eval_trials => format!(" (the references on {b}, those first)"),
+        _ => String::new(),
+    };
+    format!("{}: success_at_end on the same {} seeds{refs}: {}", s.task, s.eval_trials, parts.join(" · "))
 }
 
 /// The last iteration with attribution metrics.

@@ -122,7 +122,7 @@ pub fn section(results: &[TaskResult], ablations: &[Ablation], h: &Header, plots
     }
     let _ = writeln!(
         w,
-        "Per task, every loop seed's evaluation pooled: each method's top grasps on the same trial seeds (a grasp two methods select counts for both), ManiSkill's OBB grasp through gtpfa's planner, and ManiSkill's own hand-written solution through its own code from the same starts with the same arm-command noise. Rates with 95 % Wilson intervals (successes/episodes); GTP-FA − s_base paired on the trial seeds (cluster bootstrap over (loop seed, trial seed), {} resamples, 95 % percentile interval); macro-F1 on the unseen-grasp split of each seed's last iteration, the confusion matrices summed over seeds, with a bootstrap interval over the labelled failures.\n",
+        "Per task, every loop seed's evaluation pooled: each method's top grasps on the same trial seeds (a grasp two methods select counts for both), ManiSkill's OBB grasp through gtpfa's planner, and ManiSkill's own hand-written solution through its own code from the same starts with the same arm-command noise. Rates with 95 % Wilson intervals (successes/episodes; they count episodes as independent, while a method's top grasps on one seed share their start, so they are somewhat narrower than a cluster bootstrap would give); GTP-FA − s_base paired on the trial seeds (cluster bootstrap over (loop seed, trial seed), {} resamples, 95 % percentile interval); macro-F1 on the unseen-grasp split of each seed's last iteration, the confusion matrices summed over seeds, with a bootstrap interval over the labelled failures.\n",
         h.resamples
     );
     rate_table(&mut w, results, "success_at_end", |r| r.end, |t| t.gtpfa_minus_sbase);
@@ -162,7 +162,13 @@ pub fn section(results: &[TaskResult], ablations: &[Ablation], h: &Header, plots
             w,
             "ManiSkill's OBB grasp through gtpfa's planner, or, where ManiSkill's solution does not grasp, that solution through its own code: success_at_end with no perturbation, each perturbation alone and all of them (the defaults), trial t on seed 1000 + t under every setting (`python -m gtpfa_sapien.perturb_ablation TASK --json`). The perturbations are small when the last column stays within ±0.10:\n"
         );
-        let settings: Vec<&str> = ablations[0].rows.iter().map(|r| r.setting.as_str()).collect();
+        // Every setting any file has, in the order they first appear.
+        let mut settings: Vec<&str> = Vec::new();
+        for r in ablations.iter().flat_map(|a| &a.rows) {
+            if !settings.contains(&r.setting.as_str()) {
+                settings.push(r.setting.as_str());
+            }
+        }
         let _ = write!(w, "| task | rolled out |");
         for s in &settings {
             let _ = write!(w, " {s} |");
@@ -193,6 +199,10 @@ pub fn section(results: &[TaskResult], ablations: &[Ablation], h: &Header, plots
         }
     }
     let _ = writeln!(w, "\n### Against the goals\n");
+    let _ = writeln!(
+        w,
+        "Point estimates against the goals; the intervals above say how far each could move. ManiSkill's solution runs on the evaluation's seeds and more (its first trials are the methods' seeds).\n"
+    );
     for g in goals(results) {
         let _ = writeln!(w, "- {g}");
     }

@@ -210,13 +210,22 @@ fn per_seed(recs: &[EpisodeRecord], rows: &BTreeSet<usize>, at_end: bool) -> BTr
     m
 }
 
-fn method_records(run: &Run, method: Method) -> Option<(&[EpisodeRecord], BTreeSet<usize>)> {
+/// A method's records in one run, only the trials its summary counts (a folder may hold more
+/// from an earlier invocation), and the rows they are of.
+fn method_records(run: &Run, method: Method) -> Option<(Vec<EpisodeRecord>, BTreeSet<usize>)> {
+    let s = &run.summary;
+    let refs = s.baseline_trials.unwrap_or(s.eval_trials);
+    let upto = |recs: &[EpisodeRecord], k: u32| recs.iter().filter(|r| r.trial < k).cloned().collect::<Vec<_>>();
     if method == Method::ManiSkillSolution {
+        if s.maniskill_solution_missing.is_some() || run.solution.is_empty() {
+            return None;
+        }
         let rows: BTreeSet<usize> = run.solution.iter().map(|r| r.grasp_index).collect();
-        return (!run.solution.is_empty()).then_some((run.solution.as_slice(), rows));
+        return Some((upto(&run.solution, refs), rows));
     }
     let m = run.selection.methods.iter().find(|m| m.method == method)?;
-    Some((run.eval.as_slice(), m.rows.iter().copied().collect()))
+    let k = if method == Method::ManiSkillObb { refs } else { s.eval_trials };
+    Some((upto(&run.eval, k), m.rows.iter().copied().collect()))
 }
 
 fn rate_of(runs: &[&Run], method: Method, at_end: bool) -> (Rate, usize) {
@@ -224,7 +233,7 @@ fn rate_of(runs: &[&Run], method: Method, at_end: bool) -> (Rate, usize) {
     for run in runs {
         if let Some((recs, rows)) = method_records(run, method) {
             let before = n;
-            for (s, t) in per_seed(recs, &rows, at_end).values() {
+            for (s, t) in per_seed(&recs, &rows, at_end).values() {
                 k += s;
                 n += t;
             }
@@ -240,7 +249,7 @@ fn paired(runs: &[&Run], a: Method, b: Method, at_end: bool, resamples: usize, s
         let (Some((ra, rows_a)), Some((rb, rows_b))) = (method_records(run, a), method_records(run, b)) else {
             continue;
         };
-        let (sa, sb) = (per_seed(ra, &rows_a, at_end), per_seed(rb, &rows_b, at_end));
+        let (sa, sb) = (per_seed(&ra, &rows_a, at_end), per_seed(&rb, &rows_b, at_end));
         for (seed, &(a, na)) in &sa {
             if let Some(&(b, nb)) = sb.get(seed) {
                 pairs.push(Pair { a, na, b, nb });
@@ -412,10 +421,17 @@ pub fn write(
     Ok(written)
 }
 
-/// `path` relative to `base` when it lies under it (for the links of the Markdown), else as is.
+/// `path` relative to `base` (for the links of the Markdown), both made absolute first so that
+/// `./docs` and `docs` agree; `..` where `path` is beside `base`, not under it.
 fn relative(path: &Path, base: &Path) -> String {
-    let p = path.strip_prefix(base).unwrap_or(path);
-    p.to_string_lossy().replace('\\', "/")
+    let abs =
+        |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| std::env::current_dir().unwrap_or_default().join(p));
+    let (p, b) = (abs(path), abs(if base.as_os_str().is_empty() { Path::new(".") } else { base }));
+    let (pc, bc): (Vec<_>, Vec<_>) = (p.components().collect(), b.components().collect());
+    let common = pc.iter().zip(&bc).take_while(|(x, y)| x == y).count();
+    let mut parts: Vec<String> = std::iter::repeat_n("..".to_string(), bc.len() - common).collect();
+    parts.extend(pc[common..].iter().map(|c| c.as_os_str().to_string_lossy().into_owned()));
+    if parts.is_empty() { ".".into() } else { parts.join("/") }
 }
 
 #[cfg(test)]
@@ -454,12 +470,13 @@ mod tests {
             candidates: Counts::default(),
             iterations: Vec::new(),
             top_k: 1,
-            eval_trials: 3,
+            eval_trials: n as u32,
             eval_seeds: Vec::new(),
             methods: Vec::new(),
             maniskill_obb: ObbNote { row: None, text: "none here".into() },
             maniskill_solution_missing: (!solution)
                 .then(|| "task `x` has no ManiSkill motion-planning solution".into()),
+            baseline_trials: Some(n as u32),
         };
         let selection = Selection {
             methods: vec![
@@ -483,11 +500,16 @@ mod tests {
 
     #[test]
     fn seeds_pool_per_task_and_pair_on_trial_seeds() {
-        let runs = vec![
+        let mut runs = vec![
             run("pull-cube-tool", 0, 10, &[0, 1], &[0, 1, 2, 3, 4, 5, 6, 7], true),
             run("pull-cube-tool", 1, 10, &[3], &[3, 4, 5, 6, 7, 8, 9], true),
             run("poke-cube", 0, 4, &[], &[0, 1, 2, 3], false),
         ];
+        // Trials past the summary's counts (left by an earlier, larger invocation) do not count.
+        let mut stale = rec("pull-cube-tool", 1, 5000, true);
+        stale.trial = 10;
+        runs[0].eval.push(stale.clone());
+        runs[0].solution.push(stale);
         let t = aggregate(&runs, 500, 3);
         // Task order is the tables' (poke-cube before pull-cube-tool), whatever the runs' order.
         assert_eq!(t.iter().map(|t| t.task.as_str()).collect::<Vec<_>>(), ["poke-cube", "pull-cube-tool"]);
@@ -524,6 +546,18 @@ mod tests {
             "{g}"
         );
         assert!(g.contains("pull-cube-tool: GTP-FA − s_base +0.60"), "{g}");
+    }
+
+    #[test]
+    fn plot_links_are_relative_to_the_document() {
+        let dir = tempfile::tempdir().unwrap();
+        let docs = dir.path().join("docs");
+        std::fs::create_dir_all(docs.join("results")).unwrap();
+        std::fs::create_dir_all(dir.path().join("elsewhere")).unwrap();
+        assert_eq!(relative(&docs.join("results"), &docs), "results");
+        assert_eq!(relative(&docs.join("./results"), &docs.join(".")), "results");
+        assert_eq!(relative(&dir.path().join("elsewhere"), &docs), "../elsewhere");
+        assert_eq!(relative(&docs, &docs), ".");
     }
 
     #[test]

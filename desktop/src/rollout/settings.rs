@@ -108,7 +108,7 @@ fn set_help() -> &'static str {
     static HELP: LazyLock<String> = LazyLock::new(|| {
         let keys: Vec<String> = defaults_map()
             .iter()
-            .filter(|(k, _)| !PERTURBATIONS.contains(&k.as_str()))
+            .filter(|(k, _)| !PERTURBATIONS.contains(&k.as_str()) && !INTERNAL.contains(&k.as_str()))
             .map(|(k, v)| format!("{k} ({v})"))
             .collect();
         format!(
@@ -181,7 +181,14 @@ pub struct SimArgs {
     /// Parallel environments of one worker with --sim-backend physx_cuda.
     #[arg(long, value_name = "N")]
     pub num_envs: Option<u32>,
+    /// Run ManiSkill's own solution instead of the grasps (set by `gtpfa loop` for its
+    /// reference; not an option: it would ignore the candidates).
+    #[arg(skip)]
+    pub maniskill_solution: bool,
 }
+
+/// Worker settings that are not the user's to `--set` (the driver sets them).
+const INTERNAL: [&str; 1] = ["maniskill_solution"];
 
 /// Where rollout workers run ([`SimArgs::backend`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -304,8 +311,13 @@ impl SimArgs {
                 return bad(format!("--set `{kv}`: expected KEY=VALUE"));
             };
             let (k, v) = (k.trim(), v.trim());
+            if INTERNAL.contains(&k) {
+                return bad(format!(
+                    "--set `{kv}`: `{k}` is set by `gtpfa loop` for its ManiSkill-solution reference, not by hand (it would ignore the candidates)"
+                ));
+            }
             let Some(default) = defaults.get(k) else {
-                let known: Vec<&str> = defaults.keys().map(String::as_str).collect();
+                let known: Vec<&str> = defaults.keys().map(String::as_str).filter(|k| !INTERNAL.contains(k)).collect();
                 return bad(format!("--set `{kv}`: unknown worker setting `{k}`; known: {}", known.join(", ")));
             };
             let value = serde_json::from_str(v).unwrap_or_else(|_| Value::String(v.into()));
@@ -331,6 +343,9 @@ impl SimArgs {
             m.insert("trajectory_hz".into(), serde_json::json!(TRAJECTORY_HZ));
         }
         m.extend(chosen);
+        if self.maniskill_solution {
+            m.insert("maniskill_solution".into(), Value::Bool(true));
+        }
         Ok(m)
     }
 }
@@ -434,6 +449,18 @@ mod tests {
         assert_eq!(sent["fault_kind"], serde_json::json!("hang"));
         assert_eq!(sent["max_steps"], file()["max_steps"]);
         assert_eq!(sent.len(), file().len());
+    }
+
+    #[test]
+    fn the_solution_switch_is_the_drivers_not_the_users() {
+        let e = sim(&["--set", "maniskill_solution=true"]).config().unwrap_err().to_string();
+        assert!(e.contains("set by `gtpfa loop`"), "{e}");
+        assert!(!set_help().contains("maniskill_solution"), "{}", set_help());
+        let mut a = sim(&[]);
+        assert_eq!(a.worker_config().expect("config")["maniskill_solution"], Value::Bool(false));
+        a.maniskill_solution = true;
+        assert_eq!(a.worker_config().expect("config")["maniskill_solution"], Value::Bool(true));
+        assert_eq!(a.config().expect("config"), sim(&[]).config().expect("config"), "not in loop.json's config");
     }
 
     #[test]
