@@ -122,6 +122,34 @@ fn plot(
 /// Grouped bars in [0, 1]: one group per `groups` entry, one bar per series (name, one value
 /// per group), values written above the bars; a missing value is written `n/a`.
 pub fn bars(title: &str, y_label: &str, groups: &[String], series: &[(String, Vec<Option<f64>>)]) -> Result<Vec<u8>> {
+    bars_with(title, y_label, groups, series, None)
+}
+
+/// One value and its interval (low, high), for [`bars_with_intervals`].
+pub type WithInterval = Option<(f64, f64, f64)>;
+
+/// [`bars`] with an interval drawn on each bar (a whisker from low to high), the y axis taller
+/// so that the legend sits above the bars.
+pub fn bars_with_intervals(
+    title: &str,
+    y_label: &str,
+    groups: &[String],
+    series: &[(String, Vec<WithInterval>)],
+) -> Result<Vec<u8>> {
+    let values: Vec<(String, Vec<Option<f64>>)> =
+        series.iter().map(|(n, v)| (n.clone(), v.iter().map(|x| x.map(|(v, _, _)| v)).collect())).collect();
+    let intervals: Vec<Vec<Option<(f64, f64)>>> =
+        series.iter().map(|(_, v)| v.iter().map(|x| x.map(|(_, lo, hi)| (lo, hi))).collect()).collect();
+    bars_with(title, y_label, groups, &values, Some(&intervals))
+}
+
+fn bars_with(
+    title: &str,
+    y_label: &str,
+    groups: &[String],
+    series: &[(String, Vec<Option<f64>>)],
+    intervals: Option<&[Vec<Option<(f64, f64)>>]>,
+) -> Result<Vec<u8>> {
     let n = groups.len().max(1);
     let per = series.len().max(1);
     let group_names = |x: &f64| {
@@ -136,7 +164,7 @@ pub fn bars(title: &str, y_label: &str, groups: &[String], series: &[(String, Ve
         title,
         title_size: 24,
         x: 0.0..n as f64,
-        y: 0.0..1.05,
+        y: 0.0..if intervals.is_some() { 1.3 } else { 1.05 },
         x_label_area: 40,
         x_desc: None,
         y_desc: y_label,
@@ -163,6 +191,15 @@ pub fn bars(title: &str, y_label: &str, groups: &[String], series: &[(String, Ve
                 Text::new(text, (x, y), (FONT, 14).into_font())
             });
             chart.draw_series(texts).map_err(err)?;
+            if let Some(iv) = intervals.and_then(|iv| iv.get(s)) {
+                let whiskers = iv.iter().enumerate().filter_map(|(g, r)| {
+                    let x = g as f64 + 0.1 + (s as f64 + 0.84) * width;
+                    r.map(|(lo, hi)| {
+                        PathElement::new(vec![(x, lo.clamp(0.0, 1.0)), (x, hi.clamp(0.0, 1.0))], BLACK.stroke_width(2))
+                    })
+                });
+                chart.draw_series(whiskers).map_err(err)?;
+            }
         }
         Ok(())
     })

@@ -120,7 +120,7 @@ pub struct Summary {
     #[serde(default)]
     pub maniskill_solution_missing: Option<String>,
     /// Trials of the references (ManiSkill's OBB grasp and solution), trial t on the t-th
-    /// evaluation seed; `None` in summaries from before it existed (then `eval_trials`).
+    /// evaluation seed; `None` in summaries from before it was recorded.
     #[serde(default)]
     pub baseline_trials: Option<u32>,
 }

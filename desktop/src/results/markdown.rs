@@ -72,10 +72,11 @@ pub fn goals(results: &[TaskResult]) -> Vec<String> {
         }
         if let (Some(d), Some(f)) = (t.f1.d, t.f1.fused) {
             out.push(format!(
-                "{}: fused unseen-grasp macro-F1 {:.2} against D's {:.2}: {}",
+                "{}: fused unseen-grasp macro-F1 {:.2} against D's {:.2} ({} labelled failures): {}",
                 t.task,
                 f.value,
                 d.value,
+                f.n,
                 if f.value >= d.value { "met" } else { "**missed**" }
             ));
         }
@@ -144,6 +145,10 @@ pub fn section(results: &[TaskResult], ablations: &[Ablation], h: &Header, plots
         );
     }
     let _ = writeln!(w, "\n### Time\n");
+    let _ = writeln!(
+        w,
+        "Worker time: the workers' seconds summed over every episode (pool, evaluation, references). Wall clock: what `scripts/results.sh` measured for the invocations that ran to the end (an interrupted one is not counted).\n"
+    );
     let _ = writeln!(w, "| task | episodes | worker time | wall clock |");
     let _ = writeln!(w, "|---|---:|---:|---:|");
     for t in results {

@@ -214,7 +214,9 @@ fn per_seed(recs: &[EpisodeRecord], rows: &BTreeSet<usize>, at_end: bool) -> BTr
 /// from an earlier invocation), and the rows they are of.
 fn method_records(run: &Run, method: Method) -> Option<(Vec<EpisodeRecord>, BTreeSet<usize>)> {
     let s = &run.summary;
-    let refs = s.baseline_trials.unwrap_or(s.eval_trials);
+    // A summary without the count (written before it was recorded) counts every reference
+    // trial on disk.
+    let refs = s.baseline_trials.unwrap_or(u32::MAX);
     let upto = |recs: &[EpisodeRecord], k: u32| recs.iter().filter(|r| r.trial < k).cloned().collect::<Vec<_>>();
     if method == Method::ManiSkillSolution {
         if s.maniskill_solution_missing.is_some() || run.solution.is_empty() {
@@ -397,13 +399,14 @@ pub fn write(
     let mut written = Vec::new();
     for t in results {
         let groups: Vec<String> = t.methods.iter().map(|m| m.method.name().to_string()).collect();
-        let png = crate::plots::bars(
-            &format!("{}: {} loop seeds", t.task, t.seeds.len()),
+        let with = |r: stats::Rate| r.value().map(|v| (v, r.interval().0, r.interval().1));
+        let png = crate::plots::bars_with_intervals(
+            &format!("{}: {} loop seeds, 95 % Wilson intervals", t.task, t.seeds.len()),
             "success rate",
             &groups,
             &[
-                ("success_once".into(), t.methods.iter().map(|m| m.once.value()).collect()),
-                ("success_at_end".into(), t.methods.iter().map(|m| m.end.value()).collect()),
+                ("success_once".into(), t.methods.iter().map(|m| with(m.once)).collect()),
+                ("success_at_end".into(), t.methods.iter().map(|m| with(m.end)).collect()),
             ],
         )?;
         let path = plots_dir.join(format!("{}.png", t.task));
