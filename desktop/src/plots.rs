@@ -128,6 +128,9 @@ pub fn bars(title: &str, y_label: &str, groups: &[String], series: &[(String, Ve
 /// One value and its interval (low, high), for [`bars_with_intervals`].
 pub type WithInterval = Option<(f64, f64, f64)>;
 
+/// Per series, per group: an interval (low, high).
+type Intervals = [Vec<Option<(f64, f64)>>];
+
 /// [`bars`] with an interval drawn on each bar (a whisker from low to high), the y axis taller
 /// so that the legend sits above the bars.
 pub fn bars_with_intervals(
@@ -148,7 +151,7 @@ fn bars_with(
     y_label: &str,
     groups: &[String],
     series: &[(String, Vec<Option<f64>>)],
-    intervals: Option<&[Vec<Option<(f64, f64)>>]>,
+    intervals: Option<&Intervals>,
 ) -> Result<Vec<u8>> {
     let n = groups.len().max(1);
     let per = series.len().max(1);
