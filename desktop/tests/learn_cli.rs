@@ -249,7 +249,9 @@ fn learn_runs_the_ablation_with_the_starts_and_weights_of_each_side_and_resumes(
         };
         assert_eq!(policy, want);
         let file = out.join(format!("eval/{policy}-g{}.jsonl", v["grasp"]));
-        let recs = records(&file);
+        // Trial order (one condition's trials may run on several workers and land in any order).
+        let mut recs = records(&file);
+        recs.sort_by_key(|r| r.trial);
         assert_eq!(recs.iter().map(|r| r.seed).collect::<Vec<_>>(), seeds, "{}", file.display());
         let k = recs.iter().filter(|r| r.is_ok() && r.success_at_end).count();
         assert_eq!(v["success_at_end"]["k"].as_u64(), Some(k as u64));
