@@ -448,11 +448,10 @@ fn box_meets_surface(piece: &Piece, object_from_box: &Pose, cuboid: &Cuboid) -> 
 /// Gap below which a sweeping finger counts as touching, metres.
 const TOUCH_GAP: f32 = 1e-5;
 
-/// How far around a finger's sweep the triangles of a mesh are gathered, metres: gaps up to this
-/// are computed on the gathered triangles; where the gap is larger the finger steps by the margin.
-/// At least the contact query's prediction (1 mm). Small: the triangles within it of a finger's
-/// whole face are many on a fine mesh.
-const NEAR_MARGIN: f32 = 0.002;
+/// How far around a finger's sweep the triangles of a mesh are gathered, metres. The sweep finds
+/// the first touch on them exactly, and at the touch the nearest triangle (the one parry's contact
+/// query answers with) is among them; more than that only costs time.
+const NEAR_MARGIN: f32 = 0.0001;
 
 /// How far ahead of a sweeping finger its triangles are gathered at a time, metres.
 const NEAR_WINDOW: f32 = 0.004;
@@ -500,11 +499,11 @@ fn first_touch(
     None
 }
 
-/// [`first_touch`] for a mesh piece, on the triangles near the box ([`NearTriangles`], gathered
-/// a short window of the travel at a time): the same steps on parry's own triangle queries
-/// within [`NEAR_MARGIN`], steps of the margin farther out, and where parry's GJK does not
-/// converge (it answers 0 then) the proven separation instead of a false touch. The box's own
-/// `y` is `sign·dir`; `sweep` its shifts over the whole travel the caller allows.
+/// [`first_touch`] for a mesh piece: the triangles near the box ([`NearTriangles`]) are gathered a
+/// short window of the travel at a time, and the first touch is found exactly on them by the
+/// moving separating-axis test, with the box grown by [`TOUCH_GAP`] (the advancement's "touching").
+/// The contact point and normal are then parry's, at that pose, on the same triangles. The
+/// box's own `y` is `sign·dir`; `sweep` its shifts over the whole travel the caller allows.
 #[allow(clippy::too_many_arguments)]
 fn first_touch_mesh(
     object_from_box: &Pose,
@@ -517,44 +516,26 @@ fn first_touch_mesh(
     max_travel: f32,
 ) -> Option<(f32, Vec3, Vec3)> {
     let piece_from_box = piece.pose.inv_mul(object_from_box);
-    let length = sweep.1 - sweep.0;
-    // The triangles within the margin of the box swept over travels `[t0, t1]`, a window ahead
-    // of the box: they hold every triangle within the margin of the box anywhere in it.
-    let window = |t0: f32| {
-        let t1 = (t0 + NEAR_WINDOW).min(length);
+    let end = (sweep.1 - sweep.0).min(max_travel);
+    // The triangles within the margin of the box swept over travels `[t0, t1]` hold every
+    // triangle the box meets there: a touch found at most `t1` is the first.
+    let mut t0 = 0.0_f32;
+    loop {
+        let t1 = (t0 + NEAR_WINDOW).min(end);
         let shifts = if sign > 0.0 { (t0, t1) } else { (-t1, -t0) };
-        (t1, NearTriangles::gather(mesh, &piece_from_box, cuboid.half_extents, shifts, NEAR_MARGIN))
-    };
-    let (mut until, mut near) = window(0.0);
-    let mut t = 0.0_f32;
-    // Steps closer than the margin, at most as many as the advancement took on the whole mesh;
-    // the steps of the margin are at most `length / margin` more (each is at least the touch gap).
-    let mut near_steps = 0;
-    while near_steps < 64 {
-        if t > until {
-            (until, near) = window(t);
-        }
-        let pose = Pose::from_parts(object_from_box.translation + dir * t, object_from_box.rotation);
-        let gap = match near.distance(&pose, &piece.pose, cuboid, sign * t, NEAR_MARGIN, TOUCH_GAP) {
-            Some(gap) => {
-                near_steps += 1;
-                gap
-            }
-            // No gathered triangle within the margin (the others are farther than it from the
-            // box): the gap is larger than the margin, and a step of the margin less the
-            // bounds' slack never overshoots.
-            None => (NEAR_MARGIN - 2.0 * near.slack()).max(TOUCH_GAP),
-        };
-        if gap <= TOUCH_GAP {
+        let mut near = NearTriangles::gather(mesh, &piece_from_box, cuboid.half_extents, shifts, NEAR_MARGIN);
+        if let Some(t) = near.time_of_impact(cuboid.half_extents, sign, end)
+            && t <= t1
+        {
+            let pose = Pose::from_parts(object_from_box.translation + dir * t, object_from_box.rotation);
             let c = near.contact(&pose, &piece.pose, cuboid, sign * t, 1e-3)?;
             return Some((t, c.point2, c.normal2));
         }
-        t += gap;
-        if t > max_travel {
+        if t1 >= end {
             return None;
         }
+        t0 = t1;
     }
-    None
 }
 
 /// Patch normals within 2° of their mean make a flat patch.

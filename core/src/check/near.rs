@@ -1,4 +1,4 @@
-//! Box queries against a triangle-mesh piece that give parry's answers with less work.
+//! Box queries against a triangle-mesh piece with less work than parry's whole-mesh queries.
 //!
 //! parry answers a box-vs-mesh query by visiting every triangle whose bounding box meets the
 //! box's world-aligned bounding box, which for a tilted finger near a finely tessellated surface
@@ -6,8 +6,10 @@
 //! once ([`NearTriangles::gather`]: the mesh's BVH walked with an oriented-box test), each with
 //! cheap separating-axis bounds in the box's frame, and only the triangles those bounds cannot
 //! rule out get parry's own triangle test — called exactly as parry's composite-shape query calls
-//! it (same relative pose, same argument order), so distances, intersections and contacts come
-//! out bit for bit as parry's full query gives them.
+//! it (same relative pose, same argument order), so intersections and contacts come out bit for
+//! bit as parry's full query gives them. A finger's sweep to its first touch is the exception:
+//! it is solved exactly on the gathered triangles by a separating-axis test on the moving box
+//! ([`NearTriangles::time_of_impact`]) instead of parry's iterated distances.
 
 use parry3d::bounding_volume::BoundingVolume;
 use parry3d::partitioning::BvhNode;
@@ -55,6 +57,8 @@ struct NearTriangle {
     offset: f32,
     /// The box's half width along `normal`.
     radius: f32,
+    /// The vertices in the box frame.
+    v: [Vec3; 3],
 }
 
 impl NearTriangle {
@@ -68,6 +72,66 @@ impl NearTriangle {
         let sz = (self.lo.z - h.z).max(-h.z - self.hi.z);
         let sn = (self.offset - self.normal.y * shift).abs() - self.radius;
         sx.max(sy).max(sz).max(sn)
+    }
+
+    /// A lower bound on [`time_of_impact`](Self::time_of_impact): the travel before the box's
+    /// leading face (half extents `h`, moving by `sign·t` along `y`) reaches the triangle's
+    /// nearest `y`.
+    #[inline]
+    fn earliest_touch(&self, h: Vec3, sign: f32) -> f32 {
+        if sign > 0.0 { self.lo.y - h.y } else { -self.hi.y - h.y }
+    }
+
+    /// The smallest travel `t` in `[0, limit]` at which the box of half extents `h`, moved by
+    /// `sign·t` along its own `y` axis, meets the triangle; `None` when it does not.
+    ///
+    /// The separating-axis test of a box and a triangle, on a moving box: along each of the 13
+    /// axes (the box's three, the triangle's normal, and the nine products of a box axis and an
+    /// edge) the projections overlap over an interval of `t`; the box meets the triangle where
+    /// every interval holds, so the first touch is the latest interval start, when it comes
+    /// before the earliest end. Axes made by an edge parallel to a box axis are left out (the
+    /// face axes decide there), as is the normal of a degenerate triangle.
+    #[inline]
+    fn time_of_impact(&self, h: Vec3, sign: f32, limit: f32) -> Option<f32> {
+        let (mut enter, mut exit) = (0.0_f32, limit);
+        // Box axes x and z: the motion does not change these projections.
+        if self.lo.x > h.x || self.hi.x < -h.x || self.lo.z > h.z || self.hi.z < -h.z {
+            return None;
+        }
+        // One axis `l` with the triangle's projection `[tmin, tmax]` on it; `false` once the
+        // intervals cannot all hold.
+        let mut along = |l: Vec3, tmin: f32, tmax: f32| -> bool {
+            let r = l.abs().dot(h);
+            let k = l.y * sign;
+            let (lo, hi) = (tmin - r, tmax + r);
+            if k == 0.0 {
+                return lo <= 0.0 && hi >= 0.0;
+            }
+            let (a, b) = if k > 0.0 { (lo / k, hi / k) } else { (hi / k, lo / k) };
+            enter = enter.max(a);
+            exit = exit.min(b);
+            enter <= exit
+        };
+        if !along(Vec3::Y, self.lo.y, self.hi.y) {
+            return None;
+        }
+        if self.normal != Vec3::ZERO && !along(self.normal, self.offset, self.offset) {
+            return None;
+        }
+        let [a, b, c] = self.v;
+        for e in [b - a, c - b, a - c] {
+            let floor = 1e-12 * e.length_squared();
+            for l in [Vec3::new(0.0, -e.z, e.y), Vec3::new(e.z, 0.0, -e.x), Vec3::new(-e.y, e.x, 0.0)] {
+                if l.length_squared() <= floor {
+                    continue;
+                }
+                let (pa, pb, pc) = (l.dot(a), l.dot(b), l.dot(c));
+                if !along(l, pa.min(pb).min(pc), pa.max(pb).max(pc)) {
+                    return None;
+                }
+            }
+        }
+        Some(enter)
     }
 }
 
@@ -117,7 +181,15 @@ impl BoxFrame {
             return None;
         }
         let normal = (b - a).cross(c - a).normalize_or_zero();
-        Some(NearTriangle { id, lo, hi, normal, offset: normal.dot(a), radius: normal.abs().dot(self.half) })
+        Some(NearTriangle {
+            id,
+            lo,
+            hi,
+            normal,
+            offset: normal.dot(a),
+            radius: normal.abs().dot(self.half),
+            v: [a, b, c],
+        })
     }
 }
 
@@ -165,69 +237,38 @@ impl<'a> NearTriangles<'a> {
         Self { mesh, half, slack, tris, last_best: 0 }
     }
 
-    /// Slack on every separation bound, metres.
-    pub(super) fn slack(&self) -> f32 {
-        self.slack
-    }
-
     #[inline]
     fn separation(&self, tri: &NearTriangle, shift: f32) -> f32 {
         tri.separation(self.half, shift)
     }
 
-    /// What `query::distance(object_from_box, cuboid, piece_pose, mesh)` answers for the box
-    /// moved by `shift` along its `y` axis (`object_from_box` is that moved pose), provided the
-    /// answer is at most `within`; `None` when it may be larger (the caller asks parry then).
-    pub(super) fn distance(
-        &mut self,
-        object_from_box: &Pose,
-        piece_pose: &Pose,
-        cuboid: &Cuboid,
-        shift: f32,
-        within: f32,
-        touch_gap: f32,
-    ) -> Option<f32> {
-        // parry: `pos12 = pos1.inv_mul(pos2)`, then the composite query on its inverse, then
-        // `distance(pos21, triangle, cuboid)` per triangle; the answer is the smallest.
-        let pos21 = object_from_box.inv_mul(piece_pose).inverse();
-        let mut best = f32::MAX;
-        let mut best_at = None;
-        let first = self.last_best.min(self.tris.len().saturating_sub(1));
-        let order = std::iter::once(first).chain((0..self.tris.len()).filter(|&i| i != first));
-        for i in order.take(self.tris.len()) {
-            let tri = &self.tris[i];
-            let lb = self.separation(tri, shift);
-            if lb - self.slack >= best.min(within) {
+    /// The first travel `t` in `[0, limit]` at which the box of half extents `h` (the gathered
+    /// box, grown or not), moved by `sign·t` along its own `y` axis, meets one of the gathered
+    /// triangles ([`NearTriangle::time_of_impact`]); triangles whose earliest possible touch
+    /// comes after the best so far are not tested. Remembers the triangle for
+    /// [`contact`](Self::contact).
+    pub(super) fn time_of_impact(&mut self, h: Vec3, sign: f32, limit: f32) -> Option<f32> {
+        let mut best: Option<(f32, usize)> = None;
+        for (i, tri) in self.tris.iter().enumerate() {
+            let bound = best.map_or(limit, |b| b.0);
+            if tri.earliest_touch(h, sign) > bound {
                 continue;
             }
-            let triangle = self.mesh.triangle(tri.id);
-            let mut d = DefaultQueryDispatcher.distance(&pos21, &triangle, cuboid).ok()?.distance;
-            // parry's GJK answers 0 when it does not converge (or wrongly finds the shapes
-            // intersecting). A triangle provably `lb` away is then taken at `lb`, and one apart
-            // from the box grown by `touch_gap` (separating-axis test) at `touch_gap`: steps
-            // that never overshoot, instead of a touch that is not there.
-            if d < lb - self.slack {
-                d = lb;
-            } else if d == 0.0 {
-                let grown = Cuboid::new(cuboid.half_extents + Vec3::splat(touch_gap));
-                if !DefaultQueryDispatcher.intersection_test(&pos21, &triangle, &grown).is_ok_and(|r| r.intersecting) {
-                    d = lb.max(touch_gap);
-                }
-            }
-            if d < best {
-                best = d;
-                best_at = Some(i);
+            if let Some(t) = tri.time_of_impact(h, sign, bound)
+                && best.is_none_or(|b| t < b.0)
+            {
+                best = Some((t, i));
             }
         }
-        if let Some(i) = best_at {
-            self.last_best = i;
-        }
-        (best <= within).then_some(best)
+        let (t, i) = best?;
+        self.last_best = i;
+        Some(t)
     }
 
     /// What `query::contact(object_from_box, cuboid, piece_pose, mesh, prediction)` answers
-    /// (the box moved by `shift` along its `y` axis), when the box is within `prediction` of the
-    /// gathered triangles only (the gather margin must be at least `prediction`).
+    /// (the box moved by `shift` along its `y` axis), when the triangle nearest the box is among
+    /// the gathered ones: the box touches one of them, or the gather margin is at least
+    /// `prediction`.
     pub(super) fn contact(
         &self,
         object_from_box: &Pose,
@@ -265,5 +306,65 @@ impl<'a> NearTriangles<'a> {
         let mut c = result?.1.flipped();
         c.transform_by_mut(object_from_box, piece_pose);
         Some(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use parry3d::query;
+    use parry3d::shape::{Cuboid, TriMesh};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::NearTriangles;
+    use crate::math::{Pose, Quat, Vec3};
+
+    fn vec(rng: &mut ChaCha8Rng, scale: f32) -> Vec3 {
+        Vec3::new(rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5) * scale
+    }
+
+    /// The moving separating-axis test against parry's exact box–triangle intersection test: at
+    /// the first touch it reports, the box is apart a hair before and meets the triangle a hair
+    /// after; where it reports none, the box meets the triangle at no point of a fine scan.
+    #[test]
+    fn time_of_impact_is_the_first_touch_parry_sees() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (mut touched, mut missed) = (0, 0);
+        for case in 0..2000 {
+            // A finger-sized box, and one triangle about its path (some of them slivers).
+            let half = Vec3::new(0.01, 0.005, 0.02);
+            let q = Quat::from_xyzw(rng.random(), rng.random(), rng.random(), rng.random::<f32>() + 0.1).normalize();
+            let box_pose = Pose::from_parts(vec(&mut rng, 0.02), q);
+            let sign = if case % 2 == 0 { 1.0 } else { -1.0 };
+            let ahead = box_pose.rotation * Vec3::Y * (sign * rng.random::<f32>() * 0.06);
+            let a = box_pose.translation + ahead + vec(&mut rng, 0.05);
+            let (b, mut c) = (a + vec(&mut rng, 0.03), a + vec(&mut rng, 0.03));
+            if case % 10 == 0 {
+                c = a + (b - a) * 0.5 + vec(&mut rng, 1e-5);
+            }
+            let Ok(mesh) = TriMesh::new(vec![a, b, c], vec![[0, 1, 2]]) else { continue };
+            let limit = 0.06;
+            let shifts = if sign > 0.0 { (0.0, limit) } else { (-limit, 0.0) };
+            let mut near = NearTriangles::gather(&mesh, &box_pose, half, shifts, 1e-4);
+            let cuboid = Cuboid::new(half);
+            let meets = |t: f32| {
+                let moved = Pose::from_parts(box_pose.translation + box_pose.rotation * Vec3::Y * (sign * t), q);
+                query::intersection_test(&Pose::IDENTITY, &mesh, &moved, &cuboid).is_ok_and(|r| r.intersecting)
+            };
+            match near.time_of_impact(half, sign, limit) {
+                Some(t) => {
+                    touched += 1;
+                    assert!(t >= 0.0 && t <= limit, "case {case}: {t}");
+                    assert!(meets(t + 1e-6), "case {case}: no touch just after {t}");
+                    assert!(t < 1e-6 || !meets(t - 1e-6), "case {case}: a touch before {t}");
+                }
+                None => {
+                    missed += 1;
+                    let hit = (0..=600).map(|i| limit * i as f32 / 600.0).find(|&t| meets(t));
+                    assert!(hit.is_none(), "case {case}: the box meets the triangle at {hit:?}");
+                }
+            }
+        }
+        assert!(touched > 300 && missed > 300, "{touched} touched, {missed} missed");
     }
 }

@@ -365,14 +365,31 @@ fn compare(label: &str, scene: &Scene, target: usize, gripper: &Gripper, n: usiz
     let grasps = candidates(scene, target, gripper, n, seed);
     let config = CheckConfig::default();
     let batch = check_grasps(scene, target, gripper, &grasps, &config);
-    let (mut compared, mut flagged, mut passed, mut moved) = (0, 0, 0, 0);
+    let model = &scene.objects[target].model;
+    // The oracle for moved contacts can fail: a contact 1 mm past its first touch is not one.
+    if let Some(r) = batch.iter().find(|r| !r.contacts.is_empty()) {
+        assert!(
+            first_touches(model, gripper, &grasps[r.index], r),
+            "{label}: the contact of #{} is a first touch",
+            r.index
+        );
+        let mut late = r.clone();
+        late.contacts[0].travel += 1e-3;
+        assert!(
+            !first_touches(model, gripper, &grasps[r.index], &late),
+            "{label}: a touch 1 mm late passes the oracle"
+        );
+    }
+    let (mut compared, mut flagged, mut passed, mut moved, mut verified, mut unconfirmed) = (0, 0, 0, 0, 0, 0);
     let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
     for (i, g) in grasps.iter().enumerate() {
         let one = GraspReport { index: i, ..check_grasp(scene, target, gripper, g, &config) };
         assert_eq!(batch[i], one, "{label} #{i}: check_grasps differs from check_grasp");
         let (old, unreliable) = reference::check_grasp(scene, target, gripper, g, &config);
         if unreliable {
+            // No reference to compare with: the oracle still checks the contacts.
             flagged += 1;
+            unconfirmed += usize::from(!first_touches(model, gripper, g, &one));
             continue;
         }
         compared += 1;
@@ -382,15 +399,53 @@ fn compare(label: &str, scene: &Scene, target: usize, gripper: &Gripper, n: usiz
         }
         match same(&GraspReport { index: i, ..old.clone() }, &one) {
             Ok(true) => {}
+            Ok(false) if first_touches(model, gripper, g, &one) => verified += 1,
             Ok(false) => moved += 1,
             Err(what) => panic!("{label} #{i} ({g:?}): {what}\nold {old:?}\nnew {one:?}"),
         }
     }
     eprintln!(
-        "{label}: {compared} compared ({passed} pass, {reasons:?}), {moved} with contacts moved, {flagged} left out (parry's GJK)"
+        "{label}: {compared} compared ({passed} pass, {reasons:?}), {moved} with contacts moved, {verified} moved to \
+         first touches parry confirms, {flagged} left out (parry's GJK; {unconfirmed} of them with contacts parry does \
+         not confirm)"
     );
     assert!(moved * 50 <= compared, "{label}: {moved} of {compared} candidates have other contact values");
     (compared, flagged)
+}
+
+/// Whether every contact of `report` is a first touch by parry's exact box–triangle tests on the
+/// whole object: its finger, moved along the closing direction, meets no piece 20 µm before
+/// the contact's travel, meets one 20 µm after it, and the contact point lies on the surface
+/// within 20 µm of the finger at that travel (a flat patch's centroid within the patch tolerance). A contact that differs from the plain checks' only
+/// where the two fingers touch a flat edge at once (any point of it is a first touch) or where
+/// parry's distance overshot a touch (the plain checks stepped past it) passes.
+fn first_touches(object: &gtpfa::object::ObjectModel, gripper: &Gripper, grasp: &Grasp, report: &GraspReport) -> bool {
+    use gtpfa::gripper::GripperBody;
+    use parry3d::query::{self, PointQuery};
+    use parry3d::shape::Cuboid;
+    const TOL: f32 = 2e-5;
+    report.contacts.iter().all(|c| {
+        let Some(finger) = gripper.boxes(grasp.width, grasp.depth).into_iter().find(|b| b.body == c.finger) else {
+            return false;
+        };
+        let dir = grasp.closing_axis() * if c.finger == GripperBody::LeftFinger { 1.0 } else { -1.0 };
+        let cuboid = Cuboid::new(finger.half_extents);
+        let at = |t: f32| {
+            let pose = grasp.pose * finger.pose;
+            Pose::from_parts(pose.translation + dir * t, pose.rotation)
+        };
+        let meets = |t: f32| {
+            object
+                .pieces
+                .iter()
+                .any(|p| query::intersection_test(&p.pose, &*p.shape, &at(t), &cuboid).is_ok_and(|r| r.intersecting))
+        };
+        let on_surface = object.pieces.iter().any(|p| p.shape.distance_to_point(&p.pose, c.point, false) <= TOL);
+        // A flat patch's centroid lies among ray hits up to the patch tolerance past the touch.
+        let reach = if c.patch_rays >= 2 { CheckConfig::default().patch_tolerance } else { 0.0 };
+        let by_finger = cuboid.distance_to_point(&at(c.travel), c.point, true) <= TOL + reach;
+        !(c.travel > TOL && meets(c.travel - TOL)) && meets(c.travel + TOL) && on_surface && by_finger
+    })
 }
 
 #[test]
