@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! pointcloud_check --rule eval|model-free|voxel --points P.npy [--grasps G.npy] --out OUT.npy
-//!                  [--crop C.npy] [--voxel 0.005] [--cell 0.01] [--empty-thresh N] [--repeat R]
+//!                  [--crop C.npy] [--voxel 0.005] [--cell 0.015] [--empty-thresh N] [--repeat R]
 //!                  [--threads N]
 //! ```
 //!
@@ -174,7 +174,11 @@ fn run() -> AnyResult<()> {
                     }
                     None => None,
                 };
-                let index = PointCloudIndex::new(&points, args.cell)?;
+                // The crop as graspnetAPI applies it: before the checks.
+                let index = match &crop {
+                    Some(c) => PointCloudIndex::within(&points, args.cell, c)?,
+                    None => PointCloudIndex::new(&points, args.cell)?,
+                };
                 best_build = best_build.min(t0.elapsed().as_secs_f64());
                 let t1 = Instant::now();
                 let params = EvalParams { empty_thresh: args.empty_thresh, crop, ..EvalParams::default() };

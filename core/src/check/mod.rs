@@ -247,6 +247,18 @@ pub(crate) fn map_in_order<T: Sync, R: Send>(items: &[T], f: impl Fn(usize, &T) 
     items.par_iter().enumerate().map(|(i, x)| f(i, x)).collect()
 }
 
+/// `(a(), b())`, on two of rayon's threads with the `parallel` feature (native targets only).
+#[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+pub(crate) fn join<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    rayon::join(a, b)
+}
+
+/// `(a(), b())` (single-threaded build).
+#[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+pub(crate) fn join<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    (a(), b())
+}
+
 /// `items.iter().enumerate().map(f).collect()` (single-threaded build).
 #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
 pub(crate) fn map_in_order<T: Sync, R: Send>(items: &[T], f: impl Fn(usize, &T) -> R + Sync + Send) -> Vec<R> {

@@ -158,10 +158,16 @@ pub fn check_graspnet_eval(
 ) -> Result<Vec<PointCloudVerdict>> {
     params.validate()?;
     validate_grasps(grasps)?;
-    Ok(crate::check::map_in_order(grasps, |_, g| eval_one(index, g, params)))
+    // An index cropped to this very box holds no point outside it: no point needs the test.
+    if params.crop.is_none() || index.cropped_to() == params.crop.as_ref() {
+        Ok(crate::check::map_in_order(grasps, |_, g| eval_one::<false>(index, g, params)))
+    } else {
+        Ok(crate::check::map_in_order(grasps, |_, g| eval_one::<true>(index, g, params)))
+    }
 }
 
-fn eval_one(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointCloudVerdict {
+/// One grasp; `CROP`: test each point against `p.crop`.
+fn eval_one<const CROP: bool>(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointCloudVerdict {
     let frame = GraspFrame::from_grasp(grasp);
     let half_w = f64::from(grasp.width) / 2.0;
     let depth = f64::from(grasp.depth);
@@ -171,23 +177,29 @@ fn eval_one(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointClou
     let neg_b = -b;
     let neg_hw = -half_w;
     let query = LocalBox { lo: DVec3::new(-hh, -outer, bottom_lo), hi: DVec3::new(hh, outer, depth.max(neg_b)) };
-    // No crop box: infinite bounds keep every (finite) point and keep the loop branch-free.
     let crop = p.crop.unwrap_or(CropBox { min: DVec3::NEG_INFINITY, max: DVec3::INFINITY });
     let mut counts = RegionCounts::default();
-    index.for_each_candidate(&frame, &query, |pt| {
-        // Same arithmetic as `GraspFrame::to_local`. Non-short-circuit `&` keeps it branch-free.
-        let off = pt - frame.centre;
-        let (x, y, z) = (dot(off, frame.axes.x_axis), dot(off, frame.axes.y_axis), dot(off, frame.axes.z_axis));
-        let keep = crop.contains_branchless(pt) & (x > -hh) & (x < hh);
-        let fingers_z = (z > neg_b) & (z < depth);
-        let bottom_z = (z > bottom_lo) & (z < neg_b);
-        let span_y = (y > -outer) & (y < outer);
-        let left_y = y < neg_hw;
-        let right_y = y > half_w;
-        counts.left += u32::from(keep & fingers_z & left_y & span_y);
-        counts.right += u32::from(keep & fingers_z & right_y & span_y);
-        counts.inner += u32::from(keep & fingers_z & !left_y & !right_y);
-        counts.bottom += u32::from(keep & bottom_z & span_y);
+    index.for_each_candidate(&frame, &query, |run| {
+        let (mut left, mut right, mut inner, mut bottom) = (0u32, 0u32, 0u32, 0u32);
+        for &pt in run {
+            // Same arithmetic as `GraspFrame::to_local`. Non-short-circuit `&` keeps it branch-free.
+            let off = pt - frame.centre;
+            let (x, y, z) = (dot(off, frame.axes.x_axis), dot(off, frame.axes.y_axis), dot(off, frame.axes.z_axis));
+            let keep = (!CROP || crop.contains_branchless(pt)) & (x > -hh) & (x < hh);
+            let fingers_z = (z > neg_b) & (z < depth);
+            let bottom_z = (z > bottom_lo) & (z < neg_b);
+            let span_y = (y > -outer) & (y < outer);
+            let left_y = y < neg_hw;
+            let right_y = y > half_w;
+            left += u32::from(keep & fingers_z & left_y & span_y);
+            right += u32::from(keep & fingers_z & right_y & span_y);
+            inner += u32::from(keep & fingers_z & !left_y & !right_y);
+            bottom += u32::from(keep & bottom_z & span_y);
+        }
+        counts.left += left;
+        counts.right += right;
+        counts.inner += inner;
+        counts.bottom += bottom;
     });
     PointCloudVerdict {
         collision: counts.left + counts.right + counts.bottom > 0,

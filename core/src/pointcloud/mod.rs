@@ -151,7 +151,11 @@ impl PointCloudChecker {
     pub fn with_cell_size(points: &[Vec3], rule: &PointCloudRule, cell_size: f64) -> Result<Self> {
         let inner = match *rule {
             PointCloudRule::GraspNetEval(params) => {
-                CheckerKind::Eval { index: PointCloudIndex::new(points, cell_size)?, params }
+                let index = match &params.crop {
+                    Some(crop) => PointCloudIndex::within(points, cell_size, crop)?,
+                    None => PointCloudIndex::new(points, cell_size)?,
+                };
+                CheckerKind::Eval { index, params }
             }
             PointCloudRule::ModelFree { voxel_size, params } => CheckerKind::ModelFree {
                 detector: ModelFreeDetector::with_cell_size(points, voxel_size, cell_size)?,

@@ -218,23 +218,31 @@ impl ModelFreeDetector {
         let shift_lo = d - fl - fw - a;
         let query = LocalBox { lo: DVec3::new(-hh, -outer, shift_lo), hi: DVec3::new(hh, outer, d) };
         let mut c = RegionCounts::default();
-        self.index.for_each_candidate(&frame, &query, |pt| {
-            // Same arithmetic as `GraspFrame::to_local`. Non-short-circuit `&` keeps it
-            // branch-free.
-            let off = pt - frame.centre;
-            let (x, y, z) = (dot(off, frame.axes.x_axis), dot(off, frame.axes.y_axis), dot(off, frame.axes.z_axis));
-            let keep = (x > -hh) & (x < hh);
-            let fingers_z = (z > finger_lo) & (z < d);
-            let bottom_z = (z <= finger_lo) & (z > bottom_lo);
-            let shifting_z = (z <= bottom_lo) & (z > shift_lo);
-            let span_y = (y > -outer) & (y < outer);
-            let left_y = y < -half_w;
-            let right_y = y > half_w;
-            c.left += u32::from(keep & fingers_z & left_y & span_y);
-            c.right += u32::from(keep & fingers_z & right_y & span_y);
-            c.inner += u32::from(keep & fingers_z & !left_y & !right_y);
-            c.bottom += u32::from(keep & bottom_z & span_y);
-            c.shifting += u32::from(keep & shifting_z & span_y);
+        self.index.for_each_candidate(&frame, &query, |run| {
+            let (mut left, mut right, mut inner, mut bottom, mut shifting) = (0u32, 0u32, 0u32, 0u32, 0u32);
+            for &pt in run {
+                // Same arithmetic as `GraspFrame::to_local`. Non-short-circuit `&` keeps it
+                // branch-free.
+                let off = pt - frame.centre;
+                let (x, y, z) = (dot(off, frame.axes.x_axis), dot(off, frame.axes.y_axis), dot(off, frame.axes.z_axis));
+                let keep = (x > -hh) & (x < hh);
+                let fingers_z = (z > finger_lo) & (z < d);
+                let bottom_z = (z <= finger_lo) & (z > bottom_lo);
+                let shifting_z = (z <= bottom_lo) & (z > shift_lo);
+                let span_y = (y > -outer) & (y < outer);
+                let left_y = y < -half_w;
+                let right_y = y > half_w;
+                left += u32::from(keep & fingers_z & left_y & span_y);
+                right += u32::from(keep & fingers_z & right_y & span_y);
+                inner += u32::from(keep & fingers_z & !left_y & !right_y);
+                bottom += u32::from(keep & bottom_z & span_y);
+                shifting += u32::from(keep & shifting_z & span_y);
+            }
+            c.left += left;
+            c.right += right;
+            c.inner += inner;
+            c.bottom += bottom;
+            c.shifting += shifting;
         });
         let v3 = self.voxel_size.powf(3.0);
         let finger_volume = h * fl * fw / v3;

@@ -171,6 +171,7 @@ fn eval_rule_matches_dense_reference() {
     let wide: Vec<DVec3> = points.iter().map(|p| widen(*p)).collect();
     let model: Vec<Vec3> = points.iter().step_by(3).copied().collect();
     let crop = CropBox::around(&model, 0.05).expect("model");
+    let wider = CropBox::around(&model, 0.08).expect("model");
     let param_sets = [
         EvalParams::default(),
         EvalParams { crop: Some(crop), ..EvalParams::default() },
@@ -186,14 +187,22 @@ fn eval_rule_matches_dense_reference() {
             assert!(e.2.inner < 1_000_000, "grasp {i}");
         }
         for cell in [0.003, 0.01, 0.04, 1.0] {
-            let index = PointCloudIndex::new(&points, cell).expect("valid points");
-            let got = check_graspnet_eval(&index, &grasps, params).expect("valid grasps");
-            for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-                assert_eq!(
-                    (g.collision, g.empty, g.counts),
-                    (e.0, e.1, e.2),
-                    "grasp {i} with cell {cell} and {params:?} differs from the dense reference"
-                );
+            // The whole cloud; the cloud cropped to the rule's own box (no per-point crop test
+            // then); and to a larger box (the rule's box still tested per point).
+            let mut indexes = vec![("whole", PointCloudIndex::new(&points, cell).expect("valid points"))];
+            if let Some(crop) = &params.crop {
+                indexes.push(("cropped", PointCloudIndex::within(&points, cell, crop).expect("valid points")));
+            }
+            indexes.push(("larger crop", PointCloudIndex::within(&points, cell, &wider).expect("valid points")));
+            for (what, index) in &indexes {
+                let got = check_graspnet_eval(index, &grasps, params).expect("valid grasps");
+                for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+                    assert_eq!(
+                        (g.collision, g.empty, g.counts),
+                        (e.0, e.1, e.2),
+                        "grasp {i} with cell {cell}, the {what} index and {params:?} differs from the dense reference"
+                    );
+                }
             }
         }
     }
