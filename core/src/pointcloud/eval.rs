@@ -159,14 +159,51 @@ pub fn check_graspnet_eval(
     params.validate()?;
     validate_grasps(grasps)?;
     // An index cropped to this very box holds no point outside it: no point needs the test.
-    if params.crop.is_none() || index.cropped_to() == params.crop.as_ref() {
-        Ok(crate::check::map_in_order(grasps, |_, g| eval_one::<false>(index, g, params)))
-    } else {
-        Ok(crate::check::map_in_order(grasps, |_, g| eval_one::<true>(index, g, params)))
+    let crop = !(params.crop.is_none() || index.cropped_to() == params.crop.as_ref());
+    let wide = wide_simd();
+    Ok(crate::check::map_in_order(grasps, |_, g| match (crop, wide) {
+        (false, false) => eval_one::<false>(index, g, params),
+        (true, false) => eval_one::<true>(index, g, params),
+        (false, true) => eval_one_wide::<false>(index, g, params),
+        (true, true) => eval_one_wide::<true>(index, g, params),
+    }))
+}
+
+/// Whether this CPU runs [`eval_one_wide`] (x86-64 with AVX2).
+fn wide_simd() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
+/// [`eval_one`] compiled for AVX2 (four doubles per instruction) where the CPU has it, and
+/// plain [`eval_one`] elsewhere. The same IEEE operations in the same order either way (Rust
+/// never fuses a multiply and an add on its own), so the verdicts are identical bit for bit.
+#[inline]
+fn eval_one_wide<const CROP: bool>(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointCloudVerdict {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn avx2<const CROP: bool>(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointCloudVerdict {
+            eval_one::<CROP>(index, grasp, p)
+        }
+        if wide_simd() {
+            // SAFETY: the CPU has AVX2 (`is_x86_feature_detected!`), the only requirement of
+            // calling a function compiled with `target_feature(enable = "avx2")`.
+            #[allow(unsafe_code)]
+            return unsafe { avx2::<CROP>(index, grasp, p) };
+        }
+    }
+    eval_one::<CROP>(index, grasp, p)
+}
+
 /// One grasp; `CROP`: test each point against `p.crop`.
+#[inline(always)]
 fn eval_one<const CROP: bool>(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointCloudVerdict {
     let frame = GraspFrame::from_grasp(grasp);
     let half_w = f64::from(grasp.width) / 2.0;
@@ -179,32 +216,75 @@ fn eval_one<const CROP: bool>(index: &PointCloudIndex, grasp: &Grasp, p: &EvalPa
     let query = LocalBox { lo: DVec3::new(-hh, -outer, bottom_lo), hi: DVec3::new(hh, outer, depth.max(neg_b)) };
     let crop = p.crop.unwrap_or(CropBox { min: DVec3::NEG_INFINITY, max: DVec3::INFINITY });
     let mut counts = RegionCounts::default();
-    index.for_each_candidate(&frame, &query, |run| {
-        let (mut left, mut right, mut inner, mut bottom) = (0u32, 0u32, 0u32, 0u32);
-        for &pt in run {
-            // Same arithmetic as `GraspFrame::to_local`. Non-short-circuit `&` keeps it branch-free.
-            let off = pt - frame.centre;
-            let (x, y, z) = (dot(off, frame.axes.x_axis), dot(off, frame.axes.y_axis), dot(off, frame.axes.z_axis));
-            let keep = (!CROP || crop.contains_branchless(pt)) & (x > -hh) & (x < hh);
-            let fingers_z = (z > neg_b) & (z < depth);
-            let bottom_z = (z > bottom_lo) & (z < neg_b);
-            let span_y = (y > -outer) & (y < outer);
-            let left_y = y < neg_hw;
-            let right_y = y > half_w;
-            left += u32::from(keep & fingers_z & left_y & span_y);
-            right += u32::from(keep & fingers_z & right_y & span_y);
-            inner += u32::from(keep & fingers_z & !left_y & !right_y);
-            bottom += u32::from(keep & bottom_z & span_y);
-        }
-        counts.left += left;
-        counts.right += right;
-        counts.inner += inner;
-        counts.bottom += bottom;
-    });
+    index.for_each_candidate(
+        &frame,
+        &query,
+        #[inline(always)]
+        |run| {
+            let (mut left, mut right, mut inner, mut bottom) = (0u32, 0u32, 0u32, 0u32);
+            for &pt in run {
+                // Same arithmetic as `GraspFrame::to_local`. Non-short-circuit `&` keeps it branch-free.
+                let off = pt - frame.centre;
+                let (x, y, z) = (dot(off, frame.axes.x_axis), dot(off, frame.axes.y_axis), dot(off, frame.axes.z_axis));
+                let keep = (!CROP || crop.contains_branchless(pt)) & (x > -hh) & (x < hh);
+                let fingers_z = (z > neg_b) & (z < depth);
+                let bottom_z = (z > bottom_lo) & (z < neg_b);
+                let span_y = (y > -outer) & (y < outer);
+                let left_y = y < neg_hw;
+                let right_y = y > half_w;
+                left += u32::from(keep & fingers_z & left_y & span_y);
+                right += u32::from(keep & fingers_z & right_y & span_y);
+                inner += u32::from(keep & fingers_z & !left_y & !right_y);
+                bottom += u32::from(keep & bottom_z & span_y);
+            }
+            counts.left += left;
+            counts.right += right;
+            counts.inner += inner;
+            counts.bottom += bottom;
+        },
+    );
     PointCloudVerdict {
         collision: counts.left + counts.right + counts.bottom > 0,
         empty: counts.inner < p.empty_thresh,
         counts,
         ious: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::math::{Pose, Quat};
+
+    /// The AVX2 build of the loop and the plain one give the same verdicts and counts (on a CPU
+    /// without AVX2 both are the plain one).
+    #[test]
+    fn wide_and_plain_loops_agree() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let points: Vec<Vec3> = (0..20_000)
+            .map(|_| Vec3::new(rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5) * 0.4)
+            .collect();
+        let crop = CropBox::around(&points[..500], 0.02).expect("points");
+        let index = PointCloudIndex::new(&points, 0.015).expect("points");
+        let (mut collisions, mut empties) = (0, 0);
+        for i in 0..500 {
+            let q = Quat::from_xyzw(rng.random(), rng.random(), rng.random(), rng.random::<f32>() + 0.1).normalize();
+            let c = points[i * 7] + Vec3::splat(0.01);
+            let g = Grasp::new(Pose::from_parts(c, q), 0.01 + rng.random::<f32>() * 0.09);
+            for p in [EvalParams::default(), EvalParams { crop: Some(crop), ..EvalParams::default() }] {
+                let (plain, wide) = if p.crop.is_some() {
+                    (eval_one::<true>(&index, &g, &p), eval_one_wide::<true>(&index, &g, &p))
+                } else {
+                    (eval_one::<false>(&index, &g, &p), eval_one_wide::<false>(&index, &g, &p))
+                };
+                assert_eq!(wide, plain, "grasp {i}");
+                collisions += usize::from(plain.collision);
+                empties += usize::from(plain.empty);
+            }
+        }
+        assert!(collisions > 50 && empties > 50, "{collisions} collisions, {empties} empty");
     }
 }

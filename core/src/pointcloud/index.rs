@@ -295,6 +295,7 @@ impl PointCloudIndex {
     /// `local` of the grasp frame `frame` (a superset: the caller classifies exactly), in a
     /// deterministic order. Runs, not points: the caller's loop over a run keeps its counts in
     /// registers.
+    #[inline(always)]
     pub(crate) fn for_each_candidate(&self, frame: &GraspFrame, local: &LocalBox, mut visit: impl FnMut(&[DVec3])) {
         if self.points.is_empty() || local.is_empty() {
             return;
