@@ -513,7 +513,8 @@ fn first_touch(
 
 /// [`first_touch`] for a mesh piece: the triangles near the box ([`NearTriangles`]) are gathered a
 /// short window of the travel at a time, and the first touch is found exactly on them by the
-/// moving separating-axis test, with the box grown by [`TOUCH_GAP`] (the advancement's "touching").
+/// moving separating-axis test: the travel at which the box meets a triangle (the advancement of
+/// other pieces stops up to [`TOUCH_GAP`] short of it; the checks' tolerances are far larger).
 /// The contact point and normal are then parry's, at that pose, on the same triangles. The
 /// box's own `y` is `sign·dir`; `sweep` its shifts over the whole travel the caller allows.
 #[allow(clippy::too_many_arguments)]

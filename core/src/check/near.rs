@@ -115,10 +115,13 @@ impl NearTriangle {
         if !along(Vec3::Y, self.lo.y, self.hi.y) {
             return None;
         }
-        if self.normal != Vec3::ZERO && !along(self.normal, self.offset, self.offset) {
+        let [a, b, c] = self.v;
+        // The vertices' own projections on the normal: on a sliver the rounded normal is not
+        // quite normal to it, and one offset for all three would separate falsely.
+        let (na, nb, nc) = (self.normal.dot(a), self.normal.dot(b), self.normal.dot(c));
+        if self.normal != Vec3::ZERO && !along(self.normal, na.min(nb).min(nc), na.max(nb).max(nc)) {
             return None;
         }
-        let [a, b, c] = self.v;
         for e in [b - a, c - b, a - c] {
             let floor = 1e-12 * e.length_squared();
             for l in [Vec3::new(0.0, -e.z, e.y), Vec3::new(e.z, 0.0, -e.x), Vec3::new(-e.y, e.x, 0.0)] {
@@ -218,7 +221,7 @@ pub(super) struct NearTriangles<'a> {
     /// Slack on every bound, metres: covers the rounding of the box-frame coordinates.
     slack: f32,
     tris: Vec<NearTriangle>,
-    /// The triangle that gave the last distance (tried first next time).
+    /// The triangle of the last first touch (tried first by [`contact`](Self::contact).
     last_best: usize,
 }
 
@@ -283,7 +286,7 @@ impl<'a> NearTriangles<'a> {
         let pos21 = object_from_box.inv_mul(piece_pose).inverse();
         let query = BvhNode::leaf(cuboid.compute_aabb(&pos21).loosened(prediction), 0);
         // The first triangle (in order) with the smallest `dist`, as parry keeps it. The triangle
-        // nearest at the last distance goes first; then a triangle whose separation bound
+        // of the first touch goes first; then a triangle whose separation bound
         // exceeds the best `dist` so far cannot beat it and is not asked.
         let mut result: Option<(usize, Contact)> = None;
         let first = self.last_best.min(self.tris.len().saturating_sub(1));

@@ -20,8 +20,9 @@ const MAX_CELLS_PER_AXIS: f64 = (1u64 << 21) as f64;
 const MAX_COLUMN_TABLE: u64 = 1 << 22;
 
 /// A uniform grid over a point cloud, stored compactly: the points sorted by the linear key of
-/// their cell (`(ix·ny + iy)·nz + iz`) next to the sorted keys, plus the start of each `(ix, iy)`
-/// column (CSR offsets) when the column table is small (at most 2²² columns or 2 per point).
+/// their cell (`(ix·ny + iy)·nz + iz`) and by `z` within a cell, with the start of each `(ix, iy)`
+/// column (CSR offsets) when the column table is small (at most 2²² columns or 2 per point), and
+/// the sorted keys themselves when it is not.
 ///
 /// A query walks the `(ix, iy)` columns under the world bounding box of an oriented box, narrows
 /// each column to the `z` interval that can meet the box, and finds that run of points with a
@@ -44,7 +45,7 @@ pub struct PointCloudIndex {
     dims: [u64; 3],
     /// The points' cell keys, when there is no column table (the table finds the runs).
     keys: Vec<u64>,
-    /// [`z_key`] of each point's `z`.
+    /// [`z_key`] of each point's `z`, with the column table (which runs are searched by).
     z_keys: Vec<u64>,
     points: Vec<DVec3>,
     original: Vec<u32>,
@@ -52,6 +53,14 @@ pub struct PointCloudIndex {
     cropped: Option<CropBox>,
     /// `columns[ix·ny + iy]..columns[ix·ny + iy + 1]`: the points of column `(ix, iy)`.
     columns: Option<Vec<u32>>,
+}
+
+/// An error when `n` points are more than an index holds (their positions are `u32`s).
+fn too_many(n: usize) -> Result<()> {
+    if u32::try_from(n).is_err() {
+        return Err(Error::invalid(Location::default(), format!("{n} points is more than an index holds (2³² − 1)")));
+    }
+    Ok(())
 }
 
 /// Sorts each column's run of `order` (`starts[c]..starts[c + 1]`, offset by `starts[0]`), the two
@@ -104,6 +113,7 @@ impl PointCloudIndex {
     /// assert_eq!(kept, [0, 2]);
     /// ```
     pub fn within(points: &[Vec3], cell_size: f64, crop: &CropBox) -> Result<Self> {
+        too_many(points.len())?;
         let (kept, ids): (Vec<DVec3>, Vec<u32>) =
             Self::widen(points)?.into_iter().zip(0u32..).filter(|(p, _)| crop.contains(*p)).unzip();
         let mut index = Self::from_f64(kept, cell_size)?;
@@ -141,12 +151,7 @@ impl PointCloudIndex {
                 format!("cell size must be a positive length, got {cell_size}"),
             ));
         }
-        if u32::try_from(points.len()).is_err() {
-            return Err(Error::invalid(
-                Location::default(),
-                format!("{} points is more than an index holds (2³² − 1)", points.len()),
-            ));
-        }
+        too_many(points.len())?;
         if let Some(i) = points.iter().position(|p| !p.is_finite()) {
             return Err(Error::invalid(
                 Location::field(i, "point"),
@@ -227,7 +232,6 @@ impl PointCloudIndex {
                 points.iter().enumerate().map(|(i, p)| (index.key_of(*p), z_key(p.z), i as u32)).collect();
             order.sort_unstable();
             index.keys = order.iter().map(|&(k, ..)| k).collect();
-            index.z_keys = order.iter().map(|&(_, z, _)| z).collect();
             index.points = order.iter().map(|&(_, _, i)| points[i as usize]).collect();
             index.original = order.into_iter().map(|(.., i)| i).collect();
         }
