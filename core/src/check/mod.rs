@@ -537,9 +537,7 @@ fn first_touch_mesh(
         let t1 = (t0 + NEAR_WINDOW).min(end);
         let shifts = if sign > 0.0 { (t0, t1) } else { (-t1, -t0) };
         let mut near = NearTriangles::gather(mesh, &piece_from_box, cuboid.half_extents, shifts, NEAR_MARGIN);
-        if let Some(t) = near.time_of_impact(cuboid.half_extents, sign, end)
-            && t <= t1
-        {
+        if let Some(t) = near.time_of_impact(sign, t1) {
             let pose = Pose::from_parts(object_from_box.translation + dir * t, object_from_box.rotation);
             let c = near.contact(&pose, &piece.pose, cuboid, sign * t, 1e-3)?;
             return Some((t, c.point2, c.normal2));

@@ -221,7 +221,7 @@ pub(super) struct NearTriangles<'a> {
     /// Slack on every bound, metres: covers the rounding of the box-frame coordinates.
     slack: f32,
     tris: Vec<NearTriangle>,
-    /// The triangle of the last first touch (tried first by [`contact`](Self::contact).
+    /// The triangle of the last first touch (tried first by [`contact`](Self::contact)).
     last_best: usize,
 }
 
@@ -245,12 +245,12 @@ impl<'a> NearTriangles<'a> {
         tri.separation(self.half, shift)
     }
 
-    /// The first travel `t` in `[0, limit]` at which the box of half extents `h` (the gathered
-    /// box, grown or not), moved by `sign·t` along its own `y` axis, meets one of the gathered
-    /// triangles ([`NearTriangle::time_of_impact`]); triangles whose earliest possible touch
-    /// comes after the best so far are not tested. Remembers the triangle for
-    /// [`contact`](Self::contact).
-    pub(super) fn time_of_impact(&mut self, h: Vec3, sign: f32, limit: f32) -> Option<f32> {
+    /// The first travel `t` in `[0, limit]` at which the gathered box, moved by `sign·t` along
+    /// its own `y` axis, meets one of the gathered triangles ([`NearTriangle::time_of_impact`]);
+    /// triangles whose earliest possible touch comes after the best so far are not tested.
+    /// Remembers the triangle for [`contact`](Self::contact).
+    pub(super) fn time_of_impact(&mut self, sign: f32, limit: f32) -> Option<f32> {
+        let h = self.half;
         let mut best: Option<(f32, usize)> = None;
         for (i, tri) in self.tris.iter().enumerate() {
             let bound = best.map_or(limit, |b| b.0);
@@ -354,7 +354,7 @@ mod tests {
                 let moved = Pose::from_parts(box_pose.translation + box_pose.rotation * Vec3::Y * (sign * t), q);
                 query::intersection_test(&Pose::IDENTITY, &mesh, &moved, &cuboid).is_ok_and(|r| r.intersecting)
             };
-            match near.time_of_impact(half, sign, limit) {
+            match near.time_of_impact(sign, limit) {
                 Some(t) => {
                     touched += 1;
                     assert!(t >= 0.0 && t <= limit, "case {case}: {t}");

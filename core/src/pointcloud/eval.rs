@@ -160,25 +160,9 @@ pub fn check_graspnet_eval(
     validate_grasps(grasps)?;
     // An index cropped to this very box holds no point outside it: no point needs the test.
     let crop = !(params.crop.is_none() || index.cropped_to() == params.crop.as_ref());
-    let wide = wide_simd();
-    Ok(crate::check::map_in_order(grasps, |_, g| match (crop, wide) {
-        (false, false) => eval_one::<false>(index, g, params),
-        (true, false) => eval_one::<true>(index, g, params),
-        (false, true) => eval_one_wide::<false>(index, g, params),
-        (true, true) => eval_one_wide::<true>(index, g, params),
+    Ok(crate::check::map_in_order(grasps, |_, g| {
+        if crop { eval_one_wide::<true>(index, g, params) } else { eval_one_wide::<false>(index, g, params) }
     }))
-}
-
-/// Whether this CPU runs [`eval_one_wide`] (x86-64 with AVX2).
-fn wide_simd() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// [`eval_one`] compiled for AVX2 (four doubles per instruction) where the CPU has it, and
@@ -192,7 +176,7 @@ fn eval_one_wide<const CROP: bool>(index: &PointCloudIndex, grasp: &Grasp, p: &E
         fn avx2<const CROP: bool>(index: &PointCloudIndex, grasp: &Grasp, p: &EvalParams) -> PointCloudVerdict {
             eval_one::<CROP>(index, grasp, p)
         }
-        if wide_simd() {
+        if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (`is_x86_feature_detected!`), the only requirement of
             // calling a function compiled with `target_feature(enable = "avx2")`.
             #[allow(unsafe_code)]

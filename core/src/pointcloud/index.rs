@@ -20,7 +20,7 @@ const MAX_CELLS_PER_AXIS: f64 = (1u64 << 21) as f64;
 const MAX_COLUMN_TABLE: u64 = 1 << 22;
 
 /// A uniform grid over a point cloud, stored compactly: the points sorted by the linear key of
-/// their cell (`(ix·ny + iy)·nz + iz`) and by `z` within a cell, with the start of each `(ix, iy)`
+/// their cell (`(ix·ny + iy)·nz + iz`) (and by `z` within a cell), with the start of each `(ix, iy)`
 /// column (CSR offsets) when the column table is small (at most 2²² columns or 2 per point), and
 /// the sorted keys themselves when it is not.
 ///
@@ -194,8 +194,8 @@ impl PointCloudIndex {
             columns: None,
             cropped: None,
         };
-        // By cell, and by `z` within a cell (so that a column's points are sorted by `z`), then
-        // by input order: a total, deterministic order.
+        // By cell, then (with the column table) by `z` within a cell, then by input order: a
+        // total, deterministic order.
         let n_columns = dims[0].saturating_mul(dims[1]);
         if n_columns <= MAX_COLUMN_TABLE.max(2 * points.len() as u64) {
             // A counting sort by column (the counts are the column table), then each column's
@@ -228,12 +228,12 @@ impl PointCloudIndex {
             (index.z_keys, index.points, index.original) = (z_keys, sorted, original);
             index.columns = Some(starts);
         } else {
-            let mut order: Vec<(u64, u64, u32)> =
-                points.iter().enumerate().map(|(i, p)| (index.key_of(*p), z_key(p.z), i as u32)).collect();
+            let mut order: Vec<(u64, u32)> =
+                points.iter().enumerate().map(|(i, p)| (index.key_of(*p), i as u32)).collect();
             order.sort_unstable();
-            index.keys = order.iter().map(|&(k, ..)| k).collect();
-            index.points = order.iter().map(|&(_, _, i)| points[i as usize]).collect();
-            index.original = order.into_iter().map(|(.., i)| i).collect();
+            index.keys = order.iter().map(|&(k, _)| k).collect();
+            index.points = order.iter().map(|&(_, i)| points[i as usize]).collect();
+            index.original = order.into_iter().map(|(_, i)| i).collect();
         }
         Ok(index)
     }

@@ -416,9 +416,10 @@ fn compare(label: &str, scene: &Scene, target: usize, gripper: &Gripper, n: usiz
 /// Whether every contact of `report` is a first touch by parry's exact box–triangle tests on the
 /// whole object: its finger, moved along the closing direction, meets no piece 20 µm before
 /// the contact's travel, meets one 20 µm after it, and the contact point lies on the surface
-/// within 20 µm of the finger at that travel (a flat patch's centroid within the patch tolerance). A contact that differs from the plain checks' only
-/// where the two fingers touch a flat edge at once (any point of it is a first touch) or where
-/// parry's distance overshot a touch (the plain checks stepped past it) passes.
+/// within 20 µm of the finger at that travel (a flat patch's centroid within the patch
+/// tolerance). A contact that differs from the plain checks' only where a finger touches an edge
+/// along a line (any point of it is a first touch) or where parry's distance overshot a touch
+/// (the plain checks stepped past it) passes.
 fn first_touches(object: &gtpfa::object::ObjectModel, gripper: &Gripper, grasp: &Grasp, report: &GraspReport) -> bool {
     use gtpfa::gripper::GripperBody;
     use parry3d::query::{self, PointQuery};
