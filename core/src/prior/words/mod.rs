@@ -106,13 +106,27 @@ pub fn ground_field(
     let mut parsed: Vec<Parsed> = Vec::new();
     let mut spans: Vec<(usize, usize)> = Vec::new();
     let mut last_base: Option<Parsed> = None;
-    for &(a, b, after_comma) in &clauses {
+    for &Clause { start: a, end: b, after_comma, restating } in &clauses {
         // A parenthesis without a part of its own restates the clause before:
         // "the far half of the blade (the end away from the handle)".
         let in_parens = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep('('));
         let pronoun = parsed.iter().rev().find_map(|p: &Parsed| p.subjects.first().copied());
         let prev_vertical = parsed.last().and_then(|p: &Parsed| p.vertical);
         let p = parse_clause(&ctx, &tokens[a..b], pronoun, prev_vertical);
+        // "the rear two thirds of the tail, i.e. the part farthest from the head": of a clause
+        // and its restatement, the one that says how much is kept.
+        if restating && !parsed.is_empty() {
+            let prev = parsed.last().map(Parsed::measured).unwrap_or(false);
+            if prev && !p.measured() {
+                if let Some(last) = spans.last_mut() {
+                    last.1 = b;
+                }
+                continue;
+            }
+            parsed.pop();
+            spans.pop();
+            last_base = None;
+        }
         // "the outer wall of the body, on the side opposite the handle": a comma and no
         // subject of its own narrows the clause before.
         // A clause that starts with "the" names something new ("the hook, the tip"); one that
@@ -123,8 +137,12 @@ pub fn ground_field(
         let same_subject = p.subjects.is_empty() || parsed.last().is_some_and(|q| q.subjects == p.subjects);
         // After "and"/"or" only a relation narrows ("the top and bottom faces" are two).
         let comma = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep(',' | '(' | ')'));
-        let narrows = !p.rels.is_empty()
-            || comma && same_subject && p.has_modifier() && (in_parens || !starts_with_article(&tokens[a..b]));
+        // "base included", "the tip as well": more of the same, not a narrowing.
+        let adds = tokens[a..b].iter().any(|t| matches!(t.word(), Some("included" | "inclusive" | "too" | "also")))
+            && !too_much(&tokens[a..b]);
+        let narrows = !adds
+            && (!p.rels.is_empty()
+                || comma && same_subject && p.has_modifier() && (in_parens || !starts_with_article(&tokens[a..b])));
         if after_comma
             && !p.negated
             && narrows
@@ -151,8 +169,29 @@ pub fn ground_field(
             continue;
         }
         last_base = None;
-        // "other than the cap and the neck": a bare name after an exclusion continues it.
         let mut p = p;
+        // "the butt end, rear 6 cm of the peg": a stretch of the whole object after a comma
+        // restates the part before it (outside the forbidden field, where both count).
+        if kind != Field::Forbidden
+            && a > 0
+            && matches!(tokens[a - 1].tok, Tok::Sep(','))
+            && !p.negated
+            && p.subjects == [Referent::Object]
+            && p.has_modifier()
+            && let Some(prev) = parsed.last()
+            && !prev.negated
+            && !prev.has_modifier()
+            && !prev.subjects.is_empty()
+            && prev.subjects.iter().all(|s| matches!(s, Referent::Part(_)))
+        {
+            p.within = prev.subjects.clone();
+            parsed.pop();
+            let start = spans.pop().map_or(a, |s| s.0);
+            parsed.push(p);
+            spans.push((start, b));
+            continue;
+        }
+        // "other than the cap and the neck": a bare name after an exclusion continues it.
         if after_comma
             && !p.negated
             && !p.has_modifier()
@@ -168,6 +207,7 @@ pub fn ground_field(
         spans.push((a, b));
     }
     let clauses = spans;
+
     // "the top and bottom faces": the noun of the last one names the others too.
     for k in (0..parsed.len().saturating_sub(1)).rev() {
         if parsed[k + 1].face && parsed[k].subjects.is_empty() && parsed[k].vertical.is_some() {
@@ -180,18 +220,36 @@ pub fn ground_field(
         let words = value[tokens[c.0].span.0..tokens[c.1 - 1].span.1].trim().to_owned();
         // "the inside", "the outside" alone are the object's.
         let side_only = p.side.is_some() && p.rels.is_empty() && !p.middle && p.end_word.is_none() && p.frac.is_none();
+        let mut p = p.clone();
         let subjects = if p.subjects.is_empty() && side_only {
             vec![Referent::Object]
         } else if p.subjects.is_empty() && p.has_modifier() {
-            inherited_subject(&parsed, i)
+            // "the outside of the body, base included": the base of that outside (but "the
+            // inside of the mug, the underside" names a new thing).
+            let (subjects, from) = inherited_subject(&parsed, i);
+            if p.side.is_none()
+                && !starts_with_article(&tokens[c.0..c.1])
+                && let Some(k) = from
+            {
+                p.side = parsed[k].side;
+            }
+            subjects
         } else {
             p.subjects.clone()
         };
+        let p = &p;
         // "Nothing needs to be forbidden", "which should stay untouched": remarks, not regions.
         let remark = tokens[c.0..c.1]
             .first()
             .and_then(Token::word)
             .is_some_and(|w| matches!(w, "nothing" | "none" | "no" | "which" | "that" | "this" | "these" | "where"));
+        // "Holding it too close to the very end makes the grasp unstable": a reason, with no
+        // extent of its own, outside the forbidden field.
+        let reason = kind != Field::Forbidden && too_much(&tokens[c.0..c.1]);
+        if reason {
+            fg.unmatched.push(words);
+            continue;
+        }
         if subjects.is_empty() && p.references().is_empty() && (!p.has_modifier() || remark) {
             if p.content_words && !remark {
                 fg.unmatched.push(words);
@@ -207,6 +265,11 @@ pub fn ground_field(
                 warnings.push(format!("`{field}`: '{words}': {n}"));
             }
             regions.extend(r);
+        }
+        if !p.within.is_empty() {
+            let mut inside: Vec<Region> = p.within.iter().map(|r| span::whole_region(object, *r)).collect();
+            let inside = if inside.len() == 1 { inside.remove(0) } else { Region::Union { of: inside } };
+            regions = regions.into_iter().map(|r| Region::Intersection { of: vec![r, inside.clone()] }).collect();
         }
         // "everything else", "the rest of the head": without what the other fields name.
         if p.rest {
@@ -316,12 +379,46 @@ fn take_marks(text: &str, tokens: &mut [Token]) -> Vec<(u32, String)> {
     out
 }
 
+/// "too close", "too far up", "too near": a clause that says what goes wrong, not where.
+fn too_much(tokens: &[Token]) -> bool {
+    tokens.windows(2).any(|w| {
+        w[0].is("too")
+            && matches!(
+                w[1].word(),
+                Some(
+                    "close"
+                        | "near"
+                        | "far"
+                        | "high"
+                        | "low"
+                        | "much"
+                        | "little"
+                        | "tight"
+                        | "loose"
+                        | "short"
+                        | "long"
+                        | "deep"
+                        | "shallow"
+                        | "narrow"
+                        | "wide"
+                )
+            )
+    })
+}
+
 fn starts_with_article(tokens: &[Token]) -> bool {
     matches!(tokens.first().and_then(Token::word), Some("the" | "a" | "an" | "its" | "their" | "this" | "that"))
 }
 
-/// Token ranges of the clauses, and whether a comma (alone) stands before each.
-fn split_clauses(tokens: &[Token]) -> Vec<(usize, usize, bool)> {
+/// Whether the parenthesis opened at `open` stays in its clause: a short one ("(+x)", "(the
+/// shaft)") or one that says how a length is measured ("(measured from the ring end)").
+fn paren_stays(tokens: &[Token], open: usize) -> bool {
+    let close = tokens[open..].iter().position(|t| matches!(t.tok, Tok::Sep(')'))).map_or(tokens.len(), |k| open + k);
+    close - open <= 3 || parse::measuring_word(tokens.get(open + 1).and_then(Token::word))
+}
+
+/// The clauses of a field.
+fn split_clauses(tokens: &[Token]) -> Vec<Clause> {
     let mut out = Vec::new();
     let mut start = 0;
     let mut open_between = false;
@@ -334,18 +431,18 @@ fn split_clauses(tokens: &[Token]) -> Vec<(usize, usize, bool)> {
             // A short parenthesis stays in its clause ("the face towards the goal (+x)", "the rod
             // (shaft)"); a longer one is a clause of its own.
             Tok::Sep('(') => {
-                let close =
-                    tokens[i..].iter().position(|t| matches!(t.tok, Tok::Sep(')'))).map_or(tokens.len(), |k| i + k);
-                if close - i > 3 {
+                if !paren_stays(tokens, i) {
                     cut = 1;
                 }
             }
             Tok::Sep(')') => {
                 let open = tokens[..i].iter().rposition(|t| matches!(t.tok, Tok::Sep('(')));
-                if open.is_some_and(|o| i - o > 3) {
+                if open.is_some_and(|o| !paren_stays(tokens, o)) {
                     cut = 1;
                 }
             }
+            // "from 2 cm to 10 cm, counting from the ring": how the length is measured.
+            Tok::Sep(',') if parse::measuring_word(tokens.get(i + 1).and_then(Token::word)) => {}
             Tok::Sep(_) => {
                 cut = 1;
                 in_relative = false;
@@ -372,6 +469,12 @@ fn split_clauses(tokens: &[Token]) -> Vec<(usize, usize, bool)> {
                 "or" if i > 0
                     && matches!(tokens[i - 1].word(), Some("above" | "below"))
                     && matches!(tokens.get(i + 1).and_then(Token::word), Some("above" | "below")) => {}
+                // "either side of the joint": a band, not a choice.
+                "either"
+                    if matches!(
+                        tokens.get(i + 1).and_then(Token::word),
+                        Some("side" | "sides" | "end" | "ends" | "way")
+                    ) => {}
                 "and" | "or" | "but" | "plus" | "nor" | "including" | "whereas" | "also" | "either" => cut = 1,
                 "as" if tokens.get(i + 1).is_some_and(|t| t.is("well"))
                     && tokens.get(i + 2).is_some_and(|t| t.is("as")) =>
@@ -412,16 +515,29 @@ fn split_clauses(tokens: &[Token]) -> Vec<(usize, usize, bool)> {
             !matches!(words.as_slice(), ["i"] | ["e"] | ["ie"] | ["namely"] | ["that", "is"])
         })
         .collect();
-    let mut merged: Vec<(usize, usize)> = Vec::new();
-    for (a, b) in out {
-        if restates(a) && merged.last().is_some() {
-            merged.pop();
+    // "…, that is within 4 cm of the joint", "…, namely the rear half": a clause that starts
+    // by restating the one before replaces it.
+    let restating_lead = |a: usize, b: usize| -> usize {
+        let w = |k: usize| if k < b { tokens[k].word() } else { None };
+        if w(a) == Some("that") && w(a + 1) == Some("is") && w(a + 2) != Some("not") && a + 2 < b {
+            2
+        } else if matches!(w(a), Some("namely" | "meaning" | "ie")) && a + 1 < b {
+            1
+        } else if w(a) == Some("in") && w(a + 1) == Some("other") && w(a + 2) == Some("words") && a + 3 < b {
+            3
+        } else {
+            0
         }
-        merged.push((a, b));
+    };
+    let mut merged: Vec<(usize, usize, bool)> = Vec::new();
+    for (a, b) in out {
+        let lead = restating_lead(a, b);
+        let restating = (restates(a) || lead > 0) && !merged.is_empty();
+        merged.push((a + lead, b, restating));
     }
     merged
         .into_iter()
-        .map(|(a, b)| {
+        .map(|(a, b, restating)| {
             let sep = |k: usize| {
                 matches!(tokens[k].tok, Tok::Sep(',' | '(' | ')'))
                     || tokens[k].is("but")
@@ -429,18 +545,31 @@ fn split_clauses(tokens: &[Token]) -> Vec<(usize, usize, bool)> {
                     || tokens[k].is("or")
                     || tokens[k].is("nor")
             };
-            (a, b, a > 0 && sep(a - 1))
+            Clause { start: a, end: b, after_comma: a > 0 && sep(a - 1), restating }
         })
         .collect()
 }
 
+/// A clause's token range.
+#[derive(Clone, Copy, Debug)]
+struct Clause {
+    start: usize,
+    end: usize,
+    /// A comma (alone), `and`, `or`, `but`, `nor` stands before it.
+    after_comma: bool,
+    /// It restates the clause before ("…, i.e. the rear half", "…, that is within 4 cm of …").
+    restating: bool,
+}
+
 /// The subject a clause without one takes: the clause before's, else the clause after's.
-fn inherited_subject(parsed: &[Parsed], i: usize) -> Vec<Referent> {
-    if let Some(p) = parsed[..i].iter().rev().find(|p| !p.subjects.is_empty() && !p.negated) {
-        return p.subjects.clone();
+/// The subject a clause without one takes: the clause before's, else the clause after's; with
+/// the index of that clause.
+fn inherited_subject(parsed: &[Parsed], i: usize) -> (Vec<Referent>, Option<usize>) {
+    if let Some(k) = parsed[..i].iter().rposition(|p| !p.subjects.is_empty() && !p.negated) {
+        return (parsed[k].subjects.clone(), Some(k));
     }
-    if let Some(p) = parsed[i + 1..].iter().find(|p| !p.subjects.is_empty() && !p.negated) {
-        return p.subjects.clone();
+    if let Some(k) = parsed[i + 1..].iter().position(|p| !p.subjects.is_empty() && !p.negated) {
+        return (parsed[i + 1 + k].subjects.clone(), Some(i + 1 + k));
     }
-    vec![]
+    (vec![], None)
 }

@@ -43,6 +43,26 @@ pub(super) enum Rel {
     ZRange(f32, f32, Height),
     /// within LENGTH of a point along the subject ("within 5 cm of the middle").
     WithinPos(f32, Point),
+    /// between LENGTH and LENGTH from an end of another part ("from the back of the tail cap").
+    RangeFromPartEnd(f32, f32, Referent, EndWord),
+    /// a part and everything past it ("from the head forward", "from the neck up"; `false`:
+    /// without the part itself, "beyond the neck").
+    Onward(Referent, Onward, bool),
+}
+
+/// Which way "from X onward" goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Onward {
+    /// Towards the subject's front.
+    Front,
+    /// Towards its rear.
+    Rear,
+    /// Up (object z).
+    Up,
+    /// Down.
+    Down,
+    /// Away from the rest of the subject ("from the head on", "beyond the neck").
+    Out,
 }
 
 /// A point along the subject's long axis.
@@ -56,6 +76,20 @@ pub(super) enum Point {
     Front,
     /// The middle.
     Middle,
+    /// Where two parts meet ("the point where the red and the blue halves meet", "the joint
+    /// between the handle and the head").
+    Joint(Referent, Referent),
+}
+
+impl Point {
+    /// The parts it names.
+    fn parts(&self) -> Vec<Referent> {
+        match self {
+            Self::Part(x) => vec![*x],
+            Self::Joint(a, b) => vec![*a, *b],
+            _ => vec![],
+        }
+    }
 }
 
 /// A height things are above or below.
@@ -118,6 +152,9 @@ pub(super) struct Parsed {
     pub(super) direction: Option<(crate::object::Axis, bool)>,
     /// "at least 8 mm from every edge": keep this far from the subject's box edges, metres.
     pub(super) edge_clear: Option<f32>,
+    /// "the butt end, rear 6 cm of the peg": only within these parts (a clause that restates
+    /// the part before it by a stretch of the whole object).
+    pub(super) within: Vec<Referent>,
 }
 
 impl Parsed {
@@ -135,6 +172,29 @@ impl Parsed {
             || self.direction.is_some()
             || self.edge_clear.is_some()
             || !self.rels.is_empty()
+    }
+
+    /// Whether it says how much: a length, a fraction, a distance or a range.
+    pub(super) fn measured(&self) -> bool {
+        self.len.is_some()
+            || self.frac.is_some()
+            || self.edge_clear.is_some()
+            || self.rels.iter().any(|r| {
+                matches!(
+                    r,
+                    Rel::Within(..)
+                        | Rel::Beyond(..)
+                        | Rel::Range(..)
+                        | Rel::RangeFromEnd(..)
+                        | Rel::RangeFromPartEnd(..)
+                        | Rel::ZRange(..)
+                        | Rel::WithinPos(..)
+                        | Rel::Band(..)
+                        | Rel::BetweenPos(..)
+                        | Rel::Between(..)
+                        | Rel::MiddleTo(..)
+                ) || matches!(r, Rel::Above(d, _) | Rel::Below(d, _) if *d != 0.0)
+            })
     }
 
     /// Takes the modifiers of a clause that narrows this one.
@@ -166,7 +226,9 @@ impl Parsed {
                 | Rel::Away(x)
                 | Rel::MiddleTo(x)
                 | Rel::Far(x)
-                | Rel::Opposite(x) => out.push(*x),
+                | Rel::Opposite(x)
+                | Rel::RangeFromPartEnd(_, _, x, _)
+                | Rel::Onward(x, _, _) => out.push(*x),
                 Rel::Between(a, b) => out.extend([*a, *b]),
                 Rel::Above(_, Height::Part(x))
                 | Rel::Below(_, Height::Part(x))
@@ -176,11 +238,10 @@ impl Parsed {
                 }
                 Rel::BetweenPos(a, b) => {
                     for q in [a, b] {
-                        if let Point::Part(x) = q {
-                            out.push(*x);
-                        }
+                        out.extend(q.parts());
                     }
                 }
+                Rel::WithinPos(_, q) => out.extend(q.parts()),
                 _ => {}
             }
         }
@@ -257,9 +318,14 @@ pub(super) fn parse_clause(
         if let (Tok::Len(d1), true, Some(Tok::Len(d2))) =
             (&t.tok, word_at(tokens, i + 1) == Some("to"), tokens.get(i + 2).map(|t| &t.tok))
         {
-            let mut k = i + 3;
-            while matches!(word_at(tokens, k), Some("up" | "along" | "measured" | "counting" | "counted" | "in")) {
-                k += 1;
+            let k = skip_measuring(tokens, i + 3);
+            if matches!(word_at(tokens, k), Some("from" | "above" | "of"))
+                && let Some((r, e, end, idx)) = part_end_at(tokens, k + 1, &mentions)
+            {
+                used[idx] = true;
+                p.rels.push(Rel::RangeFromPartEnd(*d1, *d2, r, e));
+                i = end;
+                continue;
             }
             if matches!(word_at(tokens, k), Some("from" | "above" | "of")) {
                 let h = (k + 1..tokens.len().min(k + 4)).find_map(|j| {
@@ -374,10 +440,14 @@ pub(super) fn parse_clause(
                             }
                         }
                         if dir1.is_none() && dir2.is_none() {
-                            if word_at(tokens, j) == Some("measured") {
-                                j += 1;
-                            }
+                            j = skip_measuring(tokens, j);
                             if matches!(word_at(tokens, j), Some("from")) {
+                                if let Some((r, e, end, idx)) = part_end_at(tokens, j + 1, &mentions) {
+                                    used[idx] = true;
+                                    p.rels.push(Rel::RangeFromPartEnd(d1, d2, r, e));
+                                    i = end;
+                                    continue;
+                                }
                                 if let Some((e, end)) = end_after(tokens, j + 1) {
                                     p.rels.push(Rel::RangeFromEnd(d1, d2, e));
                                     i = end;
@@ -390,6 +460,27 @@ pub(super) fn parse_clause(
                                 }
                             }
                         }
+                    }
+                }
+                // "from the head forward", "from the neck up", "beyond the shoulder".
+                if matches!(w, "from" | "beyond" | "past")
+                    && let Some((k, m)) = mentions.iter().enumerate().find(|(_, m)| m.start > i && m.start <= i + 3)
+                    && (i + 1..m.start).all(|j| matches!(word_at(tokens, j), Some("the" | "its")))
+                {
+                    let dir = match word_at(tokens, m.end) {
+                        _ if w != "from" => Some(Onward::Out),
+                        Some("forward" | "forwards") => Some(Onward::Front),
+                        Some("back" | "backward" | "backwards" | "rearward" | "rearwards") => Some(Onward::Rear),
+                        Some("up" | "upward" | "upwards") => Some(Onward::Up),
+                        Some("down" | "downward" | "downwards") => Some(Onward::Down),
+                        Some("on" | "onward" | "onwards" | "outward" | "outwards" | "out") => Some(Onward::Out),
+                        _ => None,
+                    };
+                    if let Some(dir) = dir {
+                        used[k] = true;
+                        p.rels.push(Rel::Onward(m.referent, dir, w == "from"));
+                        i = m.end + usize::from(w == "from");
+                        continue;
                     }
                 }
                 // "from its midpoint to its rear end": two points along it.
@@ -411,7 +502,15 @@ pub(super) fn parse_clause(
                 let neg_len = negation_at(ctx.field, tokens, i);
                 if neg_len > 0 {
                     if seq(tokens, i, &["away", "from"]) || seq(tokens, i, &["far", "from"]) {
-                        if i > 0 && mentions.iter().any(|m| m.end <= i) {
+                        // "its rear half away from the neck": a stretch of something named before.
+                        let stretch = tokens[..i].iter().any(|t| {
+                            matches!(t.tok, Tok::Frac(_) | Tok::Len(_))
+                                || matches!(
+                                    t.word(),
+                                    Some("half" | "third" | "quarter" | "portion" | "section" | "its")
+                                )
+                        });
+                        if i > 0 && (mentions.iter().any(|m| m.end <= i) || stretch) {
                             // "the handle away from the head": inside the clause.
                             if let Some((_, r)) = mention_after(i + 2, &mut used) {
                                 p.rels.push(Rel::Away(r));
@@ -474,12 +573,29 @@ pub(super) fn parse_clause(
                             };
                             // The length after the word ("within 2 cm of"), else before it ("a 2 cm
                             // margin around").
-                            let d = tokens[i..tokens.len().min(after + 3)]
-                                .iter()
-                                .find_map(len_of)
-                                .or_else(|| tokens[i.saturating_sub(4)..i].iter().rev().find_map(len_of));
+                            let d_after = tokens[i..tokens.len().min(after + 3)].iter().find_map(len_of);
+                            let d = d_after.or_else(|| tokens[i.saturating_sub(4)..i].iter().rev().find_map(len_of));
+                            // "a 2 cm margin around the head": the length was the distance.
+                            if d_after.is_none() && d.is_some() && p.len == d {
+                                p.len = None;
+                            }
                             let skip = tokens[after..].iter().take(3).position(|t| matches!(t.tok, Tok::Len(_)));
-                            let from = skip.map_or(after, |k| after + k + 1);
+                            let mut from = skip.map_or(after, |k| after + k + 1);
+                            // "within 4 cm either side of the joint": the same band.
+                            for lead in [
+                                &["on", "either", "side"][..],
+                                &["on", "each", "side"],
+                                &["either", "side"],
+                                &["each", "side"],
+                                &["to", "either", "side"],
+                                &["on", "both", "sides"],
+                                &["both", "sides"],
+                            ] {
+                                if seq(tokens, from, lead) {
+                                    from += lead.len();
+                                    break;
+                                }
+                            }
                             // "within 5 mm of the bottom (face)": a height.
                             if let Some(d) = d
                                 && let Some(k) = (from..tokens.len().min(from + 3)).find(|&k| {
@@ -502,6 +618,11 @@ pub(super) fn parse_clause(
                                 && let Some((q, end)) = point_at(tokens, from, &mentions, 3)
                                 && !matches!(q, Point::Part(_))
                             {
+                                for (k, m) in mentions.iter().enumerate() {
+                                    if m.start >= from && m.end <= end {
+                                        used[k] = true;
+                                    }
+                                }
                                 p.rels.push(Rel::WithinPos(d, q));
                                 i = end;
                                 continue;
@@ -540,6 +661,12 @@ pub(super) fn parse_clause(
                             ) && matches!(word_at(tokens, after + 3), Some("from" | "above" | "of"))
                             {
                                 let k0 = after + 4;
+                                if let Some((r, e, end, idx)) = part_end_at(tokens, k0, &mentions) {
+                                    used[idx] = true;
+                                    p.rels.push(Rel::RangeFromPartEnd(*d1, *d2, r, e));
+                                    i = end;
+                                    continue;
+                                }
                                 let anchor = (k0..tokens.len().min(k0 + 3)).find_map(|k| {
                                     if let Some((idx, m)) = mentions.iter().enumerate().find(|(_, m)| m.start == k) {
                                         used[idx] = true;
@@ -739,6 +866,13 @@ pub(super) fn parse_clause(
                         }
                         p.middle = true;
                     }
+                    // "its lower (rear) 60 %": the parenthesis says which way is meant.
+                    "top" | "upper" | "bottom" | "lower"
+                        if matches!(tokens.get(i + 1).map(|t| &t.tok), Some(Tok::Sep('(')))
+                            && matches!(
+                                word_at(tokens, i + 2),
+                                Some("rear" | "back" | "front" | "butt" | "distal" | "proximal")
+                            ) => {}
                     "top" | "upper" | "uppermost" | "above" => p.vertical = Some(true),
                     "bottom" | "lower" | "lowest" | "base" => {
                         if !mentions.iter().any(|m| m.start <= i && i < m.end) {
@@ -1012,6 +1146,9 @@ pub(super) const EXCLUSIONS: [&[&str]; 13] = [
 /// A point along the subject at `from` (within `window` words): a part, or the rear, front,
 /// middle; with the index after it.
 fn point_at(tokens: &[Token], from: usize, mentions: &[Mention], window: usize) -> Option<(Point, usize)> {
+    if let Some(found) = joint_at(tokens, from, mentions) {
+        return Some(found);
+    }
     for j in from..tokens.len().min(from + window) {
         if let Some(m) = mentions.iter().find(|m| m.start == j) {
             return Some((Point::Part(m.referent), m.end));
@@ -1094,6 +1231,23 @@ fn vertical_relation(
                 end = k + 1;
                 break;
             }
+            // "18 cm above the base", "1 cm below the top": the subject's own bottom or top.
+            Some("base" | "bottom" | "foot") => {
+                height = Some(Height::Bottom);
+                end = k + 1 + usize::from(matches!(word_at(tokens, k + 1), Some("face" | "surface")));
+                break;
+            }
+            Some("top") => {
+                height = Some(Height::Top);
+                end = k + 1 + usize::from(matches!(word_at(tokens, k + 1), Some("face" | "surface")));
+                break;
+            }
+            // "above mid-height", "below half its height": the middle height.
+            Some("mid" | "half") if matches!(word_at(tokens, k + 1), Some("height")) => {
+                height = Some(Height::Centre);
+                end = k + 2;
+                break;
+            }
             Some("it") => {
                 // "the bottom face and a strip above it": the face's height.
                 height = match prev_vertical {
@@ -1144,4 +1298,93 @@ fn end_after(tokens: &[Token], from: usize) -> Option<(EndWord, usize)> {
         return Some((e, end));
     }
     None
+}
+
+/// Where two parts meet, named at `from` (within a few words): "the point where X and Y meet",
+/// "where X meets Y", "the joint / junction / seam between X and Y", "the join of X and Y";
+/// with the index after it.
+fn joint_at(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option<(Point, usize)> {
+    let lead = (from..tokens.len().min(from + 4)).find(|&j| {
+        matches!(
+            word_at(tokens, j),
+            Some("where" | "joint" | "junction" | "join" | "seam" | "boundary" | "transition" | "interface")
+        )
+    })?;
+    // Only articles and "point", "line", "place" before the lead word.
+    if (from..lead).any(|j| {
+        !matches!(word_at(tokens, j), Some("the" | "a" | "point" | "line" | "place" | "spot" | "of" | "at" | "on"))
+    }) {
+        return None;
+    }
+    let after: Vec<&Mention> = mentions.iter().filter(|m| m.start > lead && m.start <= lead + 8).take(2).collect();
+    let [a, b] = after.as_slice() else { return None };
+    if a.referent == b.referent {
+        return None;
+    }
+    // The words between and after the two parts: "and", "meet", "meets", "join", "joins" ...
+    let joined = (a.end..b.start).all(|j| {
+        matches!(word_at(tokens, j), Some("and" | "the" | "meets" | "joins" | "touches" | "with" | "to" | "into"))
+            || matches!(tokens[j].tok, Tok::Sep(','))
+    });
+    if !joined {
+        return None;
+    }
+    let mut end = b.end;
+    if matches!(word_at(tokens, end), Some("meet" | "join" | "touch" | "connect" | "each")) {
+        end += 1;
+        if word_at(tokens, end) == Some("other") {
+            end += 1;
+        }
+    }
+    Some((Point::Joint(a.referent, b.referent), end))
+}
+
+/// Past the words between a range of lengths and what it is measured from: "along it
+/// (measured from …", "up from", "counted from".
+fn skip_measuring(tokens: &[Token], mut k: usize) -> usize {
+    while k < tokens.len()
+        && (matches!(
+            word_at(tokens, k),
+            Some("up" | "along" | "measured" | "counting" | "counted" | "in" | "it" | "its" | "length" | "when")
+        ) || matches!(tokens[k].tok, Tok::Sep('('))
+            || matches!(tokens[k].tok, Tok::Sep(',')) && measuring_word(word_at(tokens, k + 1)))
+    {
+        k += 1;
+    }
+    k
+}
+
+/// Words that say how a length is measured ("counting from", "measured from").
+pub(super) fn measuring_word(w: Option<&str>) -> bool {
+    matches!(w, Some("measured" | "counted" | "counting" | "measuring" | "starting"))
+}
+
+/// "the back of the tail cap", "the far end of the handle": an end of a named part at `from`;
+/// the part, the end, the index after it and the mention's index.
+fn part_end_at(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option<(Referent, EndWord, usize, usize)> {
+    let mut k = from;
+    while matches!(word_at(tokens, k), Some("the" | "its")) {
+        k += 1;
+    }
+    let e = match word_at(tokens, k)? {
+        "back" | "rear" | "butt" => EndWord::Rear,
+        "front" | "tip" => EndWord::Front,
+        "far" | "outer" => EndWord::Outer,
+        "free" => EndWord::Free,
+        "inner" | "near" => EndWord::Inner,
+        _ => return None,
+    };
+    k += 1;
+    if matches!(word_at(tokens, k), Some("end" | "face" | "edge")) {
+        k += 1;
+    }
+    if word_at(tokens, k) != Some("of") {
+        return None;
+    }
+    k += 1;
+    while matches!(word_at(tokens, k), Some("the" | "its")) {
+        k += 1;
+    }
+    let (idx, m) = mentions.iter().enumerate().find(|(_, m)| m.start == k)?;
+    matches!(m.referent, Referent::Part(_)).then_some((m.referent, e, m.end, idx))
 }

@@ -1,7 +1,7 @@
 //! A read clause turned into regions on one subject.
 
 use super::lexicon::Referent;
-use super::parse::{EndWord, Height, Parsed, Point, Rel};
+use super::parse::{EndWord, Height, Onward, Parsed, Point, Rel};
 use super::span::Subject;
 use super::{Ctx, Field};
 use crate::object::Axis;
@@ -29,6 +29,18 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     };
     let mut ref_end: Option<End> = None;
     let mut along_used = false;
+    // A stretch given by distances ("0–12 cm from its free end"): an end word with it needs no
+    // default length.
+    let ranged = p.rels.iter().any(|r| {
+        matches!(
+            r,
+            Rel::Range(..)
+                | Rel::RangeFromEnd(..)
+                | Rel::RangeFromPartEnd(..)
+                | Rel::BetweenPos(..)
+                | Rel::WithinPos(..)
+        )
+    });
     // Limits on height (object z).
     let mut zlim = (f32::NEG_INFINITY, f32::INFINITY);
     let mut edge_clear = p.edge_clear;
@@ -172,6 +184,57 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                     along_used = true;
                 }
             }
+            Rel::RangeFromPartEnd(d1, d2, Referent::Part(k), e) => {
+                if let Some(other) = Subject::new(Referent::Part(k), object, &ctx.frames) {
+                    let i = axis_index(s.axis);
+                    // Along the subject's axis: a short part's ends are its sides on that axis.
+                    let side = if other.axis == s.axis {
+                        end_of(e, &other, object)
+                    } else {
+                        let c = other.aabb.center()[i];
+                        let outward = if c >= ctx.object.aabb.center()[i] { End::Max } else { End::Min };
+                        match e {
+                            EndWord::Front => s.front,
+                            EndWord::Rear | EndWord::Both => s.front.opposite(),
+                            EndWord::Outer | EndWord::Free => outward,
+                            EndWord::Inner => outward.opposite(),
+                        }
+                    };
+                    let at = if side == End::Min { other.aabb.mins[i] } else { other.aabb.maxs[i] };
+                    let (lo, hi) = s.range(s.axis);
+                    // Towards the subject's far side from that point.
+                    let (a, b) = if at - lo <= hi - at { (at + d1, at + d2) } else { (at - d2, at - d1) };
+                    cut(&mut intervals, ((a - lo) / len, (b - lo) / len));
+                    along_used = true;
+                }
+            }
+            Rel::Onward(Referent::Part(k), dir, inclusive) => {
+                if let Some(f) = ctx.frames.by_index(k) {
+                    match dir {
+                        Onward::Up => zlim.0 = zlim.0.max(if inclusive { f.aabb.mins.z } else { f.aabb.maxs.z }),
+                        Onward::Down => zlim.1 = zlim.1.min(if inclusive { f.aabb.maxs.z } else { f.aabb.mins.z }),
+                        _ => {
+                            let i = axis_index(s.axis);
+                            let (lo, _) = s.range(s.axis);
+                            let t = |x: f32| ((x - lo) / len).clamp(0.0, 1.0);
+                            let (t0, t1) = (t(f.aabb.mins[i]), t(f.aabb.maxs[i]));
+                            let to_max = match dir {
+                                Onward::Front => s.front == End::Max,
+                                Onward::Rear => s.front == End::Min,
+                                _ => f.aabb.center()[i] >= s.aabb.center()[i],
+                            };
+                            let iv = match (to_max, inclusive) {
+                                (true, true) => (t0, 1.0),
+                                (true, false) => (t1, 1.0),
+                                (false, true) => (0.0, t1),
+                                (false, false) => (0.0, t0),
+                            };
+                            cut(&mut intervals, iv);
+                            along_used = true;
+                        }
+                    }
+                }
+            }
             Rel::RangeFromEnd(d1, d2, e) => {
                 let e = end_of(e, s, object);
                 cut(&mut intervals, s.counted_from(e, d1 / len, (d2 / len).min(1.0)));
@@ -243,6 +306,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     } else if let Some(e) = end {
         let q = match amount {
             Some(q) => q,
+            None if ranged => 1.0,
             None if p.end_word.is_some() || ref_end.is_some() && vertical.is_none() => {
                 if ref_end.is_some() && p.end_word.is_none() && !along_used {
                     notes.push(format!("no length given: took the third of `{}` nearest it", s.name));
@@ -447,6 +511,22 @@ fn point(ctx: &Ctx<'_>, s: &Subject, q: Point) -> Option<f32> {
             }
         },
         Point::Part(Referent::Object) => return None,
+        Point::Joint(Referent::Part(a), Referent::Part(b)) => {
+            let (fa, fb) = (ctx.frames.by_index(a)?, ctx.frames.by_index(b)?);
+            let i = axis_index(s.axis);
+            let (a0, a1, b0, b1) = (fa.aabb.mins[i], fa.aabb.maxs[i], fb.aabb.mins[i], fb.aabb.maxs[i]);
+            // Between the two where they are apart or touch, else the middle of their overlap.
+            let c = if a1 <= b0 + 1e-4 {
+                0.5 * (a1 + b0)
+            } else if b1 <= a0 + 1e-4 {
+                0.5 * (b1 + a0)
+            } else {
+                0.5 * (a0.max(b0) + a1.min(b1))
+            };
+            let (lo, hi) = s.range(s.axis);
+            ((c - lo) / (hi - lo).max(1e-9)).clamp(0.0, 1.0)
+        }
+        Point::Joint(..) => return None,
     })
 }
 
