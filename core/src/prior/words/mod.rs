@@ -123,9 +123,19 @@ pub fn ground_field(
                 }
                 continue;
             }
-            parsed.pop();
+            // "the bristle-free part of the handle, i.e. the back 8 cm": of the handle.
+            let prev = parsed.pop();
             spans.pop();
             last_base = None;
+            if p.subjects.is_empty()
+                && let Some(prev) = prev
+            {
+                let mut p = p;
+                p.subjects = prev.subjects;
+                parsed.push(p);
+                spans.push((a, b));
+                continue;
+            }
         }
         // "the outer wall of the body, on the side opposite the handle": a comma and no
         // subject of its own narrows the clause before.

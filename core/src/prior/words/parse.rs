@@ -150,6 +150,8 @@ pub(super) struct Parsed {
     pub(super) rest: bool,
     /// "+x", "-y": the named side of an axis.
     pub(super) direction: Option<(crate::object::Axis, bool)>,
+    /// "the ±y faces", "the faces perpendicular to y": both sides of an axis.
+    pub(super) axis_faces: Option<crate::object::Axis>,
     /// "at least 8 mm from every edge": keep this far from the subject's box edges, metres.
     pub(super) edge_clear: Option<f32>,
     /// "the butt end, rear 6 cm of the peg": only within these parts (a clause that restates
@@ -170,6 +172,7 @@ impl Parsed {
             || self.face
             || self.wall
             || self.direction.is_some()
+            || self.axis_faces.is_some()
             || self.edge_clear.is_some()
             || !self.rels.is_empty()
     }
@@ -213,6 +216,7 @@ impl Parsed {
         self.face |= other.face;
         self.wall |= other.wall;
         self.direction = other.direction.or(self.direction);
+        self.axis_faces = other.axis_faces.or(self.axis_faces);
         self.edge_clear = other.edge_clear.or(self.edge_clear);
     }
 
@@ -744,8 +748,10 @@ pub(super) fn parse_clause(
                 }
                 // A word of a part's name ("tip", "bottom", "blue end") is not a position (but
                 // "wall" still says: not the top and bottom faces).
-                if mentions.iter().any(|m| m.start <= i && i < m.end) {
-                    if matches!(w, "wall" | "walls" | "sidewall" | "sidewalls") {
+                if let Some(m) = mentions.iter().find(|m| m.start <= i && i < m.end) {
+                    // (unless the part is itself the wall: a bin's walls are all of it)
+                    let own = matches!(m.referent, Referent::Part(k) if ctx.object.part_name(k).contains("wall"));
+                    if matches!(w, "wall" | "walls" | "sidewall" | "sidewalls") && !own {
                         p.wall = true;
                     }
                     i += 1;
@@ -814,10 +820,22 @@ pub(super) fn parse_clause(
                             "y" => crate::object::Axis::Y,
                             _ => crate::object::Axis::Z,
                         };
+                        // "perpendicular to y", "normal to the y axis", "the y faces": both sides.
+                        let across = (i.saturating_sub(3)..i).any(|k| {
+                            matches!(word_at(tokens, k), Some("perpendicular" | "normal" | "orthogonal" | "facing"))
+                        }) || matches!(word_at(tokens, i + 1), Some("face" | "faces" | "sides"))
+                            || matches!(word_at(tokens, i + 1), Some("axis"))
+                                && matches!(word_at(tokens, i + 2), Some("face" | "faces" | "sides"));
                         match text_before {
                             Some('+') => p.direction = Some((axis, true)),
                             Some('-' | '−') => p.direction = Some((axis, false)),
+                            Some('±') => p.axis_faces = Some(axis),
+                            _ if across => p.axis_faces = Some(axis),
                             _ => {}
+                        }
+                        if p.axis_faces.is_some() {
+                            p.face = true;
+                            p.wall = false;
                         }
                     }
                     "rear" | "back" | "butt" | "proximal" => {
@@ -1365,6 +1383,20 @@ fn part_end_at(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option<(R
     let mut k = from;
     while matches!(word_at(tokens, k), Some("the" | "its")) {
         k += 1;
+    }
+    // "the tail end of the flashlight": the object's end at that part.
+    if let Some((idx, m)) = mentions.iter().enumerate().find(|(_, m)| m.start == k)
+        && matches!(m.referent, Referent::Part(_))
+        && word_at(tokens, m.end) == Some("end")
+        && word_at(tokens, m.end + 1) == Some("of")
+    {
+        let mut j = m.end + 2;
+        while matches!(word_at(tokens, j), Some("the" | "its")) {
+            j += 1;
+        }
+        if let Some(o) = mentions.iter().find(|o| o.start == j && o.referent == Referent::Object) {
+            return Some((m.referent, EndWord::Outer, o.end, idx));
+        }
     }
     let e = match word_at(tokens, k)? {
         "back" | "rear" | "butt" => EndWord::Rear,

@@ -278,8 +278,13 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         _ => None,
     });
     let end = end.or_else(|| {
-        (p.face && vertical.is_none() && p.direction.is_none() && matches!(s.referent, Referent::Part(_)))
-            .then(|| s.free_end())
+        (p.face
+            && vertical.is_none()
+            && p.direction.is_none()
+            && p.axis_faces.is_none()
+            && p.axis_faces.is_none()
+            && matches!(s.referent, Referent::Part(_)))
+        .then(|| s.free_end())
     });
     if p.face
         && vertical.is_none()
@@ -356,6 +361,22 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                 x0 - if positive { 0.0 } else { FACE },
                 x1 + if positive { FACE } else { 0.0 },
             ));
+        }
+    }
+    // Both sides of an axis: "the ±y faces".
+    if let Some(axis) = p.axis_faces {
+        let (lo, hi) = s.range(axis);
+        if axis == s.axis {
+            let q = FACE / (hi - lo).max(1e-9);
+            intervals = intervals
+                .iter()
+                .flat_map(|&(x, y)| [(x.max(0.0), y.min(q)), (x.max(1.0 - q), y.min(1.0))])
+                .filter(|(a, b)| b > a)
+                .collect();
+        } else {
+            extra.push(Region::Union {
+                of: vec![axis_slab(ctx, axis, lo - FACE, lo + FACE), axis_slab(ctx, axis, hi - FACE, hi + FACE)],
+            });
         }
     }
     // Height limits from relations.

@@ -7,7 +7,7 @@
 //! | corner, edge (with a distance or 5 mm) | contacts away from edges |
 //! | main body, off the object, outside, centred on the object | grasp centre inside the body |
 //! | table (with a height or 1 cm) | grasp centre above the table |
-//! | do not touch X, no contact on X, keep X free (X a part) | no contact on X |
+//! | do not touch X, no contact on X, keep X free, keep the contacts off X (X a part) | no contact on X |
 
 use super::super::grounding::{FieldGrounding, Phrase};
 use super::super::region::GeometricRule;
@@ -59,10 +59,13 @@ pub fn ground_rules(text: &str, object: &ObjectModel, warnings: &mut Vec<String>
         let words = text[c[0].span.0..c[b - a - 1].span.1].trim();
         let has = |w: &str| c.iter().any(|t| t.is(w));
         let seq = |ws: &[&str]| c.windows(ws.len()).any(|win| win.iter().zip(ws).all(|(t, w)| t.is(w)));
-        let negated =
-            ["not", "never", "no", "avoid", "without", "dont", "cannot", "cant", "mustnt", "shouldnt", "nothing"]
+        let negated = ["not", "never", "no", "avoid", "without", "dont", "cannot", "cant", "mustnt", "shouldnt", "nothing"]
                 .iter()
-                .any(|w| has(w));
+                .any(|w| has(w))
+                // "keep the contacts off the lens", "stay away from the bristles", "keep the head free".
+                || (has("keep") || has("stay") || has("stays") || has("remain"))
+                    && (has("off") || has("away") || has("free") || has("clear") || has("untouched"))
+                    && !seq(&["off", "the", "object"]);
         let length = c.iter().find_map(|t| if let Tok::Len(d) = t.tok { Some(d) } else { None });
         let degrees = c.windows(2).find_map(|w| match (&w[0].tok, w[1].word()) {
             (Tok::Num(v), Some("degree" | "degrees" | "deg")) => Some(*v),
