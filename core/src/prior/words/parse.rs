@@ -63,6 +63,8 @@ pub(super) enum Onward {
     Down,
     /// Away from the rest of the subject ("from the head on", "beyond the neck").
     Out,
+    /// Up to the part, not into it ("up to where the shoulder starts", "until the neck").
+    Until,
 }
 
 /// A point along the subject's long axis.
@@ -487,6 +489,30 @@ pub(super) fn parse_clause(
                         continue;
                     }
                 }
+                // "up to where the shoulder starts", "until the neck", "as far as the bolster".
+                let until = if seq(tokens, i, &["up", "to"]) || seq(tokens, i, &["all", "the", "way", "to"]) {
+                    Some(i + if w == "up" { 2 } else { 4 })
+                } else if matches!(w, "until" | "till") {
+                    Some(i + 1)
+                } else if seq(tokens, i, &["as", "far", "as"]) {
+                    Some(i + 3)
+                } else {
+                    None
+                };
+                if let Some(from) = until
+                    && let Some((k, m)) =
+                        mentions.iter().enumerate().find(|(_, m)| m.start >= from && m.start <= from + 3)
+                    && (from..m.start).all(|j| matches!(word_at(tokens, j), Some("the" | "its" | "where" | "it")))
+                {
+                    used[k] = true;
+                    p.rels.push(Rel::Onward(m.referent, Onward::Until, false));
+                    let mut end = m.end;
+                    if matches!(word_at(tokens, end), Some("starts" | "begins" | "start" | "begin")) {
+                        end += 1;
+                    }
+                    i = end;
+                    continue;
+                }
                 // "from its midpoint to its rear end": two points along it.
                 if w == "from"
                     && let Some((a, end_a)) = point_at(tokens, i + 1, &mentions, 3)
@@ -534,6 +560,15 @@ pub(super) fn parse_clause(
                         p.len = None;
                     }
                     p.rels.push(rel);
+                    i = end;
+                    continue;
+                }
+                // "the end without the hook": the end away from it.
+                if matches!(w, "end" | "side")
+                    && word_at(tokens, i + 1) == Some("without")
+                    && let Some((end, r)) = mention_after(i + 2, &mut used)
+                {
+                    p.rels.push(Rel::Far(r));
                     i = end;
                     continue;
                 }

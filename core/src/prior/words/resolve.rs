@@ -223,6 +223,9 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                                 Onward::Rear => s.front == End::Min,
                                 _ => f.aabb.center()[i] >= s.aabb.center()[i],
                             };
+                            // "up to X": the other side of it.
+                            let (to_max, inclusive) =
+                                if dir == Onward::Until { (!to_max, false) } else { (to_max, inclusive) };
                             let iv = match (to_max, inclusive) {
                                 (true, true) => (t0, 1.0),
                                 (true, false) => (t1, 1.0),
@@ -267,7 +270,12 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     let strip = p.rels.iter().any(|r| matches!(r, Rel::Above(d, _) | Rel::Below(d, _) if *d == 0.0))
         && zlim != (f32::NEG_INFINITY, f32::INFINITY);
     let amount = if strip { None } else { p.len.map(|d| d / len).or(p.frac) };
-    let vertical = p.vertical.or(p.resting.then_some(false));
+    let mut vertical = p.vertical.or(p.resting.then_some(false));
+    // "the uppermost 1.5 cm of the shaft beneath the head" on a tool lying down: the length is
+    // along the shaft, at the head's end (the words of the tool held upright).
+    if vertical.is_some() && ref_end.is_some() && s.axis != Axis::Z && s.elongated() && amount.is_some() {
+        vertical = None;
+    }
     // Which end a quantity or a position counts from.
     let end = ref_end.or(match p.end_word {
         Some(EndWord::Front) => Some(s.front),
@@ -343,7 +351,12 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             notes.push(format!("which end of `{}` is not said: took the rear", s.name));
             cut(&mut intervals, s.counted_from(rear, 0.0, q));
         }
-    } else if amount.is_some_and(|q| (q - 0.5).abs() > 1e-6) && vertical.is_none() && !along_used && p.rels.is_empty() {
+    } else if amount.is_some_and(|q| (q - 0.5).abs() > 1e-6)
+        && vertical.is_none()
+        && !along_used
+        && p.rels.is_empty()
+        && !p.rest
+    {
         notes.push(format!("a fraction of `{}` without an end: took all of it", s.name));
     }
     // A side of an axis: "+x face", "the -y half".
