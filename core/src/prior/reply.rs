@@ -74,8 +74,10 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
     let mut values: [Option<String>; 5] = Default::default();
     let mut current: Option<usize> = None;
     for line in body.lines() {
-        if let Some((k, v)) = key_value(line)
+        if let Some((k, v, alias)) = key_value(line)
             && let Some(i) = FIELDS.iter().position(|f| *f == k)
+            // ("Rule: …" inside a field already given is its text)
+            && !(alias && values[i].is_some())
         {
             if values[i].is_some() {
                 return Err(Error::invalid(
@@ -231,20 +233,40 @@ fn strip_fence(s: &str) -> &str {
     rest.trim_end().strip_suffix("```").unwrap_or(rest)
 }
 
-/// `key: value` with the key normalised (lowercase, bullets, bold and spaces removed).
-fn key_value(line: &str) -> Option<(String, &str)> {
+/// `key: value` with the key normalised (lowercase; bullets, list numbers, bold, backticks and
+/// spaces removed; short names such as `forbidden` or `geometric rules` taken for the field,
+/// with `true`).
+fn key_value(line: &str) -> Option<(String, &str, bool)> {
     let (k, v) = line.split_once(':')?;
-    let key: String = k
-        .trim()
-        .trim_start_matches(['-', '*', '#', ' '])
-        .trim_matches('*')
-        .trim()
-        .to_ascii_lowercase()
-        .replace([' ', '-'], "_");
+    let k = k.trim().trim_start_matches(['-', '*', '#', '>', '•', ' ']);
+    // "1. preferred_grasp_region", "2) forbidden…"
+    let k = k.trim_start_matches(|c: char| c.is_ascii_digit());
+    let k = k.strip_prefix(['.', ')']).unwrap_or(k);
+    let key: String = k.trim().trim_matches(['*', '`', '"', '\'']).trim().to_ascii_lowercase().replace([' ', '-'], "_");
     if key.is_empty() || key.contains(|c: char| !(c.is_ascii_alphanumeric() || c == '_')) {
         return None;
     }
-    Some((key, v.trim()))
+    let v = v.trim().trim_start_matches(['*', '`']).trim();
+    Some(match field_alias(&key) {
+        Some(f) => (f.to_owned(), v, true),
+        None => (key, v, false),
+    })
+}
+
+/// The field a short or varied key names ("forbidden", "buffer_region", "geometric_rules").
+fn field_alias(key: &str) -> Option<&'static str> {
+    Some(match key {
+        "preferred" | "preferred_region" | "preferred_grasp" | "preferred_regions" | "preferred_grasp_regions" => {
+            FIELDS[0]
+        }
+        "forbidden" | "forbidden_region" | "forbidden_grasp" | "forbidden_regions" | "forbidden_grasp_regions" => {
+            FIELDS[1]
+        }
+        "buffer" | "buffer_region" | "optional_buffer" | "buffer_regions" | "optional_buffer_regions" => FIELDS[2],
+        "geometric_rules" | "rule" | "rules" | "geometric_constraint" | "geometric_constraints" => FIELDS[3],
+        "reasoning" | "rationale" | "explanations" => FIELDS[4],
+        _ => return None,
+    })
 }
 
 fn clean(s: &str) -> &str {

@@ -32,6 +32,23 @@ fn parses_bullets_bold_keys_and_continuation_lines() {
 }
 
 #[test]
+fn parses_numbered_lists_backticks_and_short_keys() {
+    let text = "1. `preferred_grasp_region`: the rear half\n2) Forbidden: the head\n3. Buffer region: none\n\
+                4. Geometric rules: do not grasp from below\n5. Reasoning: the head strikes.\nRule: keep it simple\n";
+    let r = parse_reply(text).unwrap();
+    assert_eq!(r.text.preferred_grasp_region, "the rear half");
+    assert_eq!(r.text.forbidden_grasp_region, "the head");
+    assert_eq!(r.text.optional_buffer_region, "none");
+    assert_eq!(r.text.geometric_rule, "do not grasp from below");
+    // A short key seen again is text of the field before, not a second field.
+    assert_eq!(r.text.explanation, "the head strikes. Rule: keep it simple");
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    // The full key twice is still an error.
+    let e = parse_reply("preferred_grasp_region: a\nforbidden: b\nforbidden_grasp_region: c").unwrap_err();
+    assert!(e.to_string().contains("twice"), "{e}");
+}
+
+#[test]
 fn parses_json_replies_with_a_grounded_block() {
     let json = r#"{"preferred_grasp_region": "handle", "forbidden_grasp_region": "hook",
         "optional_buffer_region": "", "geometric_rule": "", "explanation": "x",

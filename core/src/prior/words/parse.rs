@@ -325,6 +325,15 @@ pub(super) fn parse_clause(
             (&t.tok, word_at(tokens, i + 1) == Some("to"), tokens.get(i + 2).map(|t| &t.tok))
         {
             let k = skip_measuring(tokens, i + 3);
+            // "1 to 3 cm behind the head".
+            if matches!(word_at(tokens, k), Some("behind" | "before" | "past" | "beyond" | "after"))
+                && let Some((k2, m)) = mentions.iter().enumerate().find(|(_, m)| m.start > k && m.start <= k + 3)
+            {
+                used[k2] = true;
+                p.rels.push(Rel::Range(*d1, *d2, Height::Part(m.referent)));
+                i = m.end;
+                continue;
+            }
             if matches!(word_at(tokens, k), Some("from" | "above" | "of"))
                 && let Some((r, e, end, idx)) = part_end_at(tokens, k + 1, &mentions)
             {
@@ -447,6 +456,14 @@ pub(super) fn parse_clause(
                         }
                         if dir1.is_none() && dir2.is_none() {
                             j = skip_measuring(tokens, j);
+                            // "from 1 cm to 3 cm behind the head": from that part.
+                            if matches!(word_at(tokens, j), Some("behind" | "before" | "past" | "beyond" | "after"))
+                                && let Some((end, r)) = mention_after(j + 1, &mut used)
+                            {
+                                p.rels.push(Rel::Range(d1, d2, Height::Part(r)));
+                                i = end;
+                                continue;
+                            }
                             if matches!(word_at(tokens, j), Some("from")) {
                                 if let Some((r, e, end, idx)) = part_end_at(tokens, j + 1, &mentions) {
                                     used[idx] = true;
@@ -697,8 +714,10 @@ pub(super) fn parse_clause(
                                 tokens.get(after).map(|t| &t.tok),
                                 word_at(tokens, after + 1) == Some("and"),
                                 tokens.get(after + 2).map(|t| &t.tok),
-                            ) && matches!(word_at(tokens, after + 3), Some("from" | "above" | "of"))
-                            {
+                            ) && matches!(
+                                word_at(tokens, after + 3),
+                                Some("from" | "above" | "of" | "behind" | "before" | "past" | "beyond" | "after")
+                            ) {
                                 let k0 = after + 4;
                                 if let Some((r, e, end, idx)) = part_end_at(tokens, k0, &mentions) {
                                     used[idx] = true;
@@ -833,7 +852,9 @@ pub(super) fn parse_clause(
                         }
                     }
                     "hemisphere" | "hemispheres" => p.frac = Some(0.5),
-                    "front" | "forward" | "distal" | "leading" => p.end_word = Some(EndWord::Front),
+                    "front" | "forward" | "distal" | "leading" | "foremost" | "frontmost" | "forwardmost" => {
+                        p.end_word = Some(EndWord::Front);
+                    }
                     "face" | "faces" | "facet" | "underside" | "underneath" => {
                         p.face = true;
                         if w == "underside" || w == "underneath" {
@@ -873,7 +894,7 @@ pub(super) fn parse_clause(
                             p.wall = false;
                         }
                     }
-                    "rear" | "back" | "butt" | "proximal" => {
+                    "rear" | "back" | "butt" | "proximal" | "rearmost" | "backmost" | "hindmost" => {
                         if seq(tokens, i.saturating_sub(2), &["middle", "to"]) {
                             p.middle_to = Some(EndWord::Rear);
                             p.middle = false;
