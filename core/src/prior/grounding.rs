@@ -204,8 +204,8 @@ pub fn ground_reply(reply: &ParsedReply, object: &ObjectModel, marks: &BTreeMap<
             },
             None => {
                 // "everything else", "the rest": other than what the fields before name.
-                let others: Vec<Region> = regions[..i].iter().flatten().cloned().collect();
-                let read = super::words::ground_field(field, value, object, marks, &others, &mut warnings);
+                // (and "next to the forbidden zone": what they grounded to)
+                let read = super::words::ground_field(field, value, object, marks, &regions[..i], &mut warnings);
                 if reply.structured.is_some() && !is_none_value(value) && !read.phrases.is_empty() {
                     // The block said nothing usable for this field; the words did.
                     warnings.push(format!("`{field}`: the structured answer has no usable entry; read from the text"));

@@ -368,7 +368,7 @@ fn probes(object: &ObjectModel, gripper: &Gripper, grasp: &Grasp, report: &Grasp
 }
 
 /// The slab box of a part interval, in the object frame.
-fn part_slab(object: &ObjectModel, part: usize, along: &super::region::Along) -> Aabb {
+pub(crate) fn part_slab(object: &ObjectModel, part: usize, along: &super::region::Along) -> Aabb {
     let mut aabb = Aabb::new_invalid();
     for piece in object.pieces.iter().filter(|p| p.part == part) {
         aabb.merge(&piece.aabb);

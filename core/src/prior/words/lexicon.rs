@@ -11,6 +11,9 @@ pub enum Referent {
     Part(usize),
     /// The whole object.
     Object,
+    /// What another field grounded to: 0 preferred, 1 forbidden, 2 buffer ("next to the
+    /// forbidden zone", "between the preferred region and the head").
+    Field(u8),
 }
 
 /// How surely a phrase names its referent (higher wins when two phrases overlap).

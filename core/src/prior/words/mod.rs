@@ -65,7 +65,7 @@ pub fn ground_field(
     value: &str,
     object: &ObjectModel,
     marks: &BTreeMap<u32, Region>,
-    others: &[Region],
+    before: &[Vec<Region>],
     warnings: &mut Vec<String>,
 ) -> FieldGrounding {
     let (kind, short) = match field {
@@ -89,6 +89,7 @@ pub fn ground_field(
         field: kind,
         name: field,
         text: value,
+        before,
     };
     // Marks first: their numbers are not quantities.
     for (id, words) in take_marks(value, &mut tokens) {
@@ -142,6 +143,20 @@ pub fn ground_field(
         // A clause that starts with "the" names something new ("the hook, the tip"); one that
         // starts with a relation or a modifier narrows ("the grip, rear 70 %").
         if in_parens && p.subjects.is_empty() && !parsed.is_empty() && (p.negated || !p.has_modifier()) {
+            continue;
+        }
+        // "the head (the striking face and claw)": in the forbidden field a parenthesis that
+        // only names faces or sides of it describes the part; the whole part stays forbidden.
+        if kind == Field::Forbidden
+            && in_parens
+            && p.subjects.is_empty()
+            && !parsed.is_empty()
+            && !p.measured()
+            && p.end_word.is_none()
+            && !p.middle
+            && !p.tip
+            && p.rels.is_empty()
+        {
             continue;
         }
         let same_subject = p.subjects.is_empty() || parsed.last().is_some_and(|q| q.subjects == p.subjects);
@@ -277,13 +292,13 @@ pub fn ground_field(
             regions.extend(r);
         }
         if !p.within.is_empty() {
-            let mut inside: Vec<Region> = p.within.iter().map(|r| span::whole_region(object, *r)).collect();
+            let mut inside: Vec<Region> = p.within.iter().map(|r| ctx.region_of(*r)).collect();
             let inside = if inside.len() == 1 { inside.remove(0) } else { Region::Union { of: inside } };
             regions = regions.into_iter().map(|r| Region::Intersection { of: vec![r, inside.clone()] }).collect();
         }
         // "everything else", "the rest of the head": without what the other fields name.
         if p.rest {
-            regions = regions.into_iter().filter_map(|r| others.iter().try_fold(r, subtract)).collect();
+            regions = regions.into_iter().filter_map(|r| before.iter().flatten().try_fold(r, subtract)).collect();
         }
         if p.negated {
             // Excluding the whole object would leave nothing: a remark ("the fingers must not
@@ -298,10 +313,8 @@ pub fn ground_field(
             // "away from Y": also the part of the other clauses' subjects nearest Y.
             if p.away {
                 for y in p.references() {
-                    exclusions.push((
-                        words.clone(),
-                        Region::Margin { around: Box::new(span::whole_region(object, y)), margin: 0.0 },
-                    ));
+                    exclusions
+                        .push((words.clone(), Region::Margin { around: Box::new(ctx.region_of(y)), margin: 0.0 }));
                 }
             }
         } else {
@@ -340,6 +353,21 @@ struct Ctx<'a> {
     name: &'a str,
     /// The field's text (for signs before axis letters).
     text: &'a str,
+    /// What the fields before this one grounded to (preferred, forbidden).
+    before: &'a [Vec<Region>],
+}
+
+impl Ctx<'_> {
+    /// A referent's region: a part, the object, or another field's regions.
+    fn region_of(&self, r: Referent) -> Region {
+        match r {
+            Referent::Field(f) => {
+                let mut of: Vec<Region> = self.before.get(usize::from(f)).cloned().unwrap_or_default();
+                if of.len() == 1 { of.remove(0) } else { Region::Union { of } }
+            }
+            _ => span::whole_region(self.object, r),
+        }
+    }
 }
 
 /// `mark 3`, `marks 2 and 5`, `#4`, `mark #2`: the ids and their words; their tokens become

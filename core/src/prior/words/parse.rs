@@ -300,6 +300,24 @@ pub(super) fn parse_clause(
     for k in drop.into_iter().rev() {
         mentions.remove(k);
     }
+    // "the forbidden zone", "the preferred region", "the grasp area": a field grounded before.
+    for j in 0..tokens.len() {
+        let f = match word_at(tokens, j) {
+            Some("preferred" | "grasp" | "grasping" | "grip" | "gripping") => 0u8,
+            Some("forbidden" | "keepout" | "exclusion" | "prohibited") => 1,
+            _ => continue,
+        };
+        if !matches!(
+            word_at(tokens, j + 1),
+            Some("zone" | "region" | "area" | "section" | "band" | "stretch" | "range")
+        ) || ctx.before.get(usize::from(f)).is_none_or(Vec::is_empty)
+            || mentions.iter().any(|m| m.start <= j + 1 && j < m.end)
+        {
+            continue;
+        }
+        let at = mentions.iter().position(|m| m.start > j).unwrap_or(mentions.len());
+        mentions.insert(at, Mention { start: j, end: j + 2, referent: Referent::Field(f) });
+    }
     let mentions = mentions;
     let mut p = Parsed::default();
     let mut used = vec![false; mentions.len()];
@@ -1042,7 +1060,12 @@ fn negation_at(field: Field, tokens: &[Token], i: usize) -> usize {
         &["must", "not"],
         &["should", "not"],
     ];
-    if seq(tokens, i, &["no", "more", "than"]) || seq(tokens, i, &["not", "more", "than"]) {
+    if seq(tokens, i, &["no", "more", "than"])
+        || seq(tokens, i, &["not", "more", "than"])
+        || matches!(word_at(tokens, i), Some("no" | "not" | "never"))
+            && matches!(word_at(tokens, i + 1), Some("closer" | "nearer"))
+            && word_at(tokens, i + 2) == Some("than")
+    {
         return 0;
     }
     let mut n = 0;
@@ -1146,6 +1169,27 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
         matches!(tokens.get(k).map(|t| &t.tok), Some(Tok::Len(_)))
             && matches!(word_at(tokens, k + 1), Some("from" | "away" | "off" | "clear"))
     };
+    // "closer than 3 cm to the head" (within), "no closer than 10 cm to it" (beyond).
+    let closeness_follows = |k: usize| {
+        matches!(tokens.get(k).map(|t| &t.tok), Some(Tok::Len(_)))
+            && matches!(word_at(tokens, k + 1), Some("to" | "of" | "from"))
+    };
+    for b in [
+        &["no", "closer", "than"][..],
+        &["not", "closer", "than"],
+        &["no", "nearer", "than"],
+        &["not", "nearer", "than"],
+        &["never", "closer", "than"],
+    ] {
+        if seq(tokens, i, b) && closeness_follows(i + b.len()) {
+            return Some((b.len(), RelKind::Beyond));
+        }
+    }
+    for b in [&["closer", "than"][..], &["nearer", "than"]] {
+        if seq(tokens, i, b) && closeness_follows(i + b.len()) {
+            return Some((b.len(), RelKind::Within));
+        }
+    }
     for b in [&["no", "more", "than"][..], &["not", "more", "than"], &["at", "most"], &["less", "than"], &["under"]] {
         if seq(tokens, i, b) && distance_follows(i + b.len()) {
             return Some((b.len(), RelKind::Within));

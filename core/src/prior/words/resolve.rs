@@ -29,6 +29,8 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     };
     let mut ref_end: Option<End> = None;
     let mut along_used = false;
+    // The clause's length went into a relation ("a 1 cm strip next to the forbidden zone").
+    let mut len_used = false;
     // A stretch given by distances ("0–12 cm from its free end"): an end word with it needs no
     // default length.
     let ranged = p.rels.iter().any(|r| {
@@ -111,6 +113,39 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                     });
                 }
             },
+            // "between the preferred zone and the head": from the zone's edge facing the part.
+            Rel::Between(Referent::Field(f), b) | Rel::Between(b, Referent::Field(f)) => {
+                if let (Some((z0, z1)), Some(tb)) = (field_extent(ctx, s, f), point(ctx, s, Point::Part(b))) {
+                    if tb >= z1 {
+                        cut(&mut intervals, (z1, tb));
+                    } else if tb <= z0 {
+                        cut(&mut intervals, (tb, z0));
+                    }
+                    along_used = true;
+                }
+            }
+            // "next to the forbidden zone": a strip beside it (the length given, or the default).
+            Rel::Near(Referent::Field(f)) => {
+                let zone = ctx.region_of(Referent::Field(f));
+                let d = p.len.unwrap_or_else(|| default_near(s));
+                len_used = true;
+                extra.push(Region::Difference {
+                    base: Box::new(Region::Margin { around: Box::new(zone.clone()), margin: d }),
+                    minus: vec![zone],
+                });
+                along_used = true;
+            }
+            Rel::Within(d, Referent::Field(f)) => {
+                extra.push(Region::Margin { around: Box::new(ctx.region_of(Referent::Field(f))), margin: d });
+                along_used = true;
+            }
+            Rel::Beyond(d, Referent::Field(f)) => {
+                extra.push(Region::Difference {
+                    base: Box::new(s.whole(object)),
+                    minus: vec![Region::Margin { around: Box::new(ctx.region_of(Referent::Field(f))), margin: d }],
+                });
+                along_used = true;
+            }
             Rel::Between(a, b) => {
                 if let (Some(ta), Some(tb)) = (point(ctx, s, Point::Part(a)), point(ctx, s, Point::Part(b))) {
                     cut(&mut intervals, (ta.min(tb), ta.max(tb)));
@@ -269,7 +304,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     // along the subject.
     let strip = p.rels.iter().any(|r| matches!(r, Rel::Above(d, _) | Rel::Below(d, _) if *d == 0.0))
         && zlim != (f32::NEG_INFINITY, f32::INFINITY);
-    let amount = if strip { None } else { p.len.map(|d| d / len).or(p.frac) };
+    let amount = if strip || len_used { p.frac } else { p.len.map(|d| d / len).or(p.frac) };
     let mut vertical = p.vertical.or(p.resting.then_some(false));
     // "the uppermost 1.5 cm of the shaft beneath the head" on a tool lying down: the length is
     // along the shaft, at the head's end (the words of the tool held upright).
@@ -435,6 +470,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     if let Some(side) = p.side {
         match s.referent {
             Referent::Part(k) => extra.push(Region::Surface { part: object.part_name(k).to_owned(), side }),
+            Referent::Field(_) => {}
             Referent::Object => {
                 // The object's inside: the inner side of the parts around its centre (a mug's
                 // body, not its handle); its outside: every part's outer side.
@@ -544,7 +580,7 @@ fn point(ctx: &Ctx<'_>, s: &Subject, q: Point) -> Option<f32> {
                 ((c - lo) / (hi - lo).max(1e-9)).clamp(0.0, 1.0)
             }
         },
-        Point::Part(Referent::Object) => return None,
+        Point::Part(Referent::Object | Referent::Field(_)) => return None,
         Point::Joint(Referent::Part(a), Referent::Part(b)) => {
             let (fa, fb) = (ctx.frames.by_index(a)?, ctx.frames.by_index(b)?);
             let i = axis_index(s.axis);
@@ -576,7 +612,7 @@ fn height(ctx: &Ctx<'_>, s: &Subject, h: Height, up: bool) -> Option<f32> {
             let f = ctx.frames.by_index(k)?;
             if up { f.aabb.maxs.z } else { f.aabb.mins.z }
         }
-        Height::Part(Referent::Object) => return None,
+        Height::Part(Referent::Object | Referent::Field(_)) => return None,
     })
 }
 
@@ -636,4 +672,64 @@ pub(super) fn subtract(r: Region, x: &Region) -> Option<Region> {
         }
         _ => difference(r),
     }
+}
+
+/// Where another field's regions lie along the subject: fractions (`None`: unknown or unbounded).
+fn field_extent(ctx: &Ctx<'_>, s: &Subject, f: u8) -> Option<(f32, f32)> {
+    let regions = ctx.before.get(usize::from(f))?;
+    let mut all: Option<parry3d::bounding_volume::Aabb> = None;
+    for r in regions {
+        let b = region_aabb(ctx, r)?;
+        all = Some(all.map_or(b, |a| a.merged(&b)));
+    }
+    let a = all?;
+    let i = axis_index(s.axis);
+    let (lo, hi) = s.range(s.axis);
+    let t = |x: f32| ((x - lo) / len_of(lo, hi)).clamp(0.0, 1.0);
+    Some((t(a.mins[i]), t(a.maxs[i])))
+}
+
+fn len_of(lo: f32, hi: f32) -> f32 {
+    (hi - lo).max(1e-9)
+}
+
+/// A region's bounding box in the object frame (`None`: unbounded or unknown).
+fn region_aabb(ctx: &Ctx<'_>, r: &Region) -> Option<parry3d::bounding_volume::Aabb> {
+    use parry3d::bounding_volume::Aabb;
+    let object = ctx.object;
+    Some(match r {
+        Region::Part { part, along } => {
+            let k = object.part_index(part).ok()?;
+            match along {
+                Some(a) => crate::prior::mask::part_slab(object, k, a),
+                None => ctx.frames.by_index(k)?.aabb,
+            }
+        }
+        Region::Surface { part, .. } => ctx.frames.by_index(object.part_index(part).ok()?)?.aabb,
+        Region::Box { centre, half_extents } => {
+            let (c, h) = (crate::math::Vec3::from(*centre), crate::math::Vec3::from(*half_extents));
+            Aabb::new(c - h, c + h)
+        }
+        Region::Sphere { centre, radius } => {
+            let c = crate::math::Vec3::from(*centre);
+            Aabb::new(c - crate::math::Vec3::splat(*radius), c + crate::math::Vec3::splat(*radius))
+        }
+        Region::Union { of } => {
+            let mut it = of.iter().map(|x| region_aabb(ctx, x));
+            let first = it.next()??;
+            it.try_fold(first, |a, b| Some(a.merged(&b?)))?
+        }
+        Region::Intersection { of } => {
+            // The bounded members' overlap.
+            let boxes: Vec<Aabb> = of.iter().filter_map(|x| region_aabb(ctx, x)).collect();
+            let mut a = *boxes.first()?;
+            for b in &boxes[1..] {
+                a = a.intersection(b)?;
+            }
+            a
+        }
+        Region::Difference { base, .. } => region_aabb(ctx, base)?,
+        Region::Margin { around, margin } => region_aabb(ctx, around)?.loosened(*margin),
+        Region::HalfSpace { .. } | Region::Mark { .. } => return None,
+    })
 }

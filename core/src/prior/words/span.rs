@@ -16,6 +16,8 @@ pub fn whole_region(object: &ObjectModel, r: Referent) -> Region {
             let mut of: Vec<Region> = object.parts().iter().map(|n| Region::part(n)).collect();
             if of.len() == 1 { of.remove(0) } else { Region::Union { of } }
         }
+        // (another field's regions are known to the field's grounding, not here)
+        Referent::Field(_) => Region::Union { of: vec![] },
     }
 }
 
@@ -69,6 +71,8 @@ impl Subject {
                 };
                 Some(Self { referent, name: object.name.clone(), aabb, axis, front, at_min: vec![], at_max: vec![] })
             }
+            // Another field is a reference only, never a subject.
+            Referent::Field(_) => None,
         }
     }
 
@@ -154,7 +158,7 @@ impl Subject {
             Referent::Part(k) => {
                 Region::Part { part: object.part_name(k).to_owned(), along: Some(Along { axis, from: f0, to: f1 }) }
             }
-            Referent::Object => {
+            Referent::Object | Referent::Field(_) => {
                 let a = self.aabb.loosened(1e-3);
                 let i = axis_index(axis);
                 let (lo, hi) = self.range(axis);
