@@ -263,6 +263,9 @@ pub fn ground_field(
             p.subjects.clone()
         };
         let p = &p;
+        if std::env::var_os("GTPFA_DEBUG_WORDS").is_some() {
+            eprintln!("{words:?} {p:?}");
+        }
         // "Nothing needs to be forbidden", "which should stay untouched": remarks, not regions.
         let remark = tokens[c.0..c.1]
             .first()

@@ -607,11 +607,35 @@ pub(super) fn parse_clause(
                     i = end;
                     continue;
                 }
-                if seq(tokens, i, &["furthest", "from"])
-                    || seq(tokens, i, &["farthest", "from"])
-                    || seq(tokens, i, &["most", "distant", "from"])
-                    || seq(tokens, i, &["opposite"])
-                    || seq(tokens, i, &["across", "from"])
+                // "two opposite faces": an adjective, not "opposite X".
+                let adjective = w == "opposite"
+                    && matches!(
+                        word_at(tokens, i + 1),
+                        Some(
+                            "face"
+                                | "faces"
+                                | "side"
+                                | "sides"
+                                | "vertical"
+                                | "lateral"
+                                | "wall"
+                                | "walls"
+                                | "ends"
+                                | "edges"
+                                | "flat"
+                                | "flats"
+                                | "long"
+                                | "narrow"
+                                | "broad"
+                                | "large"
+                        )
+                    );
+                if !adjective
+                    && (seq(tokens, i, &["furthest", "from"])
+                        || seq(tokens, i, &["farthest", "from"])
+                        || seq(tokens, i, &["most", "distant", "from"])
+                        || seq(tokens, i, &["opposite"])
+                        || seq(tokens, i, &["across", "from"]))
                 {
                     // "the end opposite the poking end" is the far end, not a half.
                     let at_end = (i.saturating_sub(2)..i).any(|k| matches!(word_at(tokens, k), Some("end" | "ends")));
@@ -736,7 +760,16 @@ pub(super) fn parse_clause(
                                 word_at(tokens, after + 3),
                                 Some("from" | "above" | "of" | "behind" | "before" | "past" | "beyond" | "after")
                             ) {
-                                let k0 = after + 4;
+                                // ("from where it meets the knee": from the knee)
+                                let mut k0 = after + 4;
+                                while k0 < tokens.len()
+                                    && matches!(
+                                        word_at(tokens, k0),
+                                        Some("where" | "it" | "meets" | "joins" | "touches" | "attaches" | "connects")
+                                    )
+                                {
+                                    k0 += 1;
+                                }
                                 if let Some((r, e, end, idx)) = part_end_at(tokens, k0, &mentions) {
                                     used[idx] = true;
                                     p.rels.push(Rel::RangeFromPartEnd(*d1, *d2, r, e));
@@ -880,6 +913,9 @@ pub(super) fn parse_clause(
                         }
                         if seq(tokens, i.saturating_sub(1), &["side", w])
                             || seq(tokens, i.saturating_sub(2), &["side", "four", w])
+                            || (i.saturating_sub(3)..i).any(|k| {
+                                matches!(word_at(tokens, k), Some("vertical" | "lateral" | "upright" | "sideways"))
+                            })
                         {
                             p.wall = true;
                             p.face = false;
