@@ -81,6 +81,8 @@ pub(super) enum Point {
     /// Where two parts meet ("the point where the red and the blue halves meet", "the joint
     /// between the handle and the head").
     Joint(Referent, Referent),
+    /// The end away from a part ("the end furthest from the scoop").
+    Away(Referent),
 }
 
 impl Point {
@@ -89,6 +91,7 @@ impl Point {
         match self {
             Self::Part(x) => vec![*x],
             Self::Joint(a, b) => vec![*a, *b],
+            Self::Away(a) => vec![*a],
             _ => vec![],
         }
     }
@@ -634,6 +637,8 @@ pub(super) fn parse_clause(
                     && (seq(tokens, i, &["furthest", "from"])
                         || seq(tokens, i, &["farthest", "from"])
                         || seq(tokens, i, &["most", "distant", "from"])
+                        || seq(tokens, i, &["farther", "from"])
+                        || seq(tokens, i, &["further", "from"])
                         || seq(tokens, i, &["opposite"])
                         || seq(tokens, i, &["across", "from"]))
                 {
@@ -1302,6 +1307,22 @@ pub(super) const EXCLUSIONS: [&[&str]; 13] = [
 fn point_at(tokens: &[Token], from: usize, mentions: &[Mention], window: usize) -> Option<(Point, usize)> {
     if let Some(found) = joint_at(tokens, from, mentions) {
         return Some(found);
+    }
+    // "the end furthest from the scoop", "the end away from the head".
+    let mut k = from;
+    while matches!(word_at(tokens, k), Some("the" | "its")) {
+        k += 1;
+    }
+    if matches!(word_at(tokens, k), Some("end" | "side")) {
+        let n = [&["furthest", "from"][..], &["farthest", "from"], &["away", "from"], &["opposite"], &["far", "from"]]
+            .iter()
+            .find(|w| seq(tokens, k + 1, w))
+            .map(|w| w.len());
+        if let Some(n) = n
+            && let Some(m) = mentions.iter().find(|m| m.start >= k + 1 + n && m.start <= k + 3 + n)
+        {
+            return Some((Point::Away(m.referent), m.end));
+        }
     }
     for j in from..tokens.len().min(from + window) {
         if let Some(m) = mentions.iter().find(|m| m.start == j) {

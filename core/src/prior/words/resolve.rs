@@ -597,6 +597,8 @@ fn point(ctx: &Ctx<'_>, s: &Subject, q: Point) -> Option<f32> {
             ((c - lo) / (hi - lo).max(1e-9)).clamp(0.0, 1.0)
         }
         Point::Joint(..) => return None,
+        Point::Away(Referent::Part(k)) => at(s.end_towards(k, &ctx.frames)?.opposite()),
+        Point::Away(_) => return None,
     })
 }
 
