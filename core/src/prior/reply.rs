@@ -73,7 +73,8 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
     let (body, block) = split_json_block(body);
     let mut values: [Option<String>; 5] = Default::default();
     let mut current: Option<usize> = None;
-    for line in body.lines() {
+    for line in body.lines().flat_map(split_keys) {
+        let line = line.as_str();
         if let Some((k, v, alias)) = key_value(line)
             && let Some(i) = FIELDS.iter().position(|f| *f == k)
             // ("Rule: …" inside a field already given is its text)
@@ -95,10 +96,12 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
         }
         if let Some(i) = current {
             let v = values[i].get_or_insert_with(String::new);
+            // A list under the key ("- the head"): items, kept apart.
+            let item = t.strip_prefix(['-', '*', '•']).filter(|r| r.starts_with(' ')).map(str::trim);
             if !v.is_empty() {
-                v.push(' ');
+                v.push_str(if item.is_some() { "; " } else { " " });
             }
-            v.push_str(clean(t));
+            v.push_str(clean(item.unwrap_or(t)));
         }
     }
     let mut warnings = Vec::new();
@@ -231,6 +234,40 @@ fn strip_fence(s: &str) -> &str {
     let Some(rest) = s.strip_prefix("```") else { return s };
     let rest = rest.split_once('\n').map_or("", |(_, r)| r);
     rest.trim_end().strip_suffix("```").unwrap_or(rest)
+}
+
+/// One line of a reply as `key: value` lines: a Markdown table row (`| key | value |`) becomes
+/// `key: value`, and a line holding several fields (`preferred_grasp_region: a; forbidden_grasp_region:
+/// b`) is split before each field's name.
+fn split_keys(line: &str) -> Vec<String> {
+    let t = line.trim();
+    if t.starts_with('|') {
+        let cells: Vec<&str> = t.trim_matches('|').split('|').map(str::trim).collect();
+        if let [k, v, ..] = cells.as_slice()
+            && key_value(&format!("{k}:")).is_some_and(|(k, _, _)| FIELDS.contains(&k.as_str()))
+        {
+            return vec![format!("{k}: {v}")];
+        }
+        return vec![line.to_owned()];
+    }
+    let lower = line.to_ascii_lowercase();
+    let mut cuts: Vec<usize> =
+        FIELDS.iter().flat_map(|f| lower.match_indices(&format!("{f}:")).map(|(i, _)| i).collect::<Vec<_>>()).collect();
+    if cuts.is_empty() {
+        return vec![line.to_owned()];
+    }
+    cuts.sort_unstable();
+    let mut out = Vec::new();
+    let mut start = 0;
+    for c in cuts {
+        // (only after some text: "- **preferred_grasp_region:**" is one key)
+        if line[start..c].chars().any(char::is_alphanumeric) {
+            out.push(line[start..c].trim_end().trim_end_matches([';', ',', '|']).to_owned());
+            start = c;
+        }
+    }
+    out.push(line[start..].to_owned());
+    out
 }
 
 /// `key: value` with the key normalised (lowercase; bullets, list numbers, bold, backticks and

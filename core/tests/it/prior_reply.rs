@@ -49,6 +49,29 @@ fn parses_numbered_lists_backticks_and_short_keys() {
 }
 
 #[test]
+fn parses_tables_one_line_replies_and_lists_under_a_key() {
+    let table = "| field | value |\n|---|---|\n| preferred_grasp_region | the rear half |\n\
+                 | forbidden_grasp_region | the head |\n";
+    let r = parse_reply(table).unwrap();
+    assert_eq!(
+        (r.text.preferred_grasp_region.as_str(), r.text.forbidden_grasp_region.as_str()),
+        ("the rear half", "the head")
+    );
+    let line = "preferred_grasp_region: the handle; forbidden_grasp_region: the head, the neck; geometric_rule: none";
+    let r = parse_reply(line).unwrap();
+    assert_eq!(r.text.preferred_grasp_region, "the handle");
+    assert_eq!(r.text.forbidden_grasp_region, "the head, the neck");
+    assert_eq!(r.text.geometric_rule, "none");
+    // A bold key after a bullet is one key, not a cut.
+    let r = parse_reply("- **preferred_grasp_region:** a\n- **forbidden_grasp_region:** b").unwrap();
+    assert_eq!(r.text.forbidden_grasp_region, "b");
+    // Items under a key stay apart (a separator between them).
+    let r = parse_reply("preferred_grasp_region:\n  - the grip\nforbidden_grasp_region:\n  - the head\n  - the neck\n")
+        .unwrap();
+    assert_eq!(r.text.forbidden_grasp_region, "the head; the neck");
+}
+
+#[test]
 fn parses_json_replies_with_a_grounded_block() {
     let json = r#"{"preferred_grasp_region": "handle", "forbidden_grasp_region": "hook",
         "optional_buffer_region": "", "geometric_rule": "", "explanation": "x",
