@@ -283,7 +283,7 @@ fn key_value(line: &str) -> Option<(String, &str, bool)> {
     if key.is_empty() || key.contains(|c: char| !(c.is_ascii_alphanumeric() || c == '_')) {
         return None;
     }
-    let v = v.trim().trim_start_matches(['*', '`']).trim();
+    let v = v.trim();
     Some(match field_alias(&key) {
         Some(f) => (f.to_owned(), v, true),
         None => (key, v, false),
