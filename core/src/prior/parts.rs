@@ -132,7 +132,7 @@ impl PartFrames {
         let mut parts = Vec::new();
         for k in 0..n {
             let Some(aabb) = boxes[k] else { continue };
-            let axis = longest_axis(&aabb);
+            let axis = connection_axis(object, k, &aabb, &boxes).unwrap_or_else(|| longest_axis(&aabb));
             let ai = axis_index(axis);
             let (lo, hi) = (aabb.mins[ai], aabb.maxs[ai]);
             let (mut at_min, mut at_max, mut beside) = (vec![], vec![], vec![]);
@@ -185,6 +185,34 @@ impl PartFrames {
     pub fn by_index(&self, k: usize) -> Option<&PartFrame> {
         self.parts.iter().find(|p| p.index == k)
     }
+}
+
+/// The axis of a squat part (no axis at least 1.5 times the next) along which it meets its
+/// neighbours, when they all meet it along one axis: a flashlight's tail cap (3.2 cm across, 2 cm
+/// long) is measured along the torch, from its free end to the barrel.
+fn connection_axis(object: &ObjectModel, k: usize, aabb: &Aabb, boxes: &[Option<Aabb>]) -> Option<Axis> {
+    let mut e = aabb.extents().to_array();
+    e.sort_by(|a, b| b.total_cmp(a));
+    if e[0] >= 1.5 * e[1] {
+        return None;
+    }
+    let c = aabb.center();
+    let mut axis: Option<usize> = None;
+    for (j, other) in boxes.iter().enumerate() {
+        let Some(other) = other else { continue };
+        if j == k || !pieces_touch(object, k, j) {
+            continue;
+        }
+        let meet = aabb.loosened(TOUCH).intersection(&other.loosened(TOUCH))?;
+        // Where the neighbour meets it, relative to the part's half extents.
+        let d = (meet.center() - c) / aabb.half_extents().max(Vec3::splat(1e-6));
+        let a = (0..3).max_by(|&x, &y| d[x].abs().total_cmp(&d[y].abs()))?;
+        if d[a].abs() < 0.75 || axis.is_some_and(|b| b != a) {
+            return None;
+        }
+        axis = Some(a);
+    }
+    axis.map(|a| [Axis::X, Axis::Y, Axis::Z][a])
 }
 
 /// Whether any piece of part `a` is within [`TOUCH`] of a piece of part `b` (bounding boxes
