@@ -482,8 +482,11 @@ fn split_clauses(tokens: &[Token]) -> Vec<Clause> {
                     cut = 1;
                 }
             }
-            // "from 2 cm to 10 cm, counting from the ring": how the length is measured.
-            Tok::Sep(',') if parse::measuring_word(tokens.get(i + 1).and_then(Token::word)) => {}
+            // "from 2 cm to 10 cm, counting from the ring": how the length is measured; "the
+            // midpoint, ±2 cm": around it.
+            Tok::Sep(',')
+                if parse::measuring_word(tokens.get(i + 1).and_then(Token::word))
+                    || tokens.get(i + 1).is_some_and(|t| t.is("plusminus")) => {}
             Tok::Sep(_) => {
                 cut = 1;
                 in_relative = false;

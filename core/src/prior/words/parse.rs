@@ -48,6 +48,8 @@ pub(super) enum Rel {
     /// a part and everything past it ("from the head forward", "from the neck up"; `false`:
     /// without the part itself, "beyond the neck").
     Onward(Referent, Onward, bool),
+    /// closer to the first than to the second ("closer to the tail cap than to the head").
+    CloserTo(Referent, Referent),
 }
 
 /// Which way "from X onward" goes.
@@ -238,6 +240,7 @@ impl Parsed {
                 | Rel::Opposite(x)
                 | Rel::RangeFromPartEnd(_, _, x, _)
                 | Rel::Onward(x, _, _) => out.push(*x),
+                Rel::CloserTo(a, b) => out.extend([*a, *b]),
                 Rel::Between(a, b) => out.extend([*a, *b]),
                 Rel::Above(_, Height::Part(x))
                 | Rel::Below(_, Height::Part(x))
@@ -527,6 +530,28 @@ pub(super) fn parse_clause(
                         continue;
                     }
                 }
+                // "closer to the tail cap than to the head", "nearer the butt than the head".
+                if matches!(w, "closer" | "nearer")
+                    && let Some(than) = (i + 1..tokens.len().min(i + 8)).find(|&j| word_at(tokens, j) == Some("than"))
+                    && let Some((ka, a)) = mentions.iter().enumerate().find(|(_, m)| m.start > i && m.end <= than)
+                    && let Some((kb, b)) =
+                        mentions.iter().enumerate().find(|(_, m)| m.start > than && m.start <= than + 3)
+                {
+                    used[ka] = true;
+                    used[kb] = true;
+                    p.rels.push(Rel::CloserTo(a.referent, b.referent));
+                    i = b.end;
+                    continue;
+                }
+                // "the barrel's midpoint ± 2 cm": within that of the middle.
+                if w == "plusminus"
+                    && let Some(Tok::Len(d)) = tokens.get(i + 1).map(|t| &t.tok)
+                {
+                    p.middle = false;
+                    p.rels.push(Rel::WithinPos(*d, Point::Middle));
+                    i += 2;
+                    continue;
+                }
                 // "up to where the shoulder starts", "until the neck", "as far as the bolster".
                 let until = if seq(tokens, i, &["up", "to"]) || seq(tokens, i, &["all", "the", "way", "to"]) {
                     Some(i + if w == "up" { 2 } else { 4 })
@@ -662,6 +687,32 @@ pub(super) fn parse_clause(
                 if let Some((n, kind)) = relation_at(tokens, i) {
                     let after = i + n;
                     match kind {
+                        // "at the barrel's midpoint": the barrel is what is held, at a position.
+                        RelKind::Near
+                            if mentions.iter().find(|m| m.start >= after && m.start <= after + 2).is_some_and(
+                                |m| {
+                                    let words = &ctx.text[tokens[m.start].span.0..tokens[m.end - 1].span.1];
+                                    (words.ends_with("'s") || words.ends_with("’s"))
+                                        && matches!(
+                                            word_at(tokens, m.end),
+                                            Some(
+                                                "middle"
+                                                    | "midpoint"
+                                                    | "centre"
+                                                    | "center"
+                                                    | "end"
+                                                    | "tip"
+                                                    | "rear"
+                                                    | "front"
+                                                    | "back"
+                                                    | "top"
+                                                    | "bottom"
+                                                    | "half"
+                                                    | "base"
+                                            )
+                                        )
+                                },
+                            ) => {}
                         RelKind::Near => {
                             if let Some(e) = end_word_after(tokens, after, &mentions) {
                                 p.rels.push(Rel::NearEnd(e));

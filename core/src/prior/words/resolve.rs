@@ -219,6 +219,13 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                     along_used = true;
                 }
             }
+            Rel::CloserTo(a, b) => {
+                if let (Some(ta), Some(tb)) = (point(ctx, s, Point::Part(a)), point(ctx, s, Point::Part(b))) {
+                    let mid = 0.5 * (ta + tb);
+                    cut(&mut intervals, if ta <= tb { (0.0, mid) } else { (mid, 1.0) });
+                    along_used = true;
+                }
+            }
             Rel::RangeFromPartEnd(d1, d2, Referent::Part(k), e) => {
                 if let Some(other) = Subject::new(Referent::Part(k), object, &ctx.frames) {
                     let i = axis_index(s.axis);

@@ -113,6 +113,10 @@ pub fn tokenize(text: &str) -> Vec<Token> {
         } else if (c == '+' && !text[i + 1..].starts_with(['x', 'y', 'z', 'X', 'Y', 'Z'])) || c == '&' {
             raw.push(Token { tok: Tok::Sep(','), span: (i, i + 1) });
             chars.next();
+        } else if c == '±' && !text[i + c.len_utf8()..].starts_with(['x', 'y', 'z', 'X', 'Y', 'Z']) {
+            // "±2 cm" (a "±y" stays the axis' sign, read from the text).
+            raw.push(Token { tok: Tok::Word("plusminus".into()), span: (i, i + c.len_utf8()) });
+            chars.next();
         } else if c == '%' {
             raw.push(Token { tok: Tok::Word("percent".into()), span: (i, i + 1) });
             chars.next();
