@@ -295,12 +295,19 @@ pub(super) fn parse_clause(
                 Some("top" | "bottom" | "base" | "end" | "tip" | "front" | "back" | "rear" | "middle" | "side")
             )
     };
+    // ... and when a quantity follows it ("the top 2 cm", "top 40 %", "the bottom half").
+    let quantity_after = |m: &Mention| {
+        matches!(tokens.get(m.end).map(|t| &t.tok), Some(Tok::Len(_) | Tok::Frac(_)))
+            || matches!(tokens.get(m.end).map(|t| &t.tok), Some(Tok::Num(_)))
+                && word_at(tokens, m.end + 1) == Some("percent")
+    };
     let drop: Vec<usize> = (0..mentions.len())
         .filter(|&k| {
             positional(&mentions[k])
-                && mentions[k + 1..]
-                    .iter()
-                    .any(|m2| (mentions[k].end..m2.start).any(|j| word_at(tokens, j) == Some("of")))
+                && (quantity_after(&mentions[k])
+                    || mentions[k + 1..]
+                        .iter()
+                        .any(|m2| (mentions[k].end..m2.start).any(|j| word_at(tokens, j) == Some("of"))))
         })
         .collect();
     for k in drop.into_iter().rev() {
@@ -814,7 +821,10 @@ pub(super) fn parse_clause(
                                 tokens.get(after + 2).map(|t| &t.tok),
                             ) && matches!(
                                 word_at(tokens, after + 3),
-                                Some("from" | "above" | "of" | "behind" | "before" | "past" | "beyond" | "after")
+                                Some(
+                                    "from" | "above" | "of" | "behind" | "before" | "past" | "beyond" | "after" | "up"
+                                        | "high"
+                                )
                             ) {
                                 // ("from where it meets the knee": from the knee)
                                 let mut k0 = after + 4;
@@ -854,6 +864,12 @@ pub(super) fn parse_clause(
                                 if let Some((e, end)) = end_after(tokens, k0) {
                                     p.rels.push(Rel::RangeFromEnd(*d1, *d2, e));
                                     i = end;
+                                    continue;
+                                }
+                                // "between 5 and 10 cm up": heights above the table.
+                                if matches!(word_at(tokens, after + 3), Some("up" | "high")) {
+                                    p.rels.push(Rel::Range(*d1, *d2, Height::Table));
+                                    i = after + 4;
                                     continue;
                                 }
                             }

@@ -165,7 +165,19 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::Opposite(Referent::Part(k)) => {
                 if let Some(f) = ctx.frames.by_index(k) {
-                    let c = s.aabb.center();
+                    // The centre of the rest ("the side of the mug opposite the handle": of its
+                    // body), so that the handle does not pull the cut towards itself.
+                    let c = if s.referent == Referent::Object {
+                        ctx.frames
+                            .parts
+                            .iter()
+                            .filter(|q| q.index != k)
+                            .map(|q| q.aabb)
+                            .reduce(|a, b| a.merged(&b))
+                            .map_or(s.aabb.center(), |a| a.center())
+                    } else {
+                        s.aabb.center()
+                    };
                     let mut dir = (f.aabb.center() - c).normalize_or_zero();
                     // Mostly sideways: opposite in the horizontal plane.
                     if dir.z.abs() < 0.5 {
@@ -491,7 +503,13 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                     }
                 }
                 if !of.is_empty() {
-                    return (vec![if of.len() == 1 { of.remove(0) } else { Region::Union { of } }], notes);
+                    let sides = if of.len() == 1 { of.remove(0) } else { Region::Union { of } };
+                    // Alone, the sides themselves; with heights or a half ("the side opposite the
+                    // handle, on the outside, 2 to 6 cm up"), cut by those.
+                    if extra.is_empty() && intervals == [(0.0, 1.0)] {
+                        return (vec![sides], notes);
+                    }
+                    extra.push(sides);
                 }
             }
         }

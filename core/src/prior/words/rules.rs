@@ -119,6 +119,9 @@ pub fn ground_rules(text: &str, object: &ObjectModel, warnings: &mut Vec<String>
             || (has("outside") && !has("table"))
             || has("centred")
             || has("centered")
+            // "centre the grasp on the bottle's axis"
+            || seq(&["centre", "the"])
+            || seq(&["center", "the"])
         {
             push(&mut fg, words, GeometricRule::CentreInsideBody);
             matched = true;
