@@ -107,13 +107,32 @@ pub fn ground_field(
     let mut parsed: Vec<Parsed> = Vec::new();
     let mut spans: Vec<(usize, usize)> = Vec::new();
     let mut last_base: Option<Parsed> = None;
+    // "The handle. More precisely, the part of it …", "the tail, especially its rearmost 5 cm":
+    // the clause after the marker narrows the one before (outside the forbidden field, where
+    // the larger reading stays).
+    let mut narrow_next = false;
     for &Clause { start: a, end: b, after_comma, restating } in &clauses {
+        let words_here: Vec<&str> = tokens[a..b].iter().filter_map(Token::word).collect();
+        if kind != Field::Forbidden && !parsed.is_empty() && words_here.iter().all(|w| narrowing_marker(w)) {
+            narrow_next = !words_here.is_empty();
+            continue;
+        }
         // A parenthesis without a part of its own restates the clause before:
         // "the far half of the blade (the end away from the handle)".
         let in_parens = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep('('));
         let pronoun = parsed.iter().rev().find_map(|p: &Parsed| p.subjects.first().copied());
         let prev_vertical = parsed.last().and_then(|p: &Parsed| p.vertical);
         let p = parse_clause(&ctx, &tokens[a..b], pronoun, prev_vertical);
+        let marked = std::mem::take(&mut narrow_next)
+            || kind != Field::Forbidden
+                && words_here.iter().take(3).any(|w| narrowing_marker(w) && !matches!(*w, "more" | "in" | "best"));
+        let restating = restating
+            || marked
+                && p.has_modifier()
+                && !p.negated
+                && parsed.last().is_some_and(|q| {
+                    !q.negated && p.subjects.iter().all(|s| q.subjects.contains(s) || *s == Referent::Object)
+                });
         // "the rear two thirds of the tail, i.e. the part farthest from the head": of a clause
         // and its restatement, the one that says how much is kept.
         if restating && !parsed.is_empty() {
@@ -273,7 +292,40 @@ pub fn ground_field(
             .is_some_and(|w| matches!(w, "nothing" | "none" | "no" | "which" | "that" | "this" | "these" | "where"));
         // "Holding it too close to the very end makes the grasp unstable": a reason, with no
         // extent of its own, outside the forbidden field.
-        let reason = kind != Field::Forbidden && too_much(&tokens[c.0..c.1]);
+        // "This ensures the head stays clear", "which keeps the peg balanced": a reason.
+        let because = {
+            let w: Vec<&str> = tokens[c.0..c.1].iter().filter_map(Token::word).take(2).collect();
+            matches!(w.first(), Some(&("this" | "that" | "which" | "it" | "these" | "doing" | "so")))
+                && matches!(
+                    w.get(1),
+                    Some(
+                        &("ensures"
+                            | "keeps"
+                            | "means"
+                            | "makes"
+                            | "allows"
+                            | "gives"
+                            | "avoids"
+                            | "prevents"
+                            | "helps"
+                            | "leaves"
+                            | "lets"
+                            | "guarantees"
+                            | "reduces"
+                            | "minimises"
+                            | "minimizes"
+                            | "provides"
+                            | "maximises"
+                            | "maximizes"
+                            | "will"
+                            | "would"
+                            | "ensure"
+                            | "keep"
+                            | "avoid")
+                    )
+                )
+        };
+        let reason = kind != Field::Forbidden && too_much(&tokens[c.0..c.1]) || because;
         if reason {
             fg.unmatched.push(words);
             continue;
@@ -418,6 +470,25 @@ fn take_marks(text: &str, tokens: &mut [Token]) -> Vec<(u32, String)> {
         i = last + 1;
     }
     out
+}
+
+/// Words that say the words after them narrow what was said ("ideally", "more precisely").
+fn narrowing_marker(w: &str) -> bool {
+    matches!(
+        w,
+        "ideally"
+            | "preferably"
+            | "especially"
+            | "particularly"
+            | "specifically"
+            | "precisely"
+            | "more"
+            | "in"
+            | "particular"
+            | "optimally"
+            | "best"
+            | "ideal"
+    )
 }
 
 /// "too close", "too far up", "too near": a clause that says what goes wrong, not where.

@@ -822,7 +822,15 @@ pub(super) fn parse_clause(
                             ) && matches!(
                                 word_at(tokens, after + 3),
                                 Some(
-                                    "from" | "above" | "of" | "behind" | "before" | "past" | "beyond" | "after" | "up"
+                                    "from"
+                                        | "above"
+                                        | "of"
+                                        | "behind"
+                                        | "before"
+                                        | "past"
+                                        | "beyond"
+                                        | "after"
+                                        | "up"
                                         | "high"
                                 )
                             ) {
