@@ -161,6 +161,8 @@ pub(super) struct Parsed {
     pub(super) axis_faces: Option<crate::object::Axis>,
     /// "at least 8 mm from every edge": keep this far from the subject's box edges, metres.
     pub(super) edge_clear: Option<f32>,
+    /// "the edges and corners (within 3 mm)": bands along the subject's box edges.
+    pub(super) edges: bool,
     /// "the butt end, rear 6 cm of the peg": only within these parts (a clause that restates
     /// the part before it by a stretch of the whole object).
     pub(super) within: Vec<Referent>,
@@ -181,6 +183,7 @@ impl Parsed {
             || self.direction.is_some()
             || self.axis_faces.is_some()
             || self.edge_clear.is_some()
+            || self.edges
             || !self.rels.is_empty()
     }
 
@@ -983,6 +986,8 @@ pub(super) fn parse_clause(
                         }
                     }
                     "hemisphere" | "hemispheres" => p.frac = Some(0.5),
+                    // "corners and edges within 3 mm", "the cube's edges": bands along them.
+                    "edge" | "edges" | "corner" | "corners" if p.edge_clear.is_none() => p.edges = true,
                     "front" | "forward" | "distal" | "leading" | "foremost" | "frontmost" | "forwardmost" => {
                         p.end_word = Some(EndWord::Front);
                     }

@@ -456,6 +456,15 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         }
         extra.push(axis_slab(ctx, Axis::Z, z0, z1));
     }
+    // The edges themselves: the twelve bands ("edges within 3 mm"; 5 mm when no width is said).
+    if p.edges && edge_clear.is_none() {
+        let d = p
+            .len
+            .or_else(|| p.rels.iter().find_map(|r| if let Rel::RangeFromEnd(0.0, d, _) = r { Some(*d) } else { None }))
+            .unwrap_or(0.005);
+        extra.push(Region::Union { of: edge_bands(&s.aabb, d) });
+        intervals = vec![(0.0, 1.0)];
+    }
     // Away from the edges of the subject's box: its twelve edge bands cut out.
     if let Some(d) = edge_clear {
         extra.push(Region::Difference { base: Box::new(s.whole(object)), minus: edge_bands(&s.aabb, d) });
