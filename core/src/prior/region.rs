@@ -159,6 +159,10 @@ impl Region {
                 let r = |k: usize| format!("[{:.3}, {:.3}]", centre[k] - half_extents[k], centre[k] + half_extents[k]);
                 format!("box x ∈ {} y ∈ {} z ∈ {} m", r(0), r(1), r(2))
             }
+            // The twelve bands along a box's edges.
+            Self::Union { of } if of.len() == 12 && of.iter().all(|r| matches!(r, Self::Box { .. })) => {
+                "12 boxes (edge bands)".to_owned()
+            }
             Self::Union { of } => of.iter().map(|r| r.describe_on(object)).collect::<Vec<_>>().join(" or "),
             Self::Intersection { of } => of.iter().map(d).collect::<Vec<_>>().join(" and "),
             Self::Difference { base, minus } if minus.len() > 3 => {
