@@ -164,6 +164,15 @@ pub fn ground_field(
         if in_parens && p.subjects.is_empty() && !parsed.is_empty() && (p.negated || !p.has_modifier()) {
             continue;
         }
+        // "the middle 8 cm of the handle (the rubber sleeve)": the parenthesis names the same part.
+        if in_parens
+            && !p.negated
+            && !p.has_modifier()
+            && !p.subjects.is_empty()
+            && parsed.last().is_some_and(|q| p.subjects.iter().all(|s| q.subjects.contains(s)))
+        {
+            continue;
+        }
         // "the head (the striking face and claw)": in the forbidden field a parenthesis that
         // only names faces or sides of it describes the part; the whole part stays forbidden.
         if kind == Field::Forbidden

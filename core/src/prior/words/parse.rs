@@ -271,7 +271,28 @@ const STOP: [&str; 34] = [
 ];
 
 /// Words that start a relative clause: the parts after them are not what the clause is about.
-const RELATIVE: [&str; 10] = ["where", "which", "that", "whose", "who", "because", "since", "so", "when", "while"];
+const RELATIVE: [&str; 20] = [
+    "where",
+    "which",
+    "that",
+    "whose",
+    "who",
+    "because",
+    "since",
+    "so",
+    "when",
+    "while",
+    "joining",
+    "connecting",
+    "linking",
+    "attaching",
+    "attached",
+    "connected",
+    "joined",
+    "holding",
+    "carrying",
+    "bearing",
+];
 
 pub(super) fn word_at(tokens: &[Token], i: usize) -> Option<&str> {
     tokens.get(i).and_then(Token::word)
@@ -745,6 +766,19 @@ pub(super) fn parse_clause(
                             }
                             let skip = tokens[after..].iter().take(3).position(|t| matches!(t.tok, Tok::Len(_)));
                             let mut from = skip.map_or(after, |k| after + k + 1);
+                            // "at least 1 cm away from where it joins the shaft": from the shaft.
+                            let mut k = from;
+                            while matches!(
+                                word_at(tokens, k),
+                                Some(
+                                    "away" | "from" | "off" | "clear" | "where" | "it" | "joins" | "meets" | "touches"
+                                )
+                            ) {
+                                k += 1;
+                            }
+                            if k > from + 2 && mentions.iter().any(|m| m.start >= k && m.start <= k + 2) {
+                                from = k;
+                            }
                             // "within 4 cm either side of the joint": the same band.
                             for lead in [
                                 &["on", "either", "side"][..],
