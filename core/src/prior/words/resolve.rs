@@ -373,7 +373,8 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     } else if let Some(e) = end {
         let q = match amount {
             Some(q) => q,
-            None if ranged => 1.0,
+            // "the remaining front part": what the other fields leave there, however long.
+            None if ranged || p.rest => 1.0,
             None if p.end_word.is_some() || ref_end.is_some() && vertical.is_none() => {
                 if ref_end.is_some() && p.end_word.is_none() && !along_used {
                     notes.push(format!("no length given: took the third of `{}` nearest it", s.name));
