@@ -274,7 +274,18 @@ fn split_keys(line: &str) -> Vec<String> {
 /// spaces removed; short names such as `forbidden` or `geometric rules` taken for the field,
 /// with `true`).
 fn key_value(line: &str) -> Option<(String, &str, bool)> {
-    let (k, v) = line.split_once(':')?;
+    let (k, v) = match line.split_once(':') {
+        Some(kv) => kv,
+        // "**Preferred grasp region** – the handle", "forbidden = the head": only for a field's name.
+        None => {
+            let kv = [" – ", " — ", " - ", " = ", "="].iter().find_map(|sep| line.split_once(sep))?;
+            let (key, _, _) = key_value(&format!("{}:", kv.0))?;
+            if !FIELDS.contains(&key.as_str()) {
+                return None;
+            }
+            kv
+        }
+    };
     let k = k.trim().trim_start_matches(['-', '*', '#', '>', '•', ' ']);
     // "1. preferred_grasp_region", "2) forbidden…"
     let k = k.trim_start_matches(|c: char| c.is_ascii_digit());

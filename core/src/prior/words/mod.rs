@@ -113,6 +113,11 @@ pub fn ground_field(
     let mut narrow_next = false;
     for &Clause { start: a, end: b, after_comma, restating } in &clauses {
         let words_here: Vec<&str> = tokens[a..b].iter().filter_map(Token::word).collect();
+        // "…, so the thumb can rest on top of the loop", "because it strikes": a reason.
+        if !parsed.is_empty() && matches!(words_here.first(), Some(&("so" | "because" | "since" | "hence" | "thus"))) {
+            fg.unmatched.push(value[tokens[a].span.0..tokens[b - 1].span.1].trim().to_owned());
+            continue;
+        }
         if kind != Field::Forbidden && !parsed.is_empty() && words_here.iter().all(|w| narrowing_marker(w)) {
             narrow_next = !words_here.is_empty();
             continue;
@@ -195,7 +200,17 @@ pub fn ground_field(
             && !too_much(&tokens[a..b]);
         let narrows = !adds
             && (!p.rels.is_empty()
-                || comma && same_subject && p.has_modifier() && (in_parens || !starts_with_article(&tokens[a..b])));
+                || comma
+                    && same_subject
+                    && p.has_modifier()
+                    && (in_parens || !starts_with_article(&tokens[a..b]) || refers_back(&tokens[a..b]))
+                // "the grip end, the rear 8 cm": a stretch with no part of its own restates
+                // the part before (in the forbidden field both count).
+                || comma
+                    && kind != Field::Forbidden
+                    && p.subjects.is_empty()
+                    && p.has_modifier()
+                    && parsed.last().is_some_and(|q| !q.has_modifier() && !q.subjects.is_empty()));
         if after_comma
             && !p.negated
             && narrows
@@ -528,7 +543,13 @@ fn too_much(tokens: &[Token]) -> bool {
 }
 
 fn starts_with_article(tokens: &[Token]) -> bool {
-    matches!(tokens.first().and_then(Token::word), Some("the" | "a" | "an" | "its" | "their" | "this" | "that"))
+    matches!(tokens.first().and_then(Token::word), Some("the" | "a" | "an" | "this" | "that"))
+}
+
+/// "the middle 5 cm of it", "its rear half": the clause speaks of what was named before.
+fn refers_back(tokens: &[Token]) -> bool {
+    tokens.first().is_some_and(|t| t.is("its") || t.is("their"))
+        || tokens.windows(2).any(|w| w[0].is("of") && (w[1].is("it") || w[1].is("them")))
 }
 
 /// Whether the parenthesis opened at `open` stays in its clause: a short one ("(+x)", "(the
@@ -551,11 +572,8 @@ fn split_clauses(tokens: &[Token]) -> Vec<Clause> {
         match &t.tok {
             // A short parenthesis stays in its clause ("the face towards the goal (+x)", "the rod
             // (shaft)"); a longer one is a clause of its own.
-            Tok::Sep('(') => {
-                if !paren_stays(tokens, i) {
-                    cut = 1;
-                }
-            }
+            Tok::Sep('(') if !paren_stays(tokens, i) => cut = 1,
+            Tok::Sep('(') => {}
             Tok::Sep(')') => {
                 let open = tokens[..i].iter().rposition(|t| matches!(t.tok, Tok::Sep('(')));
                 if open.is_some_and(|o| !paren_stays(tokens, o)) {

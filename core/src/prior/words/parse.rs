@@ -309,6 +309,19 @@ pub(super) fn parse_clause(
     pronoun: Option<Referent>,
     prev_vertical: Option<bool>,
 ) -> Parsed {
+    // "…, so the thumb can rest on top of the loop", "because the head strikes": a reason, not
+    // more of the region.
+    let reason = tokens
+        .iter()
+        .enumerate()
+        .skip(1)
+        .find(|(k, t)| {
+            matches!(t.word(), Some("because" | "since"))
+                || t.is("so") && !matches!(tokens.get(k + 1).and_then(Token::word), Some("that" | "far" | "much"))
+                || t.is("as") && matches!(tokens.get(k + 1).and_then(Token::word), Some("this" | "that" | "it"))
+        })
+        .map_or(tokens.len(), |(k, _)| k);
+    let tokens = &tokens[..reason];
     let mut mentions = ctx.lexicon.mentions(tokens);
     // "the top 2 cm of the barrel": a part named by a position word ("top" for a cap) is the
     // position when "of" another part follows.
@@ -325,10 +338,18 @@ pub(super) fn parse_clause(
             || matches!(tokens.get(m.end).map(|t| &t.tok), Some(Tok::Num(_)))
                 && word_at(tokens, m.end + 1) == Some("percent")
     };
+    // ... and "the loop on the side": where on the other part named.
+    let placed = |k: usize| {
+        let m = &mentions[k];
+        let before: Vec<&str> = tokens[m.start.saturating_sub(2)..m.start].iter().filter_map(Token::word).collect();
+        matches!(before.as_slice(), [.., "on" | "at", "the" | "its"] | [.., "on" | "at"])
+            && mentions.iter().any(|o| o.referent != m.referent && !positional(o))
+    };
     let drop: Vec<usize> = (0..mentions.len())
         .filter(|&k| {
             positional(&mentions[k])
                 && (quantity_after(&mentions[k])
+                    || placed(k)
                     || mentions[k + 1..]
                         .iter()
                         .any(|m2| (mentions[k].end..m2.start).any(|j| word_at(tokens, j) == Some("of"))))
@@ -610,8 +631,12 @@ pub(super) fn parse_clause(
                 // "from its midpoint to its rear end": two points along it.
                 if w == "from"
                     && let Some((a, end_a)) = point_at(tokens, i + 1, &mentions, 3)
-                    && word_at(tokens, end_a) == Some("to")
-                    && let Some((b, end_b)) = point_at(tokens, end_a + 1, &mentions, 3)
+                    && let Some(to) =
+                        [&["to"][..], &["up", "to"], &["until"], &["till"], &["through"], &["all", "the", "way", "to"]]
+                            .iter()
+                            .find(|t| seq(tokens, end_a, t))
+                            .map(|t| t.len())
+                    && let Some((b, end_b)) = point_at(tokens, end_a + to, &mentions, 3)
                 {
                     for (k, m) in mentions.iter().enumerate() {
                         if m.start > i && m.end <= end_b {
@@ -798,6 +823,8 @@ pub(super) fn parse_clause(
                             if let Some(d) = d
                                 && let Some(k) = (from..tokens.len().min(from + 3)).find(|&k| {
                                     matches!(word_at(tokens, k), Some("bottom" | "top" | "underside" | "base"))
+                                        // (not a part's name: "the top edge" of a cup is its rim)
+                                        && !mentions.iter().any(|m| m.start <= k && k < m.end)
                                 })
                             {
                                 let top = word_at(tokens, k) == Some("top");
@@ -1580,6 +1607,8 @@ fn end_after(tokens: &[Token], from: usize) -> Option<(EndWord, usize)> {
             Some("free") => EndWord::Free,
             Some("outer") => EndWord::Outer,
             Some("inner") => EndWord::Inner,
+            // "from its end": the end that touches nothing.
+            Some("end") if k > from => EndWord::Free,
             Some("the" | "its" | "their") => continue,
             _ => return None,
         };
