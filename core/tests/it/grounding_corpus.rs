@@ -4,8 +4,8 @@
 //! The corpus lives in `core/tests/data/replies/`:
 //!
 //! * `objects/`: objects of the corpus besides the built-in ones (hammer, mug, bottle, an L-tool
-//!   with aliases, a screwdriver, a spatula, a wrench, a knife, and a ladle used only by the
-//!   held-out set);
+//!   with aliases, a screwdriver, a spatula, a wrench, a knife, a ladle, and a toothbrush and a
+//!   flashlight used only by the held-out set);
 //!   `make_objects.py` writes their meshes.
 //! * `dev/`: the development corpus; every case must pass.
 //! * `heldout/`: other words, other styles, one object of its own; at least 95 % must pass.
@@ -381,15 +381,16 @@ fn corpus_is_well_formed() {
     }
     let (_, dev_objects) = load_set("dev");
     let (_, heldout_objects) = load_set("heldout");
-    // The earlier held-out sets (their screwdriver, spatula, wrench and knife cases included)
-    // were opened and moved into dev/ (`h1_*` to `h4_*`), so those objects are no longer unseen;
-    // the ladle is the held-out set's own object now (`h5_*`).
-    assert!(heldout_objects.contains_key("screwdriver.toml"));
-    assert!(heldout_objects.contains_key("spatula.toml"));
-    assert!(heldout_objects.contains_key("wrench.toml"));
-    assert!(heldout_objects.contains_key("knife.toml"));
-    assert!(!dev_objects.contains_key("ladle.toml"), "the ladle is for the held-out set only");
-    assert!(heldout_objects.contains_key("ladle.toml"));
+    // The earlier held-out sets were opened and moved into dev/ (`h1_*` to `h5_*`, and the probe
+    // sets `h7_*`, `p1_*`, `p2_*`), so their objects are no longer unseen; the toothbrush and the
+    // flashlight are the held-out set's own objects now (`h6_*`).
+    for own in ["toothbrush.toml", "flashlight.toml"] {
+        assert!(!dev_objects.contains_key(own), "{own} is for the held-out set only");
+        assert!(heldout_objects.contains_key(own), "the held-out set uses {own}");
+    }
+    for shared in ["screwdriver.toml", "spatula.toml", "wrench.toml", "knife.toml", "ladle.toml"] {
+        assert!(heldout_objects.contains_key(shared), "the held-out set covers {shared}");
+    }
 }
 
 /// The harness accepts a grounding equal to the expectation: every case, grounded through its

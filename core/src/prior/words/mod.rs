@@ -125,7 +125,10 @@ pub fn ground_field(
         // A parenthesis without a part of its own restates the clause before:
         // "the far half of the blade (the end away from the handle)".
         let in_parens = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep('('));
-        let pronoun = parsed.iter().rev().find_map(|p: &Parsed| p.subjects.first().copied());
+        // ("before that" in the buffer field's first clause: what the field before named)
+        let pronoun = parsed.iter().rev().find_map(|p: &Parsed| p.subjects.first().copied()).or_else(|| {
+            before.iter().rposition(|r| !r.is_empty()).and_then(|k| u8::try_from(k).ok()).map(Referent::Field)
+        });
         let prev_vertical = parsed.last().and_then(|p: &Parsed| p.vertical);
         let p = parse_clause(&ctx, &tokens[a..b], pronoun, prev_vertical);
         let marked = std::mem::take(&mut narrow_next)

@@ -388,7 +388,7 @@ pub(super) fn parse_clause(
         });
         found.or_else(|| {
             let j = (from..tokens.len().min(from + 2))
-                .find(|&j| matches!(word_at(tokens, j), Some("it" | "them" | "this" | "those")))?;
+                .find(|&j| matches!(word_at(tokens, j), Some("it" | "them" | "this" | "those" | "that")))?;
             pronoun.map(|r| (j + 1, r))
         })
     };
@@ -1047,6 +1047,14 @@ pub(super) fn parse_clause(
                         }
                     }
                     "hemisphere" | "hemispheres" => p.frac = Some(0.5),
+                    // "the next 2 cm of handle" in the buffer field: beyond what is forbidden.
+                    "next"
+                        if ctx.field == Field::Buffer
+                            && word_at(tokens, i + 1) != Some("to")
+                            && ctx.before.get(1).is_some_and(|r| !r.is_empty()) =>
+                    {
+                        p.rels.push(Rel::Near(Referent::Field(1)));
+                    }
                     // "corners and edges within 3 mm", "the cube's edges": bands along them.
                     "edge" | "edges" | "corner" | "corners" if p.edge_clear.is_none() => p.edges = true,
                     "front" | "forward" | "distal" | "leading" | "foremost" | "frontmost" | "forwardmost" => {
@@ -1185,7 +1193,7 @@ pub(super) fn parse_clause(
     }
     // "the rear 60 % of it": the clause before's subject.
     if p.subjects.iter().all(|s| *s == Referent::Object)
-        && let Some(r) = pronoun
+        && let Some(r) = pronoun.filter(|r| !matches!(r, Referent::Field(_)))
         && tokens[..tokens.len().min(relative_from)]
             .windows(3)
             .any(|w| !matches!(w[0].tok, Tok::Len(_)) && w[1].is("of") && matches!(w[2].word(), Some("it" | "them")))

@@ -157,6 +157,19 @@ fn number_word(w: &str) -> Option<f32> {
         "eight" => 8.0,
         "nine" => 9.0,
         "ten" => 10.0,
+        "eleven" => 11.0,
+        "twelve" => 12.0,
+        "thirteen" => 13.0,
+        "fourteen" => 14.0,
+        "fifteen" => 15.0,
+        "sixteen" => 16.0,
+        "seventeen" => 17.0,
+        "eighteen" => 18.0,
+        "nineteen" => 19.0,
+        "twenty" => 20.0,
+        "thirty" => 30.0,
+        "forty" => 40.0,
+        "fifty" => 50.0,
         _ => return None,
     })
 }
@@ -196,6 +209,23 @@ fn combine(raw: Vec<Token>) -> Vec<Token> {
             out.push(Token { tok: Tok::Len((f64::from(*v) * u) as f32), span: t.span });
             i += 1;
             continue;
+        }
+        // "40 per cent"
+        if let (Tok::Num(v), Some("per"), Some("cent")) =
+            (&t.tok, raw.get(i + 1).and_then(Token::word), raw.get(i + 2).and_then(Token::word))
+        {
+            out.push(Token { tok: Tok::Frac(v / 100.0), span: (t.span.0, raw[i + 2].span.1) });
+            i += 3;
+            continue;
+        }
+        // "half a centimetre", "half a cm", "half centimetre": half the unit.
+        if t.is("half") {
+            let k = i + 1 + usize::from(raw.get(i + 1).is_some_and(|n| n.is("a")));
+            if let Some(u) = raw.get(k).and_then(Token::word).and_then(unit) {
+                out.push(Token { tok: Tok::Len((0.5 * u) as f32), span: (t.span.0, raw[k].span.1) });
+                i = k + 1;
+                continue;
+            }
         }
         if let (Some(v), Some(n)) = (num, next) {
             let span = (t.span.0, n.span.1);
@@ -260,5 +290,8 @@ mod tests {
         assert_eq!(toks("the hook's tip")[1], Tok::Word("hook".into()));
         assert_eq!(toks("middle-to-rear").len(), 3);
         assert_eq!(toks("upper half")[1], Tok::Frac(0.5));
+        assert_eq!(toks("40 per cent")[0], Tok::Frac(0.4));
+        assert_eq!(toks("half a centimetre")[0], Tok::Len(0.005));
+        assert_eq!(toks("twelve mm")[0], Tok::Len(0.012));
     }
 }
