@@ -104,6 +104,16 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
             v.push_str(clean(item.unwrap_or(t)));
         }
     }
+    // Prose, then the answer as JSON (fenced or not): the JSON is the reply.
+    if values[0].is_none() && values[1].is_none() {
+        let json = block.or_else(|| {
+            let (a, b) = (body.find('{')?, body.rfind('}')?);
+            (a < b).then(|| &body[a..=b])
+        });
+        if let Some(Ok(parsed)) = json.map(parse_json) {
+            return Ok(parsed);
+        }
+    }
     let mut warnings = Vec::new();
     let structured = match block {
         Some(json) => structured_from_json(json, &mut warnings),
@@ -163,7 +173,15 @@ fn structured_from_value(v: &serde_json::Value, warnings: &mut Vec<String>) -> O
 }
 
 fn parse_json(body: &str) -> Result<ParsedReply> {
-    let v: serde_json::Value = serde_json::from_str(body).map_err(|e| Error::parse("JSON", e))?;
+    let mut v: serde_json::Value = serde_json::from_str(body).map_err(|e| Error::parse("JSON", e))?;
+    // `{"task_prior": {"preferred_grasp_region": …}}`: the one member that holds the fields.
+    if let Some(obj) = v.as_object()
+        && !obj.contains_key(FIELDS[0])
+        && obj.len() == 1
+        && let Some(inner) = obj.values().next().filter(|x| x.get(FIELDS[0]).is_some())
+    {
+        v = inner.clone();
+    }
     let obj = v.as_object().ok_or_else(|| Error::parse("JSON", "the reply is not a JSON object"))?;
     let mut values: [Option<String>; 5] = Default::default();
     for (i, f) in FIELDS.iter().enumerate() {

@@ -72,6 +72,26 @@ fn parses_tables_one_line_replies_and_lists_under_a_key() {
 }
 
 #[test]
+fn parses_json_after_prose_and_json_wrapped_in_one_member() {
+    let r = parse_reply("Reasoning: the head strikes.\n\n```json\n{\"preferred_grasp_region\": \"the grip\", \"forbidden_grasp_region\": \"the head\"}\n```").unwrap();
+    assert_eq!(
+        (r.text.preferred_grasp_region.as_str(), r.text.forbidden_grasp_region.as_str()),
+        ("the grip", "the head")
+    );
+    let r = parse_reply(
+        "Here you go: {\"preferred_grasp_region\": \"a\", \"forbidden_grasp_region\": \"b\"} Hope it helps.",
+    )
+    .unwrap();
+    assert_eq!(r.text.forbidden_grasp_region, "b");
+    let r = parse_reply("{\"task_prior\": {\"preferred_grasp_region\": \"a\", \"forbidden_grasp_region\": \"b\"}}")
+        .unwrap();
+    assert_eq!(r.text.preferred_grasp_region, "a");
+    // Prose and JSON without the fields is still an error naming the field.
+    let e = parse_reply("I think {\"x\": 1}").unwrap_err();
+    assert!(e.to_string().contains("preferred_grasp_region"), "{e}");
+}
+
+#[test]
 fn parses_json_replies_with_a_grounded_block() {
     let json = r#"{"preferred_grasp_region": "handle", "forbidden_grasp_region": "hook",
         "optional_buffer_region": "", "geometric_rule": "", "explanation": "x",
