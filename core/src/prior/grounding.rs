@@ -182,9 +182,22 @@ pub fn ground_reply(reply: &ParsedReply, object: &ObjectModel, marks: &BTreeMap<
         ("forbidden_grasp_region", &t.forbidden_grasp_region),
         ("optional_buffer_region", &t.optional_buffer_region),
     ];
-    let mut fields = Vec::new();
+    let mut fields: Vec<FieldGrounding> = Vec::new();
+    let mut by_field: [Option<FieldGrounding>; 3] = Default::default();
     let mut regions: [Vec<Region>; 3] = Default::default();
-    for (i, (field, value)) in texts.iter().enumerate() {
+    // A field that names "the rest" or "everything else" is read after the others, whatever
+    // their order in the reply ("preferred: the rest of the butt" after the forbidden and buffer
+    // fields have said what they take).
+    let rest_words = |v: &str| {
+        let v = v.to_ascii_lowercase();
+        ["the rest", "everything else", "anything else", "remaining", "remainder", "all other", "elsewhere"]
+            .iter()
+            .any(|w| v.contains(w))
+    };
+    let mut order: Vec<usize> = (0..3).filter(|&i| !rest_words(texts[i].1)).collect();
+    order.extend((0..3).filter(|&i| rest_words(texts[i].1)));
+    for i in order {
+        let (field, value) = texts[i];
         let short = FIELD_NAMES[i];
         let block = from_block.as_ref().map(|l| &l[i]).filter(|l| !l.is_empty());
         let fg = match block {
@@ -203,9 +216,9 @@ pub fn ground_reply(reply: &ParsedReply, object: &ObjectModel, marks: &BTreeMap<
                 unmatched: vec![],
             },
             None => {
-                // "everything else", "the rest": other than what the fields before name.
-                // (and "next to the forbidden zone": what they grounded to)
-                let read = super::words::ground_field(field, value, object, marks, &regions[..i], &mut warnings);
+                // "everything else", "the rest": other than what the fields read before name
+                // (and "next to the forbidden zone": what they grounded to).
+                let read = super::words::ground_field(field, value, object, marks, &regions, &mut warnings);
                 if reply.structured.is_some() && !is_none_value(value) && !read.phrases.is_empty() {
                     // The block said nothing usable for this field; the words did.
                     warnings.push(format!("`{field}`: the structured answer has no usable entry; read from the text"));
@@ -217,8 +230,9 @@ pub fn ground_reply(reply: &ParsedReply, object: &ObjectModel, marks: &BTreeMap<
             warnings.push(format!("`{field}`: '{u}' grounds to nothing; ignored"));
         }
         regions[i] = fg.phrases.iter().filter_map(|p| p.region.clone()).collect();
-        fields.push(fg);
+        by_field[i] = Some(fg);
     }
+    fields.extend(by_field.into_iter().flatten());
     let rules_field = match block_rules.filter(|r| !r.is_empty()) {
         Some(rules) => FieldGrounding {
             field: "rules".into(),

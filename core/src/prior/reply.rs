@@ -278,8 +278,8 @@ fn split_keys(line: &str) -> Vec<String> {
     let mut out = Vec::new();
     let mut start = 0;
     for c in cuts {
-        // (only after some text: "- **preferred_grasp_region:**" is one key)
-        if line[start..c].chars().any(char::is_alphanumeric) {
+        // (only after some words: "- **preferred_grasp_region:**", "2. forbidden…" are one key)
+        if line[start..c].chars().any(char::is_alphabetic) {
             out.push(line[start..c].trim_end().trim_end_matches([';', ',', '|']).to_owned());
             start = c;
         }

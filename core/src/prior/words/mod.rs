@@ -124,7 +124,13 @@ pub fn ground_field(
         }
         // A parenthesis without a part of its own restates the clause before:
         // "the far half of the blade (the end away from the handle)".
-        let in_parens = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep('('));
+        // (inside a parenthesis that holds a list: "the pan (cooking surface, side wall and base)")
+        let depth = tokens[..a].iter().fold(0i32, |d, t| match t.tok {
+            Tok::Sep('(') => d + 1,
+            Tok::Sep(')') => (d - 1).max(0),
+            _ => d,
+        });
+        let in_parens = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep('(')) || depth > 0;
         // ("before that" in the buffer field's first clause: what the field before named)
         let pronoun = parsed.iter().rev().find_map(|p: &Parsed| p.subjects.first().copied()).or_else(|| {
             before.iter().rposition(|r| !r.is_empty()).and_then(|k| u8::try_from(k).ok()).map(Referent::Field)
@@ -192,6 +198,8 @@ pub fn ground_field(
             && !p.middle
             && !p.tip
             && p.rels.is_empty()
+            && p.direction.is_none()
+            && p.axis_faces.is_none()
         {
             continue;
         }

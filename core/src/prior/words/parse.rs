@@ -85,6 +85,8 @@ pub(super) enum Point {
     Joint(Referent, Referent),
     /// The end away from a part ("the end furthest from the scoop").
     Away(Referent),
+    /// An end named by words ("the free end", "the far end").
+    End(EndWord),
 }
 
 impl Point {
@@ -445,6 +447,46 @@ pub(super) fn parse_clause(
             }
         }
         match &t.tok {
+            // "the 15 cm long arm": what it is, not how much of it.
+            Tok::Len(_)
+                if matches!(
+                    word_at(tokens, i + 1),
+                    Some("long" | "wide" | "thick" | "tall" | "high" | "deep" | "across" | "diameter")
+                ) && mentions.iter().any(|m| (i + 1..=i + 3).contains(&m.start)) =>
+            {
+                // ("long arm" may itself be the part's name)
+                i += if mentions.iter().any(|m| m.start == i + 1) { 1 } else { 2 };
+                continue;
+            }
+            // (a part's name with a fraction in it: "the blue half", "the red half")
+            Tok::Len(_) | Tok::Frac(_)
+                if mentions.iter().any(|m| m.start <= i && i < m.end || m.end == i)
+                    && matches!(t.tok, Tok::Frac(f) if (f - 0.5).abs() < 1e-6)
+                    && ctx.text[t.span.0..t.span.1].to_ascii_lowercase().starts_with("hal") => {}
+            // "4 cm either side of its midpoint": within that of the point.
+            Tok::Len(d)
+                if let Some(k) = [
+                    &["either", "side", "of"][..],
+                    &["on", "either", "side", "of"],
+                    &["each", "side", "of"],
+                    &["on", "each", "side", "of"],
+                    &["to", "either", "side", "of"],
+                ]
+                .iter()
+                .find(|w| seq(tokens, i + 1, w))
+                .map(|w| w.len())
+                    && let Some((q, end)) = point_at(tokens, i + 1 + k, &mentions, 3) =>
+            {
+                for (j, m) in mentions.iter().enumerate() {
+                    if m.start > i && m.end <= end {
+                        used[j] = true;
+                    }
+                }
+                p.rels.push(Rel::WithinPos(*d, q));
+                p.middle = false;
+                i = end;
+                continue;
+            }
             Tok::Len(d) => p.len = Some(*d),
             Tok::Frac(f) => p.frac = Some(*f),
             Tok::Num(_) | Tok::Sep(_) => {}
@@ -575,6 +617,14 @@ pub(super) fn parse_clause(
                         Some("on" | "onward" | "onwards" | "outward" | "outwards" | "out") => Some(Onward::Out),
                         _ => None,
                     };
+                    // ("the first 6 cm of the blade past the bolster": the end at the bolster)
+                    let counted = w != "from" && (p.len.is_some() || p.frac.is_some() || p.first_last);
+                    if counted {
+                        used[k] = true;
+                        p.rels.push(Rel::Near(m.referent));
+                        i = m.end;
+                        continue;
+                    }
                     if let Some(dir) = dir {
                         used[k] = true;
                         p.rels.push(Rel::Onward(m.referent, dir, w == "from"));
@@ -772,6 +822,21 @@ pub(super) fn parse_clause(
                         RelKind::Near => {
                             if let Some(e) = end_word_after(tokens, after, &mentions) {
                                 p.rels.push(Rel::NearEnd(e));
+                                // (the centre word is said: no middle besides)
+                                if e == EndWord::Inner
+                                    && let Some(k) = (after..tokens.len().min(after + 3))
+                                        .find(|&k| matches!(word_at(tokens, k), Some("centre" | "center" | "middle")))
+                                {
+                                    i = k + 1;
+                                    // ("of the peg": the object, said)
+                                    if let Some(m) = mentions
+                                        .iter()
+                                        .find(|m| m.referent == Referent::Object && (i + 1..=i + 2).contains(&m.start))
+                                    {
+                                        i = m.end;
+                                    }
+                                    continue;
+                                }
                             } else if let Some((_, r)) = mention_after(after, &mut used) {
                                 p.rels.push(Rel::Near(r));
                             }
@@ -1344,6 +1409,15 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
     if seq(tokens, i, &["between"]) {
         return Some((1, RelKind::Between));
     }
+    // "where it is riveted to the pan", "fixed to", "welded onto": where it meets it.
+    if let Some(w) = word_at(tokens, i)
+        && w.len() > 4
+        && w.ends_with("ed")
+        && matches!(word_at(tokens, i + 1), Some("to" | "into" | "onto"))
+        && !matches!(w, "need" | "used" | "reached" | "exposed" | "opposed")
+    {
+        return Some((2, RelKind::Near));
+    }
     // "a 2 cm margin around the head": within 2 cm of it.
     if matches!(word_at(tokens, i), Some("around" | "surrounding" | "round"))
         && tokens[..i].iter().rev().take(4).any(|t| matches!(t.tok, Tok::Len(_)))
@@ -1422,6 +1496,16 @@ fn end_word_after(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option
             Some("rear" | "back") => return Some(EndWord::Rear),
             Some("far" | "outer") => return Some(EndWord::Outer),
             Some("free") => return Some(EndWord::Free),
+            // "next to the centre", "close to the centre of the peg": the inner end (but "near
+            // the middle of the handle" is the handle's middle).
+            Some("centre" | "center" | "middle")
+                if word_at(tokens, j + 1) != Some("of")
+                    || mentions
+                        .iter()
+                        .any(|m| m.referent == Referent::Object && (j + 2..=j + 3).contains(&m.start)) =>
+            {
+                return Some(EndWord::Inner);
+            }
             Some("the" | "its" | "their" | "working") => {}
             _ => return None,
         }
@@ -1481,6 +1565,10 @@ fn point_at(tokens: &[Token], from: usize, mentions: &[Mention], window: usize) 
             Some("rear" | "back" | "butt") => Point::Rear,
             Some("front" | "tip") => Point::Front,
             Some("middle" | "center" | "centre" | "midpoint" | "equator") => Point::Middle,
+            // "between the free end and the corner"
+            Some("free") if word_at(tokens, j + 1) == Some("end") => Point::End(EndWord::Free),
+            Some("far" | "outer") if word_at(tokens, j + 1) == Some("end") => Point::End(EndWord::Outer),
+            Some("inner") if word_at(tokens, j + 1) == Some("end") => Point::End(EndWord::Inner),
             _ => continue,
         };
         // "the rear end": the noun after the position.

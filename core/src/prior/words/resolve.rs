@@ -28,6 +28,9 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             .collect();
     };
     let mut ref_end: Option<End> = None;
+    // How far the part the end is named by reaches into the subject (a pan's handle starts 1 cm
+    // inside the pan): lengths count from where the subject comes out of it.
+    let mut ref_inside = 0.0f32;
     let mut along_used = false;
     // The clause's length went into a relation ("a 1 cm strip next to the forbidden zone").
     let mut len_used = false;
@@ -49,7 +52,10 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     for rel in &p.rels {
         match *rel {
             Rel::Near(Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
-                Some(e) => ref_end = Some(e),
+                Some(e) => {
+                    ref_end = Some(e);
+                    ref_inside = overlap(ctx, s, e, k);
+                }
                 None => {
                     let d = p.len.unwrap_or_else(|| default_near(s));
                     if p.len.is_none() {
@@ -63,6 +69,11 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                     along_used = true;
                 }
             },
+            // "the peg near its centre": the middle third.
+            Rel::NearEnd(EndWord::Inner) if s.referent == Referent::Object => {
+                cut(&mut intervals, (1.0 / 3.0, 2.0 / 3.0));
+                along_used = true;
+            }
             Rel::NearEnd(e) => {
                 ref_end = Some(match e {
                     EndWord::Front => s.front,
@@ -85,7 +96,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::Within(d, Referent::Part(k)) => match s.end_towards(k, &ctx.frames) {
                 Some(e) if Referent::Part(k) != s.referent => {
-                    let d = d - gap(ctx, s, e, k);
+                    let d = d - gap(ctx, s, e, k) + overlap(ctx, s, e, k);
                     cut(&mut intervals, s.counted_from(e, 0.0, d.max(0.0) / len));
                     along_used = true;
                 }
@@ -227,7 +238,8 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::Range(d1, d2, Height::Part(Referent::Part(k))) => {
                 if let Some(e) = s.end_towards(k, &ctx.frames) {
-                    cut(&mut intervals, s.counted_from(e, d1 / len, d2 / len));
+                    let o = overlap(ctx, s, e, k);
+                    cut(&mut intervals, s.counted_from(e, (d1 + o) / len, (d2 + o) / len));
                     along_used = true;
                 }
             }
@@ -331,7 +343,9 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         vertical = None;
     }
     // Which end a quantity or a position counts from.
-    let end = ref_end.or(match p.end_word {
+    // ("the far end face of the head (its +x face)": the axis side says which face)
+    let end_word = if p.direction.is_some() && p.face { None } else { p.end_word };
+    let end = ref_end.or(match end_word {
         Some(EndWord::Front) => Some(s.front),
         Some(EndWord::Rear) => Some(rear),
         Some(EndWord::Free) => Some(s.free_end()),
@@ -386,6 +400,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         if q > 1.0 + 1e-6 {
             notes.push(format!("{:.3} m is longer than `{}` ({len:.3} m): took all of it", q * len, s.name));
         }
+        let q = if amount.is_some() && ref_end.is_some() { q + ref_inside / len } else { q };
         cut(&mut intervals, s.counted_from(e, 0.0, q.min(1.0)));
     } else if p.end_word == Some(EndWord::Both)
         || (amount.is_some() && vertical.is_none() && (p.len.is_some() || p.first_last))
@@ -478,8 +493,12 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     // Height: top / bottom along the object's z.
     // "the top", "the bottom" of something bulky (a cube, a mug) is its face; of something
     // tall, a third of its height.
-    let face =
-        p.face || p.frac.is_none() && p.len.is_none() && (!s.elongated() || s.axis != Axis::Z) && p.side.is_none();
+    // ("the bottom of the bottle where it stands on the table": the face it stands on)
+    let face = p.face
+        || p.frac.is_none()
+            && p.len.is_none()
+            && (!s.elongated() || s.axis != Axis::Z || p.resting)
+            && p.side.is_none();
     if let Some(up) = vertical.filter(|_| face) {
         let (lo, hi) = s.range(Axis::Z);
         let (z0, z1) = if up { (hi - FACE, hi + FACE) } else { (lo - FACE, lo + FACE) };
@@ -537,6 +556,22 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
     }
     let _ = ctx.name;
     (out, notes)
+}
+
+/// How far part `k` reaches into the subject from its end `e` along its axis (0 when they only
+/// touch; at most half the subject).
+fn overlap(ctx: &Ctx<'_>, s: &Subject, e: End, k: usize) -> f32 {
+    let Some(f) = ctx.frames.by_index(k) else { return 0.0 };
+    if s.referent == Referent::Part(k) {
+        return 0.0;
+    }
+    let i = axis_index(s.axis);
+    let (lo, hi) = s.range(s.axis);
+    let o = match e {
+        End::Max => hi - f.aabb.mins[i],
+        End::Min => f.aabb.maxs[i] - lo,
+    };
+    if o > 1e-4 && o < 0.5 * (hi - lo) { o } else { 0.0 }
 }
 
 /// How far part `k` lies beyond the subject's end `e` along its axis (0 when it touches).
@@ -634,6 +669,7 @@ fn point(ctx: &Ctx<'_>, s: &Subject, q: Point) -> Option<f32> {
         Point::Joint(..) => return None,
         Point::Away(Referent::Part(k)) => at(s.end_towards(k, &ctx.frames)?.opposite()),
         Point::Away(_) => return None,
+        Point::End(e) => at(end_of(e, s, ctx.object)),
     })
 }
 
