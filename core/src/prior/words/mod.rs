@@ -577,9 +577,26 @@ fn split_clauses(tokens: &[Token]) -> Vec<Clause> {
     let mut open_between = false;
     let mut in_relative = false;
     let mut i = 0;
+    let mut bracket = 0usize;
     while i < tokens.len() {
         let t = &tokens[i];
         let mut cut = 0; // tokens the separator takes
+        // "x ∈ [0.05, 0.15] m": an interval, one clause.
+        match t.tok {
+            Tok::Sep('[') if matches!(tokens.get(i + 1).map(|t| &t.tok), Some(Tok::Num(_) | Tok::Len(_))) => {
+                bracket += 1
+            }
+            Tok::Sep(']') if bracket > 0 => {
+                bracket -= 1;
+                i += 1;
+                continue;
+            }
+            _ => {}
+        }
+        if bracket > 0 {
+            i += 1;
+            continue;
+        }
         match &t.tok {
             // A short parenthesis stays in its clause ("the face towards the goal (+x)", "the rod
             // (shaft)"); a longer one is a clause of its own.

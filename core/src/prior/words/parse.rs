@@ -50,6 +50,8 @@ pub(super) enum Rel {
     Onward(Referent, Onward, bool),
     /// closer to the first than to the second ("closer to the tail cap than to the head").
     CloserTo(Referent, Referent),
+    /// Object-frame coordinates: `lo <= axis <= hi`, metres ("x from 0.02 m to 0.10 m", "x > 0.22").
+    Coord(crate::object::Axis, f32, f32),
 }
 
 /// Which way "from X onward" goes.
@@ -1141,6 +1143,19 @@ pub(super) fn parse_clause(
                         }
                     }
                     "wall" | "walls" | "sides" | "sidewall" | "sidewalls" => p.wall = true,
+                    "x" | "y" | "z" if let Some((rel, end)) = coord_at(ctx, tokens, i) => {
+                        p.rels.push(rel);
+                        i = end;
+                        continue;
+                    }
+                    "from" | "between"
+                        if matches!(word_at(tokens, i + 1), Some("x" | "y" | "z"))
+                            && let Some((rel, end)) = coord_at(ctx, tokens, i + 1) =>
+                    {
+                        p.rels.push(rel);
+                        i = end;
+                        continue;
+                    }
                     "x" | "y" | "z" if t.span.0 > 0 => {
                         // "+x", "-y": the sign stands right before the letter.
                         let text_before = ctx.text[..t.span.0].chars().last();
@@ -1815,4 +1830,108 @@ fn part_end_at(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option<(R
     }
     let (idx, m) = mentions.iter().enumerate().find(|(_, m)| m.start == k)?;
     matches!(m.referent, Referent::Part(_)).then_some((m.referent, e, m.end, idx))
+}
+
+/// Object-frame coordinates at `i` (an axis letter): "x = 0.02 m to x = 0.10 m", "x between 180
+/// and 220 mm", "x ∈ [0.05, 0.15] m", "x from 0.2 to 0.24", "x > 0.22 m", "z below 3 cm"; the
+/// relation and the index after it. A number without a unit takes the unit written after the
+/// range, else metres.
+fn coord_at(ctx: &Ctx<'_>, tokens: &[Token], i: usize) -> Option<(Rel, usize)> {
+    let axis = match word_at(tokens, i)? {
+        "x" => crate::object::Axis::X,
+        "y" => crate::object::Axis::Y,
+        "z" => crate::object::Axis::Z,
+        _ => return None,
+    };
+    // (a sign glued to the letter is a direction: "+x face")
+    if tokens[i].span.0 > 0 && matches!(ctx.text[..tokens[i].span.0].chars().last(), Some('+' | '-' | '−' | '±')) {
+        return None;
+    }
+    let mut k = i + 1;
+    let skip = |k: &mut usize, words: &[&str]| {
+        while word_at(tokens, *k).is_some_and(|w| words.contains(&w))
+            || matches!(tokens.get(*k).map(|t| &t.tok), Some(Tok::Sep('[' | '(' | ':')))
+        {
+            *k += 1;
+        }
+    };
+    // Comparisons.
+    let cmp = match word_at(tokens, k) {
+        Some("gt" | "ge" | "above" | "over" | "beyond" | "past") => Some(true),
+        Some("lt" | "le" | "below" | "under") => Some(false),
+        Some("greater" | "more" | "larger" | "higher") if word_at(tokens, k + 1) == Some("than") => {
+            k += 1;
+            Some(true)
+        }
+        Some("less" | "smaller" | "lower") if word_at(tokens, k + 1) == Some("than") => {
+            k += 1;
+            Some(false)
+        }
+        _ => None,
+    };
+    let number = |k: usize| -> Option<(f32, bool)> {
+        match tokens.get(k).map(|t| &t.tok)? {
+            Tok::Len(v) => Some((*v, true)),
+            Tok::Num(v) => Some((*v, false)),
+            _ => None,
+        }
+    };
+    // The unit written after a bare number (or after the closing bracket).
+    let unit_after = |k: usize| -> (f32, usize) {
+        let mut j = k;
+        if matches!(tokens.get(j).map(|t| &t.tok), Some(Tok::Sep(']' | ')'))) {
+            j += 1;
+        }
+        match word_at(tokens, j) {
+            Some("m" | "metre" | "metres" | "meter" | "meters") => (1.0, j + 1),
+            Some("cm") => (0.01, j + 1),
+            Some("mm") => (0.001, j + 1),
+            _ => (1.0, k),
+        }
+    };
+    if let Some(up) = cmp {
+        k += 1;
+        skip(&mut k, &["about", "eq", "than"]);
+        let (v, has_unit) = number(k)?;
+        let (u, end) = if has_unit { (1.0, k + 1) } else { unit_after(k + 1) };
+        let v = v * u;
+        let rel = if up { Rel::Coord(axis, v, f32::INFINITY) } else { Rel::Coord(axis, f32::NEG_INFINITY, v) };
+        return Some((rel, end));
+    }
+    skip(
+        &mut k,
+        &[
+            "eq",
+            "in",
+            "from",
+            "between",
+            "is",
+            "of",
+            "about",
+            "approximately",
+            "roughly",
+            "range",
+            "spanning",
+            "values",
+        ],
+    );
+    let (a, a_unit) = number(k)?;
+    let mut j = k + 1;
+    if !(matches!(tokens.get(j).map(|t| &t.tok), Some(Tok::Sep(',')))
+        || matches!(word_at(tokens, j), Some("to" | "and" | "through" | "until")))
+    {
+        return None;
+    }
+    j += 1;
+    // "x = 0.02 m to x = 0.10 m"
+    if word_at(tokens, j) == word_at(tokens, i) && word_at(tokens, j + 1) == Some("eq") {
+        j += 2;
+    }
+    skip(&mut j, &["about", "eq"]);
+    let (b, b_unit) = number(j)?;
+    let (u, end) = if b_unit { (1.0, j + 1) } else { unit_after(j + 1) };
+    // A bare first number takes the second's unit ("180 and 220 mm" comes as lengths already).
+    let a = if a_unit { a } else { a * u };
+    let b = b * u;
+    Some((Rel::Coord(axis, a.min(b), a.max(b)), end))
 }

@@ -243,6 +243,20 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                     along_used = true;
                 }
             }
+            Rel::Coord(axis, lo, hi) => {
+                let (olo, ohi) = {
+                    let i = axis_index(axis);
+                    (ctx.frames.object_aabb.mins[i] - FACE, ctx.frames.object_aabb.maxs[i] + FACE)
+                };
+                let (lo, hi) = (lo.max(olo), hi.min(ohi));
+                if hi > lo {
+                    extra.push(axis_slab(ctx, axis, lo, hi));
+                } else {
+                    notes.push(format!("{axis:?} from {lo:.3} to {hi:.3} m lies outside `{}`", s.name).to_lowercase());
+                    return (vec![], notes);
+                }
+                along_used = true;
+            }
             Rel::CloserTo(a, b) => {
                 if let (Some(ta), Some(tb)) = (point(ctx, s, Point::Part(a)), point(ctx, s, Point::Part(b))) {
                     let mid = 0.5 * (ta + tb);

@@ -117,6 +117,24 @@ pub fn tokenize(text: &str) -> Vec<Token> {
             // "±2 cm" (a "±y" stays the axis' sign, read from the text).
             raw.push(Token { tok: Tok::Word("plusminus".into()), span: (i, i + c.len_utf8()) });
             chars.next();
+        } else if matches!(c, '=' | '>' | '<' | '≥' | '≤' | '∈' | '≈') {
+            // Comparisons of coordinates: "x > 0.22 m", "x ∈ [0.05, 0.15]", "x = 0.02".
+            let n = c.len_utf8();
+            let eq_after = text[i + n..].starts_with('=');
+            let w = match (c, eq_after) {
+                ('>', true) | ('≥', _) => "ge",
+                ('>', false) => "gt",
+                ('<', true) | ('≤', _) => "le",
+                ('<', false) => "lt",
+                ('∈', _) => "in",
+                ('≈', _) => "about",
+                _ => "eq",
+            };
+            let len = n + usize::from(eq_after && matches!(c, '>' | '<'));
+            raw.push(Token { tok: Tok::Word(w.into()), span: (i, i + len) });
+            for _ in 0..1 + usize::from(len > n) {
+                chars.next();
+            }
         } else if c == '%' {
             raw.push(Token { tok: Tok::Word("percent".into()), span: (i, i + 1) });
             chars.next();
@@ -293,5 +311,8 @@ mod tests {
         assert_eq!(toks("40 per cent")[0], Tok::Frac(0.4));
         assert_eq!(toks("half a centimetre")[0], Tok::Len(0.005));
         assert_eq!(toks("twelve mm")[0], Tok::Len(0.012));
+        assert_eq!(toks("x >= 0.2")[1], Tok::Word("ge".into()));
+        assert_eq!(toks("x ≤ 3 cm")[1], Tok::Word("le".into()));
+        assert_eq!(toks("x ∈ [0.05, 0.15]")[1], Tok::Word("in".into()));
     }
 }
