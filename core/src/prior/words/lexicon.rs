@@ -19,6 +19,9 @@ pub enum Referent {
 /// How surely a phrase names its referent (higher wins when two phrases overlap).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 enum Strength {
+    /// A word only that part's description uses ("button" for a tail cap "with the on/off
+    /// button").
+    Described,
     Colour,
     Object,
     Token,
@@ -49,6 +52,87 @@ pub const GENERIC: [&str; 31] = [
     "end", "ends", "part", "parts", "side", "sides", "half", "section", "portion", "area", "region", "piece",
     "surface", "bit", "zone", "segment", "top", "bottom", "front", "rear", "back", "middle", "center", "centre", "tip",
     "l", "the", "of", "a", "v1", "shaped",
+];
+
+/// Words of part descriptions that say nothing about which part: function words, verbs of
+/// holding and use, sizes and directions.
+const DESCRIPTION_STOP: [&str; 76] = [
+    "wall",
+    "walls",
+    "face",
+    "faces",
+    "surface",
+    "surfaces",
+    "edge",
+    "edges",
+    "base",
+    "bottom",
+    "underside",
+    "corner",
+    "corners",
+    "sides",
+    "that",
+    "this",
+    "with",
+    "where",
+    "which",
+    "from",
+    "into",
+    "onto",
+    "over",
+    "under",
+    "along",
+    "between",
+    "around",
+    "about",
+    "their",
+    "there",
+    "they",
+    "them",
+    "your",
+    "when",
+    "while",
+    "comes",
+    "come",
+    "does",
+    "goes",
+    "holds",
+    "hold",
+    "held",
+    "used",
+    "uses",
+    "grasp",
+    "grip",
+    "grips",
+    "touch",
+    "sits",
+    "sit",
+    "lies",
+    "lying",
+    "long",
+    "short",
+    "wide",
+    "thin",
+    "thick",
+    "large",
+    "small",
+    "big",
+    "wider",
+    "narrow",
+    "round",
+    "flat",
+    "straight",
+    "towards",
+    "toward",
+    "away",
+    "front",
+    "rear",
+    "outer",
+    "inner",
+    "upper",
+    "lower",
+    "part",
+    "parts",
 ];
 
 /// Words that name the whole object whatever it is.
@@ -177,6 +261,37 @@ impl Lexicon {
                             });
                         }
                     }
+                }
+            }
+        }
+        // Words only one part's description uses ("wooden" for "the wooden grip you hold"),
+        // weaker than anything else.
+        let described: Vec<Vec<String>> = (0..names.len())
+            .map(|k| {
+                object
+                    .part_description(k)
+                    .map(words_of)
+                    .unwrap_or_default()
+                    .into_iter()
+                    .filter(|w| {
+                        w.len() >= 4
+                            && w.chars().all(char::is_alphabetic)
+                            && !GENERIC.contains(&w.as_str())
+                            && !DESCRIPTION_STOP.contains(&w.as_str())
+                    })
+                    .collect()
+            })
+            .collect();
+        let named: Vec<String> = entries.iter().flat_map(|e| e.words.clone()).collect();
+        for (k, words) in described.iter().enumerate() {
+            for w in words {
+                let elsewhere = described.iter().enumerate().any(|(j, d)| j != k && d.contains(w));
+                if !elsewhere && !named.contains(w) && !entries.iter().any(|e| e.words == [w.clone()]) {
+                    entries.push(Entry {
+                        words: vec![w.clone()],
+                        referent: Referent::Part(k),
+                        strength: Strength::Described,
+                    });
                 }
             }
         }
