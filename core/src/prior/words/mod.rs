@@ -137,10 +137,31 @@ pub fn ground_field(
         });
         let prev_vertical = parsed.last().and_then(|p: &Parsed| p.vertical);
         let p = parse_clause(&ctx, &tokens[a..b], pronoun, prev_vertical);
+        // "stay 3 cm clear of the head" in the buffer field: the band within that distance is
+        // the buffer (what the fingers should keep out of), not what lies beyond it.
+        let mut p = p;
+        if kind == Field::Buffer
+            && words_here.iter().any(|w| matches!(*w, "stay" | "keep" | "clear" | "away" | "avoid"))
+        {
+            for r in &mut p.rels {
+                if let parse::Rel::Beyond(d, x) = *r {
+                    *r = parse::Rel::Within(d, x);
+                }
+            }
+        }
+        let p = p;
         let marked = std::mem::take(&mut narrow_next)
             || kind != Field::Forbidden
                 && words_here.iter().take(3).any(|w| narrowing_marker(w) && !matches!(*w, "more" | "in" | "best"));
+        // "the blue grip near its middle — the central 6 cm": a measured stretch after a vague
+        // one says it exactly.
         let restating = restating
+            || a > 0
+                && matches!(tokens[a - 1].tok, Tok::Sep('-'))
+                && kind != Field::Forbidden
+                && p.subjects.is_empty()
+                && p.measured()
+                && parsed.last().is_some_and(|q| q.has_modifier() && !q.measured() && !q.negated)
             || marked
                 && p.has_modifier()
                 && !p.negated
@@ -178,6 +199,22 @@ pub fn ground_field(
         if in_parens && p.subjects.is_empty() && !parsed.is_empty() && (p.negated || !p.has_modifier()) {
             continue;
         }
+        // "x between 20 and 90 mm (the middle of the barrel)", "within 3 cm of the end (the plug
+        // and the start of the barrel)": a gloss of a measured clause adds nothing.
+        if in_parens
+            && !p.negated
+            && !p.measured()
+            && p.rels.is_empty()
+            && p.end_word.is_none()
+            && p.direction.is_none()
+            && parsed.last().is_some_and(Parsed::measured)
+            && tokens[..a]
+                .iter()
+                .rposition(|t| matches!(t.tok, Tok::Sep('(')))
+                .is_some_and(|o| clauses.iter().any(|c| c.end <= o && c.end + 1 >= o && c.start < o))
+        {
+            continue;
+        }
         // "the middle 8 cm of the handle (the rubber sleeve)": the parenthesis names the same part.
         if in_parens
             && !p.negated
@@ -187,10 +224,15 @@ pub fn ground_field(
         {
             continue;
         }
-        // "the head (the striking face and claw)": in the forbidden field a parenthesis that
-        // only names faces or sides of it describes the part; the whole part stays forbidden.
+        // "the head (the striking face and claw)", "the blade - both faces and the edge": in the
+        // forbidden field an aside that only names faces, sides or edges of it describes the
+        // part; the whole part stays forbidden.
         if kind == Field::Forbidden
-            && in_parens
+            && (in_parens
+                || after_comma
+                    && !tokens[a - 1].is("and")
+                    && !tokens[a - 1].is("or")
+                    && !starts_with_article(&tokens[a..b]))
             && p.subjects.is_empty()
             && !parsed.is_empty()
             && !p.measured()
@@ -205,7 +247,7 @@ pub fn ground_field(
         }
         let same_subject = p.subjects.is_empty() || parsed.last().is_some_and(|q| q.subjects == p.subjects);
         // After "and"/"or" only a relation narrows ("the top and bottom faces" are two).
-        let comma = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep(',' | '(' | ')'));
+        let comma = a > 0 && matches!(tokens[a - 1].tok, Tok::Sep(',' | '(' | ')' | '-'));
         // "base included", "the tip as well": more of the same, not a narrowing.
         let adds = tokens[a..b].iter().any(|t| matches!(t.word(), Some("included" | "inclusive" | "too" | "also")))
             && !too_much(&tokens[a..b]);
@@ -215,6 +257,14 @@ pub fn ground_field(
                     && same_subject
                     && p.has_modifier()
                     && (in_parens || !starts_with_article(&tokens[a..b]) || refers_back(&tokens[a..b]))
+                // "the wooden scales, the rear two thirds of the handle": the same part, now cut
+                // (in the forbidden field both count).
+                || comma
+                    && kind != Field::Forbidden
+                    && !p.subjects.is_empty()
+                    && same_subject
+                    && p.has_modifier()
+                    && parsed.last().is_some_and(|q| !q.has_modifier())
                 // "the grip end, the rear 8 cm": a stretch with no part of its own restates
                 // the part before (in the forbidden field both count).
                 || comma
@@ -253,7 +303,7 @@ pub fn ground_field(
         // restates the part before it (outside the forbidden field, where both count).
         if kind != Field::Forbidden
             && a > 0
-            && matches!(tokens[a - 1].tok, Tok::Sep(','))
+            && matches!(tokens[a - 1].tok, Tok::Sep(',' | '-'))
             && !p.negated
             && p.subjects == [Referent::Object]
             && p.has_modifier()
@@ -270,7 +320,18 @@ pub fn ground_field(
             spans.push((start, b));
             continue;
         }
-        // "other than the cap and the neck": a bare name after an exclusion continues it.
+        // "all of the marker but the lid": but = except.
+        if a > 0
+            && tokens[a - 1].is("but")
+            && !p.negated
+            && !p.has_modifier()
+            && !p.subjects.is_empty()
+            && parsed.last().is_some_and(|q| q.subjects == [Referent::Object] && !q.has_modifier() && !q.negated)
+        {
+            p.negated = true;
+        }
+        // "other than the cap and the neck": a bare name after an exclusion continues it (but
+        // not "except the blade - the grip or the neck are both fine").
         if after_comma
             && !p.negated
             && !p.has_modifier()
@@ -279,6 +340,7 @@ pub fn ground_field(
             && !tokens[a - 1].is("but")
             && parsed.last().is_some_and(|q| q.negated)
             && !tokens[a..b].iter().any(|t| matches!(t.word(), Some("grasp" | "hold" | "grab" | "pick" | "use")))
+            && !approves(&tokens[a..])
         {
             p.negated = true;
         }
@@ -330,7 +392,7 @@ pub fn ground_field(
         // "This ensures the head stays clear", "which keeps the peg balanced": a reason.
         let because = {
             let w: Vec<&str> = tokens[c.0..c.1].iter().filter_map(Token::word).take(2).collect();
-            matches!(w.first(), Some(&("this" | "that" | "which" | "it" | "these" | "doing" | "so")))
+            matches!(w.first(), Some(&("this" | "that" | "which" | "it" | "these" | "doing" | "so" | "they")))
                 && matches!(
                     w.get(1),
                     Some(
@@ -356,7 +418,21 @@ pub fn ground_field(
                             | "would"
                             | "ensure"
                             | "keep"
-                            | "avoid")
+                            | "avoid"
+                            | "must"
+                            | "should"
+                            | "has"
+                            | "have"
+                            | "needs"
+                            | "need"
+                            | "sits"
+                            | "can"
+                            | "could"
+                            | "touches"
+                            | "goes"
+                            | "gets"
+                            | "rests"
+                            | "stands")
                     )
                 )
         };
@@ -505,6 +581,15 @@ fn take_marks(text: &str, tokens: &mut [Token]) -> Vec<(u32, String)> {
         i = last + 1;
     }
     out
+}
+
+/// Whether the sentence from here on says its parts are fine ("the grip or the neck are both
+/// fine", "… is acceptable").
+fn approves(tokens: &[Token]) -> bool {
+    tokens
+        .iter()
+        .take_while(|t| !matches!(t.tok, Tok::Sep('.' | ';')))
+        .any(|t| matches!(t.word(), Some("fine" | "ok" | "okay" | "acceptable" | "allowed" | "good" | "suitable")))
 }
 
 /// Words that say the words after them narrow what was said ("ideally", "more precisely").
@@ -709,7 +794,7 @@ fn split_clauses(tokens: &[Token]) -> Vec<Clause> {
         .into_iter()
         .map(|(a, b, restating)| {
             let sep = |k: usize| {
-                matches!(tokens[k].tok, Tok::Sep(',' | '(' | ')'))
+                matches!(tokens[k].tok, Tok::Sep(',' | '(' | ')' | '-'))
                     || tokens[k].is("but")
                     || tokens[k].is("and")
                     || tokens[k].is("or")

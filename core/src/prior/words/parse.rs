@@ -89,6 +89,8 @@ pub(super) enum Point {
     Away(Referent),
     /// An end named by words ("the free end", "the far end").
     End(EndWord),
+    /// An object-frame coordinate ("the x = 0 end").
+    Coord(crate::object::Axis, f32),
 }
 
 impl Point {
@@ -130,6 +132,9 @@ pub(super) enum EndWord {
     Outer,
     /// "the inner half": the end towards the object's centre.
     Inner,
+    /// "from the origin": the end nearer the object frame's origin (distances then count
+    /// from the origin itself).
+    Origin,
 }
 
 /// One clause, read.
@@ -167,6 +172,8 @@ pub(super) struct Parsed {
     pub(super) edge_clear: Option<f32>,
     /// "the edges and corners (within 3 mm)": bands along the subject's box edges.
     pub(super) edges: bool,
+    /// "the cap at the +x end": where a part is, not which bit of it.
+    pub(super) locative: bool,
     /// "the butt end, rear 6 cm of the peg": only within these parts (a clause that restates
     /// the part before it by a stretch of the whole object).
     pub(super) within: Vec<Referent>,
@@ -396,6 +403,12 @@ pub(super) fn parse_clause(
             pronoun.map(|r| (j + 1, r))
         })
     };
+    // "the cap at the +x end", "the plug at the rear": a part placed, not cut.
+    p.locative = mentions.iter().any(|m| {
+        matches!(m.referent, Referent::Part(_))
+            && word_at(tokens, m.end) == Some("at")
+            && (m.end + 1..tokens.len().min(m.end + 5)).any(|k| word_at(tokens, k) == Some("end"))
+    });
     let mut relative_from = usize::MAX;
     let mut i = 0;
     while i < tokens.len() {
@@ -487,6 +500,17 @@ pub(super) fn parse_clause(
                 p.rels.push(Rel::WithinPos(*d, q));
                 p.middle = false;
                 i = end;
+                continue;
+            }
+            // "stay 3 cm clear of the head", "5 mm away from the rim": a distance from it.
+            Tok::Len(d)
+                if (seq(tokens, i + 1, &["clear", "of"]) || seq(tokens, i + 1, &["away", "from"]))
+                    && let Some((k, m)) =
+                        mentions.iter().enumerate().find(|(_, m)| m.start >= i + 3 && m.start <= i + 5) =>
+            {
+                used[k] = true;
+                p.rels.push(Rel::Beyond(*d, m.referent));
+                i = m.end;
                 continue;
             }
             Tok::Len(d) => p.len = Some(*d),
@@ -723,6 +747,15 @@ pub(super) fn parse_clause(
                     }
                     p.negated = true;
                     i += neg_len;
+                    continue;
+                }
+                // "the lid over the tip", "the cap covering the nib": what it covers, not which bit.
+                if matches!(w, "over" | "covering" | "protecting")
+                    && matches!(word_at(tokens, i + 1), Some("the" | "its"))
+                    && matches!(word_at(tokens, i + 2), Some("tip" | "nib" | "point" | "end" | "opening"))
+                    && !mentions.iter().any(|m| m.start == i + 2)
+                {
+                    i += 3;
                     continue;
                 }
                 if let Some((rel, end)) = vertical_relation(tokens, i, &mentions, &mut used, pronoun, prev_vertical) {
@@ -1479,9 +1512,9 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
             return Some((b.len(), RelKind::Beyond));
         }
     }
-    // "3 cm from X" / "5 mm away from X": a length then from.
+    // "3 cm from X" / "5 mm away from X" / "3 cm clear of X": a length then from.
     if matches!(tokens.get(i).map(|t| &t.tok), Some(Tok::Len(_))) {
-        if seq(tokens, i + 1, &["away", "from"]) {
+        if seq(tokens, i + 1, &["away", "from"]) || seq(tokens, i + 1, &["clear", "of"]) {
             return Some((3, RelKind::Beyond));
         }
         if seq(tokens, i + 1, &["of"]) && i > 0 && word_at(tokens, i - 1) == Some("within") {
@@ -1512,12 +1545,14 @@ fn end_word_after(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option
             Some("far" | "outer") => return Some(EndWord::Outer),
             Some("free") => return Some(EndWord::Free),
             // "next to the centre", "close to the centre of the peg": the inner end (but "near
-            // the middle of the handle" is the handle's middle).
+            // its middle", "near the middle of the handle" are the subject's middle).
             Some("centre" | "center" | "middle")
-                if word_at(tokens, j + 1) != Some("of")
-                    || mentions
-                        .iter()
-                        .any(|m| m.referent == Referent::Object && (j + 2..=j + 3).contains(&m.start)) =>
+                if mentions.iter().any(|m| m.referent == Referent::Object && (j + 2..=j + 3).contains(&m.start))
+                    || word_at(tokens, j + 1) != Some("of")
+                        && word_at(tokens, j.saturating_sub(1)) != Some("its")
+                        && (from.saturating_sub(2)..from).any(|k| {
+                            matches!(word_at(tokens, k), Some("next" | "adjacent" | "nearest" | "closest"))
+                        }) =>
             {
                 return Some(EndWord::Inner);
             }
@@ -1575,6 +1610,22 @@ fn point_at(tokens: &[Token], from: usize, mentions: &[Mention], window: usize) 
     for j in from..tokens.len().min(from + window) {
         if let Some(m) = mentions.iter().find(|m| m.start == j) {
             return Some((Point::Part(m.referent), m.end));
+        }
+        // "the x = 0 end", "x = 0.12 m"
+        if let Some(axis) = word_at(tokens, j).and_then(|w| match w {
+            "x" => Some(crate::object::Axis::X),
+            "y" => Some(crate::object::Axis::Y),
+            "z" => Some(crate::object::Axis::Z),
+            _ => None,
+        }) && word_at(tokens, j + 1) == Some("eq")
+            && let Some((v, end)) = match tokens.get(j + 2).map(|t| &t.tok) {
+                Some(Tok::Len(v)) => Some((*v, j + 3)),
+                Some(Tok::Num(v)) => Some((*v, j + 3)),
+                _ => None,
+            }
+        {
+            let end = end + usize::from(matches!(word_at(tokens, end), Some("end" | "m" | "point")));
+            return Some((Point::Coord(axis, v), end));
         }
         let q = match word_at(tokens, j) {
             Some("rear" | "back" | "butt") => Point::Rear,
@@ -1720,6 +1771,8 @@ fn end_after(tokens: &[Token], from: usize) -> Option<(EndWord, usize)> {
             Some("inner") => EndWord::Inner,
             // "from its end": the end that touches nothing.
             Some("end") if k > from => EndWord::Free,
+            // "3 cm to 12 cm from the origin": from the object frame's origin.
+            Some("origin") => EndWord::Origin,
             Some("the" | "its" | "their") => continue,
             _ => return None,
         };
@@ -1920,7 +1973,14 @@ fn coord_at(ctx: &Ctx<'_>, tokens: &[Token], i: usize) -> Option<(Rel, usize)> {
     if !(matches!(tokens.get(j).map(|t| &t.tok), Some(Tok::Sep(',')))
         || matches!(word_at(tokens, j), Some("to" | "and" | "through" | "until")))
     {
-        return None;
+        // One value: "beyond x = 0.22 m", "below x = 3 cm"; else not a stretch.
+        let (u, end) = if a_unit { (1.0, k + 1) } else { unit_after(k + 1) };
+        let v = a * u;
+        return match i.checked_sub(1).and_then(|b| word_at(tokens, b)) {
+            Some("beyond" | "past" | "above" | "after" | "over") => Some((Rel::Coord(axis, v, f32::INFINITY), end)),
+            Some("below" | "before" | "under" | "until") => Some((Rel::Coord(axis, f32::NEG_INFINITY, v), end)),
+            _ => None,
+        };
     }
     j += 1;
     // "x = 0.02 m to x = 0.10 m"

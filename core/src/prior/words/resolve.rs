@@ -76,11 +76,8 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
             }
             Rel::NearEnd(e) => {
                 ref_end = Some(match e {
-                    EndWord::Front => s.front,
                     EndWord::Rear | EndWord::Both => rear,
-                    EndWord::Free => s.free_end(),
-                    EndWord::Outer => s.outer_end(object),
-                    EndWord::Inner => s.outer_end(object).opposite(),
+                    e => end_of(e, s, object),
                 });
             }
             Rel::MiddleTo(Referent::Part(k)) => {
@@ -277,7 +274,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                             EndWord::Front => s.front,
                             EndWord::Rear | EndWord::Both => s.front.opposite(),
                             EndWord::Outer | EndWord::Free => outward,
-                            EndWord::Inner => outward.opposite(),
+                            EndWord::Inner | EndWord::Origin => outward.opposite(),
                         }
                     };
                     let at = if side == End::Min { other.aabb.mins[i] } else { other.aabb.maxs[i] };
@@ -318,6 +315,13 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
                     }
                 }
             }
+            // "3 cm to 12 cm from the origin": coordinates along the subject's axis.
+            Rel::RangeFromEnd(d1, d2, EndWord::Origin) => {
+                let (lo, hi) = s.range(s.axis);
+                let (a, b) = if lo.abs() <= hi.abs() { (d1, d2) } else { (-d2, -d1) };
+                cut(&mut intervals, ((a - lo) / len, (b - lo) / len));
+                along_used = true;
+            }
             Rel::RangeFromEnd(d1, d2, e) => {
                 let e = end_of(e, s, object);
                 cut(&mut intervals, s.counted_from(e, d1 / len, (d2 / len).min(1.0)));
@@ -357,8 +361,10 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         vertical = None;
     }
     // Which end a quantity or a position counts from.
-    // ("the far end face of the head (its +x face)": the axis side says which face)
-    let end_word = if p.direction.is_some() && p.face { None } else { p.end_word };
+    // ("the far end face of the head (its +x face)": the axis side says which face; "the cap at
+    // the +x end": where the cap is)
+    let placed = p.locative && matches!(s.referent, Referent::Part(_)) && p.len.is_none() && p.frac.is_none();
+    let end_word = if p.direction.is_some() && p.face || placed { None } else { p.end_word };
     let end = ref_end.or(match end_word {
         Some(EndWord::Front) => Some(s.front),
         Some(EndWord::Rear) => Some(rear),
@@ -444,7 +450,7 @@ pub(super) fn resolve(ctx: &Ctx<'_>, p: &Parsed, s: &Subject) -> (Vec<Region>, V
         notes.push(format!("a fraction of `{}` without an end: took all of it", s.name));
     }
     // A side of an axis: "+x face", "the -y half".
-    if let Some((axis, positive)) = p.direction {
+    if let Some((axis, positive)) = p.direction.filter(|_| !placed) {
         let (lo, hi) = s.range(axis);
         let q = if p.face { FACE / (hi - lo).max(1e-9) } else { p.frac.unwrap_or(0.5) };
         let (a, b) = if positive { (1.0 - q, 1.0) } else { (0.0, q) };
@@ -607,6 +613,10 @@ fn end_of(e: EndWord, s: &Subject, object: &crate::object::ObjectModel) -> End {
         EndWord::Free => s.free_end(),
         EndWord::Outer => s.outer_end(object),
         EndWord::Inner => s.outer_end(object).opposite(),
+        EndWord::Origin => {
+            let (lo, hi) = s.range(s.axis);
+            if lo.abs() <= hi.abs() { End::Min } else { End::Max }
+        }
     }
 }
 
@@ -684,6 +694,13 @@ fn point(ctx: &Ctx<'_>, s: &Subject, q: Point) -> Option<f32> {
         Point::Away(Referent::Part(k)) => at(s.end_towards(k, &ctx.frames)?.opposite()),
         Point::Away(_) => return None,
         Point::End(e) => at(end_of(e, s, ctx.object)),
+        Point::Coord(axis, v) => {
+            let (lo, hi) = s.range(axis);
+            if axis != s.axis {
+                return None;
+            }
+            ((v - lo) / (hi - lo).max(1e-9)).clamp(0.0, 1.0)
+        }
     })
 }
 

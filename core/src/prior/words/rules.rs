@@ -88,7 +88,10 @@ pub fn ground_rules(text: &str, object: &ObjectModel, warnings: &mut Vec<String>
             || seq(&["from", "the", "top"])
             || has("vertical")
             || has("vertically")
-            || has("overhead");
+            || has("overhead")
+            // "within 30 degrees of straight down"
+            || seq(&["straight", "down"])
+            || seq(&["straight", "downwards"]);
         let side =
             !upper_side && has("side") || has("sideways") || has("horizontal") || has("horizontally") || has("lateral");
         if below && (negated || !above) || upper_side {

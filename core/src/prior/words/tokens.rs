@@ -117,6 +117,14 @@ pub fn tokenize(text: &str) -> Vec<Token> {
             // "±2 cm" (a "±y" stays the axis' sign, read from the text).
             raw.push(Token { tok: Tok::Word("plusminus".into()), span: (i, i + c.len_utf8()) });
             chars.next();
+        } else if matches!(c, '—' | '–') || c == '-' && text[..i].ends_with(' ') && text[i + 1..].starts_with(' ') {
+            // A dash between numbers is a range ("2 – 9 cm"); between words it sets off an
+            // aside or a list, like a comma.
+            let between_numbers = matches!(raw.last().map(|t| &t.tok), Some(Tok::Num(_)))
+                && text[i + c.len_utf8()..].trim_start().starts_with(|d: char| d.is_ascii_digit());
+            let tok = if between_numbers { Tok::Word("to".into()) } else { Tok::Sep('-') };
+            raw.push(Token { tok, span: (i, i + c.len_utf8()) });
+            chars.next();
         } else if matches!(c, '=' | '>' | '<' | '≥' | '≤' | '∈' | '≈') {
             // Comparisons of coordinates: "x > 0.22 m", "x ∈ [0.05, 0.15]", "x = 0.02".
             let n = c.len_utf8();
