@@ -72,6 +72,7 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
     }
     let (body, block) = split_json_block(body);
     let mut values: [Option<String>; 5] = Default::default();
+    let mut twice: Vec<&str> = Vec::new();
     let mut current: Option<usize> = None;
     for line in body.lines().flat_map(split_keys) {
         let line = line.as_str();
@@ -80,11 +81,9 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
             // ("Rule: …" inside a field already given is its text)
             && !(alias && values[i].is_some())
         {
+            // A reply that drafts its answer and then gives it again: the last one counts.
             if values[i].is_some() {
-                return Err(Error::invalid(
-                    field_loc(FIELDS[i]),
-                    format!("`{}` appears twice in the reply", FIELDS[i]),
-                ));
+                twice.push(FIELDS[i]);
             }
             values[i] = Some(v.to_owned());
             current = Some(i);
@@ -122,6 +121,9 @@ pub fn parse_reply(reply: &str) -> Result<ParsedReply> {
     let mut parsed = finish(values, None)?;
     parsed.structured = structured;
     parsed.warnings.extend(warnings);
+    for f in twice {
+        parsed.warnings.push(format!("`{f}` appears more than once in the reply; the last one is used"));
+    }
     Ok(parsed)
 }
 

@@ -43,9 +43,9 @@ fn parses_numbered_lists_backticks_and_short_keys() {
     // A short key seen again is text of the field before, not a second field.
     assert_eq!(r.text.explanation, "the head strikes. Rule: keep it simple");
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
-    // The full key twice is still an error.
-    let e = parse_reply("preferred_grasp_region: a\nforbidden: b\nforbidden_grasp_region: c").unwrap_err();
-    assert!(e.to_string().contains("twice"), "{e}");
+    // A short key, then the full one: the full one is the answer.
+    let r = parse_reply("preferred_grasp_region: a\nforbidden: b\nforbidden_grasp_region: c").unwrap();
+    assert_eq!(r.text.forbidden_grasp_region, "c");
 }
 
 #[test]
@@ -106,10 +106,10 @@ fn broken_replies_name_the_field() {
     assert!(e.contains("forbidden_grasp_region"), "{e}");
     let e = parse_reply("forbidden_grasp_region: hook").unwrap_err().to_string();
     assert!(e.contains("preferred_grasp_region"), "{e}");
-    let e = parse_reply("preferred_grasp_region: a\nforbidden_grasp_region: b\nforbidden_grasp_region: c")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("twice"), "{e}");
+    // A field given twice (a draft, then the answer): the last counts, with a warning.
+    let r = parse_reply("preferred_grasp_region: a\nforbidden_grasp_region: b\nforbidden_grasp_region: c").unwrap();
+    assert_eq!(r.text.forbidden_grasp_region, "c");
+    assert!(r.warnings.iter().any(|w| w.contains("more than once")), "{:?}", r.warnings);
     let e =
         parse_reply(r#"{"preferred_grasp_region": "a", "forbidden_grasp_region": "b", "grounded": {"forbid": []}}"#)
             .unwrap_err()

@@ -321,15 +321,23 @@ impl Lexicon {
                 }
             }
             match best {
-                Some((n, _, referent)) => {
-                    out.push(Mention { start: i, end: i + n, referent });
+                Some((n, strength, referent)) => {
+                    out.push((Mention { start: i, end: i + n, referent }, strength));
                     i += n;
                 }
                 None => i += 1,
             }
         }
-        // A colour word names a part only when no part's own word is around it.
-        out
+        // A colour word names a part only when no part's own word is next to it ("the blue
+        // sleeve" of a wrench is its handle's sleeve, whatever part the image paints blue).
+        let keep: Vec<bool> = out
+            .iter()
+            .map(|(m, st)| {
+                *st != Strength::Colour
+                    || !out.iter().any(|(o, os)| *os != Strength::Colour && (o.start == m.end || o.end == m.start))
+            })
+            .collect();
+        out.into_iter().zip(keep).filter(|(_, k)| *k).map(|((m, _), _)| m).collect()
     }
 }
 

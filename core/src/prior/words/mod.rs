@@ -159,7 +159,7 @@ pub fn ground_field(
             || a > 0
                 && matches!(tokens[a - 1].tok, Tok::Sep('-'))
                 && kind != Field::Forbidden
-                && p.subjects.is_empty()
+                && (p.subjects.is_empty() || parsed.last().is_some_and(|q| q.subjects.is_empty()))
                 && p.measured()
                 && parsed.last().is_some_and(|q| q.has_modifier() && !q.measured() && !q.negated)
             || marked
@@ -170,6 +170,9 @@ pub fn ground_field(
                 });
         // "the rear two thirds of the tail, i.e. the part farthest from the head": of a clause
         // and its restatement, the one that says how much is kept.
+        // (after an exclusion the restatement says what is left: "everything except the handle
+        // (i.e. the hoop, the neck and the blade)")
+        let restating = restating && !parsed.last().is_some_and(|q| q.negated);
         if restating && !parsed.is_empty() {
             let prev = parsed.last().map(Parsed::measured).unwrap_or(false);
             if prev && !p.measured() {
@@ -351,7 +354,10 @@ pub fn ground_field(
 
     // "the top and bottom faces": the noun of the last one names the others too.
     for k in (0..parsed.len().saturating_sub(1)).rev() {
-        if parsed[k + 1].face && parsed[k].subjects.is_empty() && parsed[k].vertical.is_some() {
+        if parsed[k + 1].face
+            && parsed[k].subjects.is_empty()
+            && (parsed[k].vertical.is_some() || parsed[k].direction.is_some())
+        {
             parsed[k].face = true;
         }
     }
@@ -379,9 +385,6 @@ pub fn ground_field(
             p.subjects.clone()
         };
         let p = &p;
-        if std::env::var_os("GTPFA_DEBUG_WORDS").is_some() {
-            eprintln!("{words:?} {p:?}");
-        }
         // "Nothing needs to be forbidden", "which should stay untouched": remarks, not regions.
         let remark = tokens[c.0..c.1]
             .first()
@@ -817,11 +820,23 @@ struct Clause {
 }
 
 /// The subject a clause without one takes: the clause before's, else the clause after's.
-/// The subject a clause without one takes: the clause before's, else the clause after's; with
-/// the index of that clause.
+/// The subject a clause without one takes: the clause before's, else the clause after's (not
+/// for "within 1 cm of the jaw; the ring end": a distance from a part alone is the object's);
+/// with the index of that clause.
 fn inherited_subject(parsed: &[Parsed], i: usize) -> (Vec<Referent>, Option<usize>) {
     if let Some(k) = parsed[..i].iter().rposition(|p| !p.subjects.is_empty() && !p.negated) {
         return (parsed[k].subjects.clone(), Some(k));
+    }
+    let p = &parsed[i];
+    let distances_only = !p.rels.is_empty()
+        && p.rels.iter().all(|r| matches!(r, parse::Rel::Within(..) | parse::Rel::Beyond(..)))
+        && p.frac.is_none()
+        && p.end_word.is_none()
+        && !p.middle
+        && p.vertical.is_none()
+        && p.side.is_none();
+    if distances_only {
+        return (vec![], None);
     }
     if let Some(k) = parsed[i + 1..].iter().position(|p| !p.subjects.is_empty() && !p.negated) {
         return (parsed[i + 1 + k].subjects.clone(), Some(i + 1 + k));

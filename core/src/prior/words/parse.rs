@@ -91,6 +91,8 @@ pub(super) enum Point {
     End(EndWord),
     /// An object-frame coordinate ("the x = 0 end").
     Coord(crate::object::Axis, f32),
+    /// The whole object's centre ("within 4 cm of the centre" of one of its halves).
+    ObjectCentre,
 }
 
 impl Point {
@@ -410,6 +412,7 @@ pub(super) fn parse_clause(
             && (m.end + 1..tokens.len().min(m.end + 5)).any(|k| word_at(tokens, k) == Some("end"))
     });
     let mut relative_from = usize::MAX;
+    let mut near_after_relative = false;
     let mut i = 0;
     while i < tokens.len() {
         let t = &tokens[i];
@@ -433,6 +436,14 @@ pub(super) fn parse_clause(
                 used[idx] = true;
                 p.rels.push(Rel::RangeFromPartEnd(*d1, *d2, r, e));
                 i = end;
+                continue;
+            }
+            // "3 cm to 11 cm along the bar": from its rear (said in a note).
+            if (k > i + 3 && word_at(tokens, i + 3) == Some("along") || k >= tokens.len())
+                && !matches!(word_at(tokens, k), Some("from" | "above" | "of"))
+            {
+                p.rels.push(Rel::RangeFromEnd(*d1, *d2, EndWord::Rear));
+                i = k;
                 continue;
             }
             if matches!(word_at(tokens, k), Some("from" | "above" | "of")) {
@@ -827,6 +838,9 @@ pub(super) fn parse_clause(
                 }
                 if let Some((n, kind)) = relation_at(tokens, i) {
                     let after = i + n;
+                    if kind == RelKind::Near && i > relative_from {
+                        near_after_relative = true;
+                    }
                     match kind {
                         // "at the barrel's midpoint": the barrel is what is held, at a position.
                         RelKind::Near
@@ -856,7 +870,13 @@ pub(super) fn parse_clause(
                             ) => {}
                         RelKind::Near => {
                             if let Some(e) = end_word_after(tokens, after, &mentions) {
-                                p.rels.push(Rel::NearEnd(e));
+                                // ("butt end of the handle, first 4 cm from the end cap": the
+                                // end said first)
+                                let bare_end =
+                                    (after..tokens.len().min(after + 3)).any(|k| word_at(tokens, k) == Some("end"));
+                                if !(bare_end && e == EndWord::Front && p.end_word.is_some()) {
+                                    p.rels.push(Rel::NearEnd(e));
+                                }
                                 // (the centre word is said: no middle besides)
                                 if e == EndWord::Inner
                                     && let Some(k) = (after..tokens.len().min(after + 3))
@@ -948,6 +968,11 @@ pub(super) fn parse_clause(
                                         used[k] = true;
                                     }
                                 }
+                                // "the blue half, within 4 cm of the centre": the object's centre
+                                // (but "of its middle", "of the middle of the handle": the subject's).
+                                let own = (from..end).any(|k| word_at(tokens, k) == Some("its"))
+                                    || word_at(tokens, end) == Some("of");
+                                let q = if q == Point::Middle && !own { Point::ObjectCentre } else { q };
                                 p.rels.push(Rel::WithinPos(d, q));
                                 i = end;
                                 continue;
@@ -1203,6 +1228,12 @@ pub(super) fn parse_clause(
                         }) || matches!(word_at(tokens, i + 1), Some("face" | "faces" | "sides"))
                             || matches!(word_at(tokens, i + 1), Some("axis"))
                                 && matches!(word_at(tokens, i + 2), Some("face" | "faces" | "sides"));
+                        // "the +x side facing the goal": that face.
+                        if matches!(text_before, Some('+' | '-' | '−'))
+                            && matches!(word_at(tokens, i + 1), Some("side" | "end"))
+                        {
+                            p.face = true;
+                        }
                         match text_before {
                             Some('+') => p.direction = Some((axis, true)),
                             Some('-' | '−') => p.direction = Some((axis, false)),
@@ -1298,6 +1329,11 @@ pub(super) fn parse_clause(
             }
         }
         i += 1;
+    }
+    // "the corner where it joins the bar": where the part is, not which bit of it (but "the 2 cm
+    // of handle where it is riveted to the pan" says which end).
+    if relative_from < usize::MAX && p.len.is_none() && p.frac.is_none() && !p.first_last && near_after_relative {
+        p.rels.retain(|r| !matches!(r, Rel::Near(_)));
     }
     for (k, m) in mentions.iter().enumerate() {
         if !used[k] && m.start < relative_from && !p.subjects.contains(&m.referent) {
@@ -1415,7 +1451,7 @@ pub(super) enum RelKind {
 
 /// A relation word at `i`: how many tokens it takes and its kind.
 fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
-    let near: [&[&str]; 37] = [
+    let near: [&[&str]; 40] = [
         &["next", "to"],
         &["closest", "to"],
         &["close", "to"],
@@ -1427,6 +1463,9 @@ fn relation_at(tokens: &[Token], i: usize) -> Option<(usize, RelKind)> {
         &["near", "to"],
         &["near"],
         &["adjacent", "to"],
+        &["in", "front", "of"],
+        &["ahead", "of"],
+        &["forward", "of"],
         &["right", "before"],
         &["just", "before"],
         &["before"],
@@ -1551,7 +1590,19 @@ fn end_word_after(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option
                     || word_at(tokens, j + 1) != Some("of")
                         && word_at(tokens, j.saturating_sub(1)) != Some("its")
                         && (from.saturating_sub(2)..from).any(|k| {
-                            matches!(word_at(tokens, k), Some("next" | "adjacent" | "nearest" | "closest"))
+                            matches!(
+                                word_at(tokens, k),
+                                Some(
+                                    "next"
+                                        | "adjacent"
+                                        | "nearest"
+                                        | "closest"
+                                        | "close"
+                                        | "near"
+                                        | "towards"
+                                        | "toward"
+                                )
+                            )
                         }) =>
             {
                 return Some(EndWord::Inner);

@@ -694,6 +694,10 @@ fn point(ctx: &Ctx<'_>, s: &Subject, q: Point) -> Option<f32> {
         Point::Away(Referent::Part(k)) => at(s.end_towards(k, &ctx.frames)?.opposite()),
         Point::Away(_) => return None,
         Point::End(e) => at(end_of(e, s, ctx.object)),
+        Point::ObjectCentre => {
+            let (lo, hi) = s.range(s.axis);
+            ((ctx.frames.object_aabb.center()[axis_index(s.axis)] - lo) / (hi - lo).max(1e-9)).clamp(0.0, 1.0)
+        }
         Point::Coord(axis, v) => {
             let (lo, hi) = s.range(axis);
             if axis != s.axis {

@@ -28,7 +28,8 @@ pub fn ground_rules(text: &str, object: &ObjectModel, warnings: &mut Vec<String>
     let mut clauses = Vec::new();
     let mut start = 0;
     for (i, t) in tokens.iter().enumerate() {
-        let cut = matches!(t.tok, Tok::Sep(_))
+        // ("contacts_not_on: hook" is one rule)
+        let cut = matches!(t.tok, Tok::Sep(c) if c != ':')
             || t.is("but")
             || t.is("and")
                 && tokens

@@ -117,6 +117,13 @@ pub fn tokenize(text: &str) -> Vec<Token> {
             // "±2 cm" (a "±y" stays the axis' sign, read from the text).
             raw.push(Token { tok: Tok::Word("plusminus".into()), span: (i, i + c.len_utf8()) });
             chars.next();
+        } else if c == '→' || matches!(c, '-' | '=') && text[i + 1..].starts_with('>') {
+            // "edge -> front half of the blade": what it comes to, a restatement.
+            let n = if c == '→' { c.len_utf8() } else { 2 };
+            raw.push(Token { tok: Tok::Sep('-'), span: (i, i + n) });
+            for _ in 0..(if c == '→' { 1 } else { 2 }) {
+                chars.next();
+            }
         } else if matches!(c, '—' | '–') || c == '-' && text[..i].ends_with(' ') && text[i + 1..].starts_with(' ') {
             // A dash between numbers is a range ("2 – 9 cm"); between words it sets off an
             // aside or a list, like a comma.
