@@ -8,7 +8,8 @@
 //!   flashlight used only by the held-out set);
 //!   `make_objects.py` writes their meshes.
 //! * `dev/`: the development corpus; every case must pass.
-//! * `heldout/`: other words, other styles, one object of its own; at least 95 % must pass.
+//! * `heldout/`: other words, other styles, objects of its own; the goal is 95 % (see
+//!   [`HELDOUT_PASS_RATE`]).
 //!
 //! A file is `object = "builtin:<name>"` or `object = "<file in objects/>"` and `[[case]]`
 //! tables with `name`, `reply` and the expected `preferred` / `forbidden` / `buffer` regions
@@ -42,7 +43,8 @@ const SLACK: f64 = 0.03;
 const DEV_PASS_RATE: f64 = 0.95;
 
 /// Share of held-out cases that must pass: a guard against regressions, set under the rate
-/// measured when the set was new (35/42 = 83.3 %). The issue asks for 95 %; not reached yet.
+/// measured when the set (`h6_*`) was new (46/56 = 82.1 %). The issue asks for 95 %; not
+/// reached yet.
 const HELDOUT_PASS_RATE: f64 = 0.80;
 
 /// One corpus file.
@@ -350,8 +352,9 @@ fn assert_set_passes(set: &str, min_rate: f64) {
 
 #[test]
 fn dev_corpus_grounds_as_drawn() {
-    // dev/ holds the first corpus and the held-out sets that were opened after they were measured
-    // (h1_* to h4_*); a few of their phrasings are still misread (the table lists them).
+    // dev/ holds the first corpus, the held-out sets that were opened after they were measured
+    // (h1_* to h5_*) and the probe sets (h7_* to h10_*, p1_* to p3_*); a few of their phrasings
+    // are still misread (the table lists them).
     assert_set_passes("dev", DEV_PASS_RATE);
 }
 
@@ -365,7 +368,7 @@ fn heldout_corpus_grounds_as_drawn() {
 #[test]
 fn corpus_is_well_formed() {
     let mut names = BTreeSet::new();
-    for (set, min) in [("dev", 45), ("heldout", 36)] {
+    for (set, min) in [("dev", 45), ("heldout", 50)] {
         let (cases, objects) = load_set(set);
         assert!(cases.len() >= min, "{set}: {} cases, want at least {min}", cases.len());
         for (file, obj, case) in &cases {
