@@ -211,10 +211,6 @@ pub fn ground_field(
             && p.end_word.is_none()
             && p.direction.is_none()
             && parsed.last().is_some_and(Parsed::measured)
-            && tokens[..a]
-                .iter()
-                .rposition(|t| matches!(t.tok, Tok::Sep('(')))
-                .is_some_and(|o| clauses.iter().any(|c| c.end <= o && c.end + 1 >= o && c.start < o))
         {
             continue;
         }

@@ -485,9 +485,9 @@ pub(super) fn parse_clause(
                 continue;
             }
             // (a part's name with a fraction in it: "the blue half", "the red half")
-            Tok::Len(_) | Tok::Frac(_)
+            Tok::Frac(f)
                 if mentions.iter().any(|m| m.start <= i && i < m.end || m.end == i)
-                    && matches!(t.tok, Tok::Frac(f) if (f - 0.5).abs() < 1e-6)
+                    && (f - 0.5).abs() < 1e-6
                     && ctx.text[t.span.0..t.span.1].to_ascii_lowercase().starts_with("hal") => {}
             // "4 cm either side of its midpoint": within that of the point.
             Tok::Len(d)
@@ -1643,10 +1643,7 @@ fn point_at(tokens: &[Token], from: usize, mentions: &[Mention], window: usize) 
         return Some(found);
     }
     // "the end furthest from the scoop", "the end away from the head".
-    let mut k = from;
-    while matches!(word_at(tokens, k), Some("the" | "its")) {
-        k += 1;
-    }
+    let k = past_articles(tokens, from);
     if matches!(word_at(tokens, k), Some("end" | "side")) {
         let n = [&["furthest", "from"][..], &["farthest", "from"], &["away", "from"], &["opposite"], &["far", "from"]]
             .iter()
@@ -1895,20 +1892,14 @@ pub(super) fn measuring_word(w: Option<&str>) -> bool {
 /// "the back of the tail cap", "the far end of the handle": an end of a named part at `from`;
 /// the part, the end, the index after it and the mention's index.
 fn part_end_at(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option<(Referent, EndWord, usize, usize)> {
-    let mut k = from;
-    while matches!(word_at(tokens, k), Some("the" | "its")) {
-        k += 1;
-    }
+    let mut k = past_articles(tokens, from);
     // "the tail end of the flashlight": the object's end at that part.
     if let Some((idx, m)) = mentions.iter().enumerate().find(|(_, m)| m.start == k)
         && matches!(m.referent, Referent::Part(_))
         && word_at(tokens, m.end) == Some("end")
         && word_at(tokens, m.end + 1) == Some("of")
     {
-        let mut j = m.end + 2;
-        while matches!(word_at(tokens, j), Some("the" | "its")) {
-            j += 1;
-        }
+        let j = past_articles(tokens, m.end + 2);
         if let Some(o) = mentions.iter().find(|o| o.start == j && o.referent == Referent::Object) {
             return Some((m.referent, EndWord::Outer, o.end, idx));
         }
@@ -1928,10 +1919,7 @@ fn part_end_at(tokens: &[Token], from: usize, mentions: &[Mention]) -> Option<(R
     if word_at(tokens, k) != Some("of") {
         return None;
     }
-    k += 1;
-    while matches!(word_at(tokens, k), Some("the" | "its")) {
-        k += 1;
-    }
+    k = past_articles(tokens, k + 1);
     let (idx, m) = mentions.iter().enumerate().find(|(_, m)| m.start == k)?;
     matches!(m.referent, Referent::Part(_)).then_some((m.referent, e, m.end, idx))
 }
@@ -2045,4 +2033,12 @@ fn coord_at(ctx: &Ctx<'_>, tokens: &[Token], i: usize) -> Option<(Rel, usize)> {
     let a = if a_unit { a } else { a * u };
     let b = b * u;
     Some((Rel::Coord(axis, a.min(b), a.max(b)), end))
+}
+
+/// The index past "the" / "its" at `k`.
+fn past_articles(tokens: &[Token], mut k: usize) -> usize {
+    while matches!(word_at(tokens, k), Some("the" | "its")) {
+        k += 1;
+    }
+    k
 }
